@@ -1,0 +1,3 @@
+//! Analysis of snapshots: summaries now; profiles and analytic solutions as the physics lands.
+
+pub mod info;

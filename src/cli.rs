@@ -1,0 +1,93 @@
+//! The command line (clap derive): run, ic, info, check.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// galforge: hybrid N-body/SPH code for galaxy formation.
+#[derive(Debug, Parser)]
+#[command(name = "galforge", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a simulation from a TOML configuration.
+    Run {
+        /// Configuration file.
+        config: PathBuf,
+        /// Override a key: --set section.key=value (repeatable).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        set: Vec<String>,
+        /// Continue from a checkpoint (default: the newest one, output.dir/restart.hdf5).
+        #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "")]
+        restart: Option<PathBuf>,
+        /// Worker threads (overrides run.threads; 0 = one per core).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Make initial conditions.
+    Ic {
+        #[command(subcommand)]
+        problem: IcProblem,
+    },
+    /// Summarise a snapshot or initial-conditions file.
+    Info {
+        /// Snapshot file.
+        snapshot: PathBuf,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Validate a configuration without running it.
+    Check {
+        /// Configuration file.
+        config: PathBuf,
+        /// Override a key: --set section.key=value (repeatable).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        set: Vec<String>,
+    },
+}
+
+/// Unit system of generated initial conditions.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum IcUnits {
+    /// G = 1.
+    Dimensionless,
+    /// kpc, 1e10 Msun, km/s.
+    Galactic,
+}
+
+/// Initial-condition problems.
+#[derive(Debug, Subcommand)]
+pub enum IcProblem {
+    /// Test particles on Kepler orbits around a central point mass at the origin.
+    Orbit {
+        /// Output file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Number of test particles.
+        #[arg(long, default_value_t = 4)]
+        n: usize,
+        /// Semi-major axes [internal length], comma separated, cycled over the particles.
+        #[arg(long, value_delimiter = ',', default_value = "1.0")]
+        a: Vec<f64>,
+        /// Eccentricities, comma separated, cycled over the particles.
+        #[arg(long, value_delimiter = ',', default_value = "0.5")]
+        e: Vec<f64>,
+        /// Central point mass [internal mass] (use the same value as external.mass).
+        #[arg(long, default_value_t = 1.0)]
+        central_mass: f64,
+        /// Mass of each test particle [internal mass].
+        #[arg(long, default_value_t = 1e-10)]
+        particle_mass: f64,
+        /// Seed of the orbital orientations.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Unit system (sets G).
+        #[arg(long, value_enum, default_value_t = IcUnits::Dimensionless)]
+        units: IcUnits,
+    },
+}

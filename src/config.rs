@@ -1,0 +1,572 @@
+//! Run configuration: one TOML file with a section per subsystem, parsed strictly.
+//!
+//! Every key is declared exactly once, in the structs below, with its unit and default in the
+//! doc comment. Unknown keys or sections are errors naming them; wrong types and values out of
+//! range are errors naming the key, the value and what is allowed. `--set section.key=value`
+//! overrides any key. `configs/example.toml` lists every key with its default (a test checks
+//! that it matches `Config::default()`).
+
+use crate::error::{Result, SimError};
+use crate::units::{UnitSystemKind, Units};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Root configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    pub run: RunConfig,
+    pub ics: IcsConfig,
+    pub units: UnitsConfig,
+    pub time: TimeConfig,
+    pub output: OutputConfig,
+    pub timestep: TimestepConfig,
+    pub gravity: GravityConfig,
+    pub hydro: HydroConfig,
+    pub external: ExternalConfig,
+}
+
+/// Boundary conditions of the computational volume.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Boundary {
+    /// Isolated system in vacuum (no wrapping).
+    #[default]
+    Vacuum,
+    /// Periodic cube of side `run.box_size`, positions wrapped into [0, box_size).
+    Periodic,
+}
+
+/// `[run]`: what the run is and how it is laid out.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Name shown in the log. Default "galforge".
+    pub name: String,
+    /// "vacuum" (isolated) or "periodic". Default "vacuum".
+    pub boundary: Boundary,
+    /// Side of the box [internal length]. Periodic: the period (0 takes BoxSize from the initial
+    /// conditions). Vacuum: side of the output frame written as BoxSize, the system centred in it
+    /// so that every particle lies inside [0, BoxSize) (0 chooses it from the initial
+    /// conditions). Default 0.
+    pub box_size: f64,
+    /// Worker threads (0 = one per core); `--threads` overrides. Default 0.
+    pub threads: usize,
+    /// Steps between re-sorts of the particles along the Peano-Hilbert curve (0 = never). Default 64.
+    pub reorder_every: u64,
+    /// Write a checkpoint and stop cleanly after this many steps (0 = no limit). Default 0.
+    pub stop_after_steps: u64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            name: "galforge".into(),
+            boundary: Boundary::Vacuum,
+            box_size: 0.0,
+            threads: 0,
+            reorder_every: 64,
+            stop_after_steps: 0,
+        }
+    }
+}
+
+/// `[ics]`: the initial conditions.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IcsConfig {
+    /// Initial-conditions file in the GADGET/SWIFT HDF5 layout, relative to the working
+    /// directory. Default "ics.hdf5".
+    pub file: PathBuf,
+}
+
+impl Default for IcsConfig {
+    fn default() -> Self {
+        Self {
+            file: PathBuf::from("ics.hdf5"),
+        }
+    }
+}
+
+/// `[units]`: the internal unit system.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UnitsConfig {
+    /// "galactic" (kpc, 1e10 Msun, km/s), "dimensionless" (G = 1) or "custom". Default "galactic".
+    pub system: UnitSystemKind,
+    /// Internal length unit [cm], used when system = "custom". Default 3.085677581491367e21 (1 kpc).
+    pub length_cm: f64,
+    /// Internal mass unit [g], used when system = "custom". Default 1.988409870698051e43 (1e10 Msun).
+    pub mass_g: f64,
+    /// Internal velocity unit [cm/s], used when system = "custom". Default 1e5 (1 km/s).
+    pub velocity_cm_per_s: f64,
+}
+
+impl Default for UnitsConfig {
+    fn default() -> Self {
+        let g = Units::galactic();
+        Self {
+            system: UnitSystemKind::Galactic,
+            length_cm: g.length_cm,
+            mass_g: g.mass_g,
+            velocity_cm_per_s: g.velocity_cm_s,
+        }
+    }
+}
+
+impl UnitsConfig {
+    /// The resolved unit system.
+    pub fn units(&self) -> Units {
+        match self.system {
+            UnitSystemKind::Galactic => Units::galactic(),
+            UnitSystemKind::Dimensionless => Units::dimensionless(),
+            UnitSystemKind::Custom => {
+                Units::from_cgs(self.length_cm, self.mass_g, self.velocity_cm_per_s)
+            }
+        }
+    }
+}
+
+/// `[time]`: the span of the run and the limits on steps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimeConfig {
+    /// Start time [internal time]. Default 0.
+    pub t_begin: f64,
+    /// End time [internal time]. Default 1.
+    pub t_end: f64,
+    /// Largest timestep [internal time]; the coarsest time bin. Default 0.01.
+    pub dt_max: f64,
+    /// Smallest timestep allowed [internal time]; a particle that needs less stops the run with an
+    /// error. Default 1e-12.
+    pub dt_min: f64,
+}
+
+impl Default for TimeConfig {
+    fn default() -> Self {
+        Self {
+            t_begin: 0.0,
+            t_end: 1.0,
+            dt_max: 0.01,
+            dt_min: 1e-12,
+        }
+    }
+}
+
+/// `[output]`: snapshots, log, diagnostics and checkpoints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Output folder (created if missing). Default "out".
+    pub dir: PathBuf,
+    /// Time between snapshots [internal time], starting at t_begin (0 = only the first and last).
+    /// Ignored when `times` is given. Default 0.1.
+    pub interval: f64,
+    /// Explicit snapshot times [internal time], increasing; overrides `interval`. Default [].
+    pub times: Vec<f64>,
+    /// Write snapshot values in 64-bit floats (Flag_DoublePrecision = 1); false writes 32-bit. Default true.
+    pub double_precision: bool,
+    /// Steps between log lines, in galforge.log and, when standard output is not a terminal, on
+    /// standard output (a terminal shows a progress bar). Default 1.
+    pub log_every: u64,
+    /// Steps between rows of diagnostics.csv; steps where every particle is synchronised always
+    /// get a row (0 = only those). Default 1.
+    pub diagnostics_every: u64,
+    /// Steps between per-stage timer summaries in the log (always also at the end). Default 1000.
+    pub timers_every: u64,
+    /// Wall-clock minutes between checkpoints (0 = only on a signal or at the end). Default 60.
+    pub checkpoint_minutes: f64,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            dir: PathBuf::from("out"),
+            interval: 0.1,
+            times: vec![],
+            double_precision: true,
+            log_every: 1,
+            diagnostics_every: 1,
+            timers_every: 1000,
+            checkpoint_minutes: 60.0,
+        }
+    }
+}
+
+/// How the external potential limits a particle's timestep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExternalCriterion {
+    /// eta times 1/Omega of the circular orbit with the particle's specific energy: an integral
+    /// of motion in a static spherical potential, so a bound particle keeps its time bin and
+    /// the leapfrog stays symplectic (no secular energy drift). Unbound particles fall back
+    /// on `local`.
+    #[default]
+    Orbital,
+    /// eta times sqrt(r / |a|) at the particle's position: shorter steps at pericentre, but bin
+    /// changes along eccentric orbits break time symmetry and the energy drifts slowly.
+    Local,
+}
+
+/// `[timestep]`: the timestep criteria (each a vote with a reason).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimestepConfig {
+    /// Gravity accuracy parameter: dt = sqrt(2 eta epsilon / |a|) (GADGET-2 eq. 34). Default 0.025.
+    pub eta_gravity: f64,
+    /// External-potential accuracy parameter: the step is this fraction of the dynamical time
+    /// chosen by `external_criterion`. Default 0.01.
+    pub eta_external: f64,
+    /// "orbital" (1/Omega of the circular orbit of the same energy) or "local" (sqrt(r/|a|)).
+    /// Default "orbital".
+    pub external_criterion: ExternalCriterion,
+}
+
+impl Default for TimestepConfig {
+    fn default() -> Self {
+        Self {
+            eta_gravity: 0.025,
+            eta_external: 0.01,
+            external_criterion: ExternalCriterion::Orbital,
+        }
+    }
+}
+
+/// Self-gravity solver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum GravitySolver {
+    /// No self-gravity (test particles, external potentials only).
+    #[default]
+    None,
+    /// Direct summation over all pairs, O(N^2): exact, for tests and small N.
+    Direct,
+}
+
+/// `[gravity]`: self-gravity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GravityConfig {
+    /// "none" or "direct". Default "none".
+    pub solver: GravitySolver,
+    /// Plummer-equivalent softening of dark matter [internal length] (spline kernel of
+    /// support 2.8 epsilon, GADGET-2 eq. 4). Default 0.1.
+    pub softening_dm: f64,
+    /// Plummer-equivalent softening of gas [internal length]. Default 0.1.
+    pub softening_gas: f64,
+}
+
+impl Default for GravityConfig {
+    fn default() -> Self {
+        Self {
+            solver: GravitySolver::None,
+            softening_dm: 0.1,
+            softening_gas: 0.1,
+        }
+    }
+}
+
+/// `[hydro]`: gas thermodynamics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HydroConfig {
+    /// Adiabatic index of the ideal-gas equation of state. Default 5/3.
+    pub gamma: f64,
+}
+
+impl Default for HydroConfig {
+    fn default() -> Self {
+        Self { gamma: 5.0 / 3.0 }
+    }
+}
+
+/// Kind of the fixed external potential.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExternalKind {
+    /// No external potential.
+    #[default]
+    None,
+    /// Point mass `mass`, Plummer-softened by `softening`.
+    PointMass,
+    /// Singular isothermal sphere with circular velocity `v_circ`, core `core_radius`.
+    Isothermal,
+    /// Hernquist (1990) sphere of total `mass` and scale radius `scale_radius`.
+    Hernquist,
+    /// NFW (1997) halo of virial mass `mass`, scale radius `scale_radius`, concentration `concentration`.
+    Nfw,
+}
+
+/// `[external]`: a fixed analytic potential.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExternalConfig {
+    /// "none", "point-mass", "isothermal", "hernquist" or "nfw". Default "none".
+    pub kind: ExternalKind,
+    /// Centre of the potential [internal length]. Default [0, 0, 0].
+    pub centre: [f64; 3],
+    /// Mass [internal mass]: the point mass, the Hernquist total mass, the NFW virial mass M200. Default 1.
+    pub mass: f64,
+    /// Scale radius [internal length] of the Hernquist or NFW profile. Default 1.
+    pub scale_radius: f64,
+    /// NFW concentration r200 / scale_radius. Default 10.
+    pub concentration: f64,
+    /// Circular velocity of the isothermal sphere [internal velocity]. Default 200.
+    pub v_circ: f64,
+    /// Core radius of the isothermal sphere [internal length]: Phi = v_c^2/2 ln(r^2 + r_c^2). Default 0.
+    pub core_radius: f64,
+    /// Plummer softening of the point mass [internal length]. Default 0.
+    pub softening: f64,
+}
+
+impl Default for ExternalConfig {
+    fn default() -> Self {
+        Self {
+            kind: ExternalKind::None,
+            centre: [0.0; 3],
+            mass: 1.0,
+            scale_radius: 1.0,
+            concentration: 10.0,
+            v_circ: 200.0,
+            core_radius: 0.0,
+            softening: 0.0,
+        }
+    }
+}
+
+impl Config {
+    /// Read `path`, apply `overrides` ("section.key=value"), parse strictly and validate.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SimError::config(path, format!("cannot read configuration: {e}")))?;
+        Self::from_toml_str(&text, path, overrides)
+    }
+
+    /// Parse TOML text (`origin` names it in errors), apply overrides, validate.
+    pub fn from_toml_str(text: &str, origin: &Path, overrides: &[String]) -> Result<Self> {
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            SimError::config(origin, toml_syntax_message(text, &e))
+        })?;
+        for ov in overrides {
+            apply_override(&mut table, ov).map_err(|m| SimError::config(origin, m))?;
+        }
+        let cfg: Config =
+            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+                let path = e.path().to_string();
+                SimError::config(origin, format!("key `{path}`: {}", e.inner().message()))
+            })?;
+        cfg.validate().map_err(|m| SimError::config(origin, m))?;
+        Ok(cfg)
+    }
+
+    /// The resolved configuration as TOML text (written as used_config.toml).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("Config serialises to TOML")
+    }
+
+    /// Check every value range; the message names the key, its value and what is allowed.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let t = &self.time;
+        finite("time.t_begin", t.t_begin)?;
+        finite("time.t_end", t.t_end)?;
+        if t.t_end <= t.t_begin {
+            return Err(format!(
+                "key `time.t_end` = {}: must be greater than time.t_begin = {}",
+                t.t_end, t.t_begin
+            ));
+        }
+        positive("time.dt_max", t.dt_max)?;
+        positive("time.dt_min", t.dt_min)?;
+        if t.dt_min > t.dt_max {
+            return Err(format!(
+                "key `time.dt_min` = {}: must not exceed time.dt_max = {}",
+                t.dt_min, t.dt_max
+            ));
+        }
+        let o = &self.output;
+        non_negative("output.interval", o.interval)?;
+        non_negative("output.checkpoint_minutes", o.checkpoint_minutes)?;
+        for (k, w) in o.times.windows(2).enumerate() {
+            if w[1] <= w[0] {
+                return Err(format!(
+                    "key `output.times`: entry {} = {} must be greater than entry {} = {}",
+                    k + 1,
+                    w[1],
+                    k,
+                    w[0]
+                ));
+            }
+        }
+        for &x in &o.times {
+            finite("output.times", x)?;
+        }
+        if o.dir.as_os_str().is_empty() {
+            return Err("key `output.dir`: must not be empty".into());
+        }
+        non_negative("run.box_size", self.run.box_size)?;
+        let u = &self.units;
+        if u.system == UnitSystemKind::Custom {
+            positive("units.length_cm", u.length_cm)?;
+            positive("units.mass_g", u.mass_g)?;
+            positive("units.velocity_cm_per_s", u.velocity_cm_per_s)?;
+        }
+        positive("timestep.eta_gravity", self.timestep.eta_gravity)?;
+        positive("timestep.eta_external", self.timestep.eta_external)?;
+        positive("gravity.softening_dm", self.gravity.softening_dm)?;
+        positive("gravity.softening_gas", self.gravity.softening_gas)?;
+        let g = self.hydro.gamma;
+        if !(g > 1.0 && g.is_finite()) {
+            return Err(format!("key `hydro.gamma` = {g}: must be greater than 1"));
+        }
+        self.validate_external()
+    }
+
+    fn validate_external(&self) -> std::result::Result<(), String> {
+        let e = &self.external;
+        for (k, &c) in e.centre.iter().enumerate() {
+            finite(&format!("external.centre[{k}]"), c)?;
+        }
+        match e.kind {
+            ExternalKind::None => Ok(()),
+            ExternalKind::PointMass => {
+                positive("external.mass", e.mass)?;
+                non_negative("external.softening", e.softening)
+            }
+            ExternalKind::Isothermal => {
+                positive("external.v_circ", e.v_circ)?;
+                non_negative("external.core_radius", e.core_radius)
+            }
+            ExternalKind::Hernquist => {
+                positive("external.mass", e.mass)?;
+                positive("external.scale_radius", e.scale_radius)
+            }
+            ExternalKind::Nfw => {
+                positive("external.mass", e.mass)?;
+                positive("external.scale_radius", e.scale_radius)?;
+                positive("external.concentration", e.concentration)
+            }
+        }
+    }
+}
+
+fn finite(key: &str, x: f64) -> std::result::Result<(), String> {
+    if x.is_finite() {
+        Ok(())
+    } else {
+        Err(format!("key `{key}` = {x}: must be a finite number"))
+    }
+}
+
+fn positive(key: &str, x: f64) -> std::result::Result<(), String> {
+    if x > 0.0 && x.is_finite() {
+        Ok(())
+    } else {
+        Err(format!(
+            "key `{key}` = {x}: must be a finite number greater than 0"
+        ))
+    }
+}
+
+fn non_negative(key: &str, x: f64) -> std::result::Result<(), String> {
+    if x >= 0.0 && x.is_finite() {
+        Ok(())
+    } else {
+        Err(format!(
+            "key `{key}` = {x}: must be a finite number of at least 0"
+        ))
+    }
+}
+
+/// One-line description of a TOML syntax error with its line number.
+fn toml_syntax_message(text: &str, e: &toml::de::Error) -> String {
+    let line = e
+        .span()
+        .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+    match line {
+        Some(l) => format!("line {l}: TOML syntax error: {}", e.message()),
+        None => format!("TOML syntax error: {}", e.message()),
+    }
+}
+
+/// Apply one "section.key=value" override to the parsed table. The value is read as a TOML
+/// value (number, boolean, array, quoted string) and otherwise taken as a bare string.
+pub fn apply_override(table: &mut toml::Table, ov: &str) -> std::result::Result<(), String> {
+    let (key, raw) = ov
+        .split_once('=')
+        .ok_or_else(|| format!("--set {ov}: expected section.key=value"))?;
+    let key = key.trim();
+    let (section, field) = key.split_once('.').ok_or_else(|| {
+        format!("--set {ov}: expected section.key=value, got key `{key}` without a section")
+    })?;
+    let value = parse_override_value(raw.trim());
+    let entry = table
+        .entry(section.to_string())
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let sec = entry
+        .as_table_mut()
+        .ok_or_else(|| format!("--set {ov}: `{section}` is not a section"))?;
+    sec.insert(field.to_string(), value);
+    Ok(())
+}
+
+fn parse_override_value(raw: &str) -> toml::Value {
+    let doc = format!("v = {raw}");
+    match doc.parse::<toml::Table>() {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.into()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(s: &str) -> std::result::Result<Config, String> {
+        Config::from_toml_str(s, Path::new("t.toml"), &[]).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = parse("[time]\nt_edn = 3\n").unwrap_err();
+        assert!(e.contains("t_edn") && e.contains("t.toml"), "{e}");
+    }
+
+    #[test]
+    fn unknown_section_is_named() {
+        let e = parse("[tiem]\nt_end = 3\n").unwrap_err();
+        assert!(e.contains("tiem"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_names_key() {
+        let e = parse("[time]\nt_end = \"soon\"\n").unwrap_err();
+        assert!(e.contains("time.t_end"), "{e}");
+    }
+
+    #[test]
+    fn range_error_names_key_and_value() {
+        let e = parse("[time]\ndt_max = -1.0\n").unwrap_err();
+        assert!(e.contains("time.dt_max") && e.contains("-1"), "{e}");
+    }
+
+    #[test]
+    fn override_applies() {
+        let c = Config::from_toml_str(
+            "[time]\nt_end = 3\n",
+            Path::new("t.toml"),
+            &["time.t_end=5".into(), "output.dir=/tmp/x".into()],
+        )
+        .unwrap();
+        assert_eq!(c.time.t_end, 5.0);
+        assert_eq!(c.output.dir, PathBuf::from("/tmp/x"));
+    }
+
+    #[test]
+    fn resolved_config_round_trips() {
+        let c = Config::default();
+        let back = parse(&c.to_toml()).unwrap();
+        assert_eq!(c, back);
+    }
+}

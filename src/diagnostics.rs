@@ -1,0 +1,225 @@
+//! Conserved quantities and the run log: energies, momentum, angular momentum each step
+//! (diagnostics.csv) and one log line per step (galforge.log, and the terminal).
+
+use crate::error::{Result, SimError};
+use crate::math::{det_sums, Vec3};
+use crate::particles::Particles;
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, IsTerminal, Write};
+use std::path::{Path, PathBuf};
+
+/// Global conserved quantities at one time.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Conserved {
+    /// Total mass [internal mass].
+    pub mass: f64,
+    /// Kinetic energy sum m v^2 / 2 [internal energy].
+    pub e_kin: f64,
+    /// Potential energy from the stages (self-gravity halved, external not) [internal energy].
+    pub e_pot: f64,
+    /// Thermal energy sum m u [internal energy].
+    pub e_therm: f64,
+    /// Energy radiated away so far [internal energy].
+    pub e_rad: f64,
+    /// Total linear momentum.
+    pub momentum: Vec3,
+    /// Total angular momentum about the origin.
+    pub ang_mom: Vec3,
+}
+
+impl Conserved {
+    /// Kinetic + potential + thermal + radiated.
+    pub fn e_total(&self) -> f64 {
+        self.e_kin + self.e_pot + self.e_therm + self.e_rad
+    }
+}
+
+/// Mass, kinetic and thermal energy, momentum and angular momentum of `p` with velocities
+/// `vel` (summed in a thread-independent order).
+pub fn measure(p: &Particles, vel: &[Vec3]) -> Conserved {
+    let (pos, m) = (&p.all.pos, &p.all.mass);
+    let s = det_sums::<9>(p.len(), |i| {
+        let mv = vel[i] * m[i];
+        let l = pos[i].cross(&mv);
+        [
+            m[i],
+            0.5 * m[i] * vel[i].norm_squared(),
+            mv.x,
+            mv.y,
+            mv.z,
+            l.x,
+            l.y,
+            l.z,
+            0.0,
+        ]
+    });
+    let u = &p.gas.u;
+    let th = det_sums::<1>(p.n_gas, |i| [m[i] * u[i]]);
+    Conserved {
+        mass: s[0],
+        e_kin: s[1],
+        e_pot: 0.0,
+        e_therm: th[0],
+        e_rad: 0.0,
+        momentum: Vec3::new(s[2], s[3], s[4]),
+        ang_mom: Vec3::new(s[5], s[6], s[7]),
+    }
+}
+
+/// Header of diagnostics.csv.
+pub const CSV_HEADER: &str =
+    "step,time,dt,n_active,synchronized,e_kin,e_pot,e_therm,e_rad,e_total,px,py,pz,lx,ly,lz";
+
+/// The diagnostics CSV file, one row per step.
+pub struct DiagnosticsFile {
+    path: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl DiagnosticsFile {
+    /// Create `path` afresh with its header.
+    pub fn create(path: &Path) -> Result<Self> {
+        let f = File::create(path).map_err(|e| SimError::output(path, e))?;
+        let mut d = Self {
+            path: path.into(),
+            out: BufWriter::new(f),
+        };
+        writeln!(d.out, "{CSV_HEADER}").map_err(|e| SimError::output(path, e))?;
+        Ok(d)
+    }
+
+    /// Reopen `path` for appending after truncating it to `len` bytes (the length recorded in
+    /// a checkpoint), dropping rows written after that checkpoint.
+    pub fn resume(path: &Path, len: u64) -> Result<Self> {
+        let f = OpenOptions::new().write(true).open(path).map_err(|e| {
+            SimError::input(
+                path,
+                format!("cannot reopen diagnostics for the restart: {e}"),
+            )
+        })?;
+        f.set_len(len).map_err(|e| SimError::output(path, e))?;
+        let mut f = f;
+        use std::io::Seek;
+        f.seek(std::io::SeekFrom::End(0))
+            .map_err(|e| SimError::output(path, e))?;
+        Ok(Self {
+            path: path.into(),
+            out: BufWriter::new(f),
+        })
+    }
+
+    /// Append one row.
+    pub fn row(
+        &mut self,
+        step: u64,
+        time: f64,
+        dt: f64,
+        n_active: usize,
+        synced: bool,
+        c: &Conserved,
+    ) -> Result<()> {
+        writeln!(
+            self.out,
+            "{step},{time:.17e},{dt:.17e},{n_active},{},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e}",
+            synced as u8,
+            c.e_kin,
+            c.e_pot,
+            c.e_therm,
+            c.e_rad,
+            c.e_total(),
+            c.momentum.x,
+            c.momentum.y,
+            c.momentum.z,
+            c.ang_mom.x,
+            c.ang_mom.y,
+            c.ang_mom.z
+        )
+        .map_err(|e| SimError::output(&self.path, e))
+    }
+
+    /// Flush and return the file's length in bytes.
+    pub fn flush_len(&mut self) -> Result<u64> {
+        self.out
+            .flush()
+            .map_err(|e| SimError::output(&self.path, e))?;
+        let len = self
+            .out
+            .get_ref()
+            .metadata()
+            .map_err(|e| SimError::output(&self.path, e))?
+            .len();
+        Ok(len)
+    }
+}
+
+/// The run log: every line to galforge.log; to the terminal every line under a progress bar,
+/// or every `log_every`-th line when standard output is not a terminal.
+pub struct Logger {
+    file: BufWriter<File>,
+    path: PathBuf,
+    bar: Option<indicatif::ProgressBar>,
+    log_every: u64,
+}
+
+impl Logger {
+    /// Open (append to) `path`; show a progress bar of `total` ticks on a terminal.
+    pub fn open(path: &Path, log_every: u64, total: u64) -> Result<Self> {
+        let f = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(|e| SimError::output(path, e))?;
+        let bar = if std::io::stderr().is_terminal() {
+            let b = indicatif::ProgressBar::new(total);
+            let style = indicatif::ProgressStyle::with_template(
+                "[{elapsed_precise}] {wide_bar} {percent:>3}% ETA {eta_precise} {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+            b.set_style(style);
+            Some(b)
+        } else {
+            None
+        };
+        Ok(Self {
+            file: BufWriter::new(f),
+            path: path.into(),
+            bar,
+            log_every: log_every.max(1),
+        })
+    }
+
+    /// A message that always reaches the terminal and the file.
+    pub fn info(&mut self, msg: &str) {
+        let _ = writeln!(self.file, "{msg}");
+        match &self.bar {
+            Some(b) => b.println(msg),
+            None => println!("{msg}"),
+        }
+    }
+
+    /// The line of step `step` (made only when it is logged); `progress` is the current tick.
+    pub fn step_line(&mut self, step: u64, progress: u64, line: impl FnOnce() -> String) {
+        if let Some(b) = &self.bar {
+            b.set_position(progress);
+        }
+        if step % self.log_every != 0 {
+            return;
+        }
+        let line = line();
+        let _ = writeln!(self.file, "{line}");
+        match &self.bar {
+            Some(b) => b.set_message(format!("step {step}")),
+            None => println!("{line}"),
+        }
+    }
+
+    /// Flush the file and finish the bar.
+    pub fn finish(&mut self) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+        if let Err(e) = self.file.flush() {
+            eprintln!("warning: {}: {e}", self.path.display());
+        }
+    }
+}

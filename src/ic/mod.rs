@@ -1,0 +1,62 @@
+//! Initial-condition generators behind `galforge ic`. Each builds `Particles` in internal
+//! units and writes them in the snapshot layout with `write_ics`.
+
+pub mod orbit;
+
+use crate::error::{Result, SimError};
+use crate::io::snapshot::{core_fields, counts, write_snapshot, SnapshotMeta};
+use crate::particles::Particles;
+use crate::simulation::OutputFrame;
+use crate::units::Units;
+use std::path::Path;
+
+/// A GSL Mersenne-Twister generator seeded with `seed` (reproducible on every platform).
+pub fn rng(seed: u64) -> Result<rgsl::Rng> {
+    let mut r = rgsl::Rng::new(rgsl::rng::algorithms::mt19937())
+        .ok_or_else(|| SimError::Usage("cannot allocate the GSL random number generator".into()))?;
+    r.set(seed as usize);
+    Ok(r)
+}
+
+/// A uniformly distributed random unit vector.
+pub fn random_unit_vector(r: &mut rgsl::Rng) -> crate::math::Vec3 {
+    let cos_t = 2.0 * r.uniform() - 1.0;
+    let phi = 2.0 * std::f64::consts::PI * r.uniform();
+    let sin_t = (1.0 - cos_t * cos_t).sqrt();
+    crate::math::Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t)
+}
+
+/// Write initial conditions: an isolated system is placed in an output frame (Header/Shift,
+/// BoxSize) that holds every particle, exactly as run snapshots are; a periodic one
+/// (`box_size` > 0 and `periodic`) uses its box.
+pub fn write_ics(
+    path: &Path,
+    p: &Particles,
+    units: Units,
+    box_size: f64,
+    periodic: bool,
+) -> Result<()> {
+    p.check_lengths().map_err(|m| SimError::output(path, m))?;
+    if let Some(parent) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| SimError::output(parent, e))?;
+    }
+    let frame = if periodic {
+        OutputFrame {
+            box_size,
+            shift: crate::math::Vec3::zeros(),
+        }
+    } else {
+        OutputFrame::isolated(&p.all.pos, box_size)
+    };
+    let fields = core_fields(p, &p.all.vel, frame.shift, false);
+    let meta = SnapshotMeta {
+        time: 0.0,
+        box_size: frame.box_size,
+        shift: frame.shift,
+        units,
+        double_precision: true,
+        config: None,
+        flags: vec![],
+    };
+    write_snapshot(path, counts(p), &fields, &meta)
+}

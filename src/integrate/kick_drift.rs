@@ -1,0 +1,63 @@
+//! Kicks, drifts and velocity prediction.
+
+use super::timeline::Timeline;
+use crate::config::Boundary;
+use crate::math::Vec3;
+use crate::particles::Particles;
+use crate::pipeline::State;
+use rayon::prelude::*;
+
+/// Move every particle by its current (half-step) velocity over `dt`; wrap into a periodic box.
+pub fn drift_all(state: &mut State, dt: f64) {
+    if dt == 0.0 {
+        return;
+    }
+    let periodic = state.boundary == Boundary::Periodic;
+    let l = state.period;
+    let all = &mut state.particles.all;
+    all.pos
+        .par_iter_mut()
+        .zip(all.vel.par_iter())
+        .with_min_len(crate::math::PAR_MIN_LEN)
+        .for_each(|(x, v)| {
+            *x += v * dt;
+            if periodic {
+                for k in 0..3 {
+                    x[k] = x[k].rem_euclid(l);
+                    if x[k] >= l {
+                        x[k] = 0.0;
+                    }
+                }
+            }
+        });
+}
+
+/// Half-kick of the active particles: v += a * (step of bin `bins[i]`) / 2.
+pub fn half_kick(p: &mut Particles, mask: &[bool], tl: &Timeline) {
+    let all = &mut p.all;
+    all.vel
+        .par_iter_mut()
+        .zip(all.acc.par_iter())
+        .zip(all.time_bin.par_iter())
+        .enumerate()
+        .with_min_len(crate::math::PAR_MIN_LEN)
+        .filter(|(i, _)| mask[*i])
+        .for_each(|(_, ((v, a), &b))| {
+            *v += a * (0.5 * tl.dt_of_bin(b));
+        });
+}
+
+/// Velocities of every particle predicted to tick `ti`, from the half-step velocity stored
+/// after its first half-kick at `ti_begin`: v(t) = v_half + a (t - t_begin - dt / 2).
+pub fn predicted_velocities(p: &Particles, ti: u64, tl: &Timeline, out: &mut Vec<Vec3>) {
+    let all = &p.all;
+    out.resize(all.len(), Vec3::zeros());
+    out.par_iter_mut()
+        .enumerate()
+        .with_min_len(crate::math::PAR_MIN_LEN)
+        .for_each(|(i, v)| {
+            let half = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
+            let elapsed = (ti as f64 - all.ti_begin[i] as f64) - half;
+            *v = all.vel[i] + all.acc[i] * (elapsed * tl.tick);
+        });
+}

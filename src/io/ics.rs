@@ -1,0 +1,389 @@
+//! Reading initial conditions (and galforge's own snapshots) in the GADGET/SWIFT HDF5 layout.
+//!
+//! Accepted: float or double values, 32- or 64-bit (signed or unsigned) IDs, masses from the
+//! `Masses` dataset or from `Header/MassTable` when the dataset is missing; missing optional
+//! fields (Velocities, ParticleIDs, InternalEnergy) are defaulted and reported as notes for the
+//! log. Every problem is reported as one line naming the file and the dataset or attribute.
+
+use crate::error::{Result, SimError};
+use crate::io::snapshot::N_TYPES;
+use crate::math::Vec3;
+use crate::particles::{Common, Gas, Particles, TYPE_DM, TYPE_GAS};
+use hdf5::{File, Group};
+use std::path::Path;
+
+/// What the header of an input file says.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InputHeader {
+    /// Particle counts per type.
+    pub n_per_type: [u64; N_TYPES],
+    /// Header/MassTable (0 where Masses are per particle).
+    pub mass_table: [f64; N_TYPES],
+    /// Header/Time (0 when absent).
+    pub time: f64,
+    /// Header/BoxSize (0 when absent).
+    pub box_size: f64,
+    /// Header/Shift, subtracted from Coordinates on reading (0 when absent).
+    pub shift: Vec3,
+}
+
+/// Particles read from a file, its header, and notes on defaulted fields.
+pub struct Loaded {
+    pub particles: Particles,
+    pub header: InputHeader,
+    pub notes: Vec<String>,
+}
+
+const HDF5_SIGNATURE: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
+
+/// Open `path` as HDF5, with clear errors for a missing file or a file of another kind.
+pub fn open_hdf5(path: &Path) -> Result<File> {
+    let bytes =
+        std::fs::read(path).map_err(|e| SimError::input(path, format!("cannot read file: {e}")))?;
+    let has_sig = [0usize, 512, 1024, 2048, 4096]
+        .iter()
+        .any(|&o| bytes.len() >= o + 8 && &bytes[o..o + 8] == HDF5_SIGNATURE);
+    if !has_sig {
+        return Err(SimError::input(
+            path,
+            "not an HDF5 file (no HDF5 signature)",
+        ));
+    }
+    drop(bytes);
+    File::open(path).map_err(|e| SimError::input(path, format!("cannot open as HDF5: {e}")))
+}
+
+/// Read particles from a GADGET/SWIFT-layout HDF5 file.
+pub fn read_particles(path: &Path) -> Result<Loaded> {
+    let file = open_hdf5(path)?;
+    let header = read_header(&file, path)?;
+    for t in 2..N_TYPES {
+        if header.n_per_type[t] > 0 {
+            return Err(SimError::input(
+                path,
+                format!(
+                    "Header/NumPart_ThisFile[{t}] = {}: particle type {t} is not supported (galforge evolves gas, type 0, and dark matter, type 1)",
+                    header.n_per_type[t]
+                ),
+            ));
+        }
+    }
+    let mut notes = Vec::new();
+    let gas = read_type(&file, path, &header, TYPE_GAS, &mut notes)?;
+    let dm = read_type(&file, path, &header, TYPE_DM, &mut notes)?;
+    let mut particles = gas.concat(dm);
+    for p in &mut particles.all.pos {
+        *p -= header.shift;
+    }
+    check_unique_ids(path, &particles)?;
+    Ok(Loaded {
+        particles,
+        header,
+        notes,
+    })
+}
+
+/// Read and check `/Header`.
+pub fn read_header(file: &File, path: &Path) -> Result<InputHeader> {
+    let h = file.group("Header").map_err(|_| {
+        SimError::input(path, "no /Header group: not a GADGET/SWIFT-layout snapshot")
+    })?;
+    let counts = if h.attr("NumPart_ThisFile").is_ok() {
+        "NumPart_ThisFile"
+    } else {
+        "NumPart_Total"
+    };
+    let n: Vec<u64> = read_attr_vec::<u64>(&h, path, counts)?;
+    if n.len() < 2 {
+        return Err(SimError::input(
+            path,
+            format!("Header/{counts}: expected 6 entries, found {}", n.len()),
+        ));
+    }
+    let mut n_per_type = [0u64; N_TYPES];
+    for (k, v) in n.iter().take(N_TYPES).enumerate() {
+        n_per_type[k] = *v;
+    }
+    if let Ok(a) = h.attr("NumFilesPerSnapshot") {
+        let files: i64 = a.read_scalar().unwrap_or(1);
+        if files > 1 {
+            return Err(SimError::input(path, format!("Header/NumFilesPerSnapshot = {files}: multi-file snapshots are not supported; join the files first")));
+        }
+    }
+    let mut mass_table = [0.0; N_TYPES];
+    if h.attr("MassTable").is_ok() {
+        for (k, v) in read_attr_vec::<f64>(&h, path, "MassTable")?
+            .iter()
+            .take(N_TYPES)
+            .enumerate()
+        {
+            mass_table[k] = *v;
+        }
+    }
+    let time = read_attr_scalar(&h, path, "Time")?.unwrap_or(0.0);
+    let box_size = read_attr_scalar(&h, path, "BoxSize")?.unwrap_or(0.0);
+    let mut shift = Vec3::zeros();
+    if h.attr("Shift").is_ok() {
+        let s = read_attr_vec::<f64>(&h, path, "Shift")?;
+        if s.len() != 3 || s.iter().any(|x| !x.is_finite()) {
+            return Err(SimError::input(
+                path,
+                "Header/Shift: expected 3 finite numbers",
+            ));
+        }
+        shift = Vec3::new(s[0], s[1], s[2]);
+    }
+    for (name, v) in [("Time", time), ("BoxSize", box_size)] {
+        if !v.is_finite() {
+            return Err(SimError::input(
+                path,
+                format!("Header/{name} = {v}: must be finite"),
+            ));
+        }
+    }
+    Ok(InputHeader {
+        n_per_type,
+        mass_table,
+        time,
+        box_size,
+        shift,
+    })
+}
+
+fn read_attr_vec<T: hdf5::H5Type>(h: &Group, path: &Path, name: &str) -> Result<Vec<T>> {
+    h.attr(name)
+        .and_then(|a| a.read_raw::<T>())
+        .map_err(|e| SimError::input(path, format!("Header/{name}: cannot read: {e}")))
+}
+
+fn read_attr_scalar(h: &Group, path: &Path, name: &str) -> Result<Option<f64>> {
+    let Ok(a) = h.attr(name) else { return Ok(None) };
+    let v = a.read_raw::<f64>().map_err(|e| {
+        SimError::input(path, format!("Header/{name}: cannot read as a number: {e}"))
+    })?;
+    Ok(v.first().copied())
+}
+
+fn read_type(
+    file: &File,
+    path: &Path,
+    hdr: &InputHeader,
+    t: usize,
+    notes: &mut Vec<String>,
+) -> Result<Particles> {
+    let n = hdr.n_per_type[t] as usize;
+    let is_gas = t == TYPE_GAS;
+    let empty = Particles {
+        n_gas: 0,
+        all: Common::with_len(0),
+        gas: Gas::with_len(0),
+    };
+    if n == 0 {
+        return Ok(empty);
+    }
+    let gname = format!("PartType{t}");
+    let g = file.group(&gname).map_err(|_| {
+        SimError::input(
+            path,
+            format!("/{gname}: group missing although Header says {n} particles"),
+        )
+    })?;
+    let mut all = Common::with_len(n);
+    all.pos = read_vec3(&g, path, &gname, "Coordinates", n)?
+        .ok_or_else(|| SimError::input(path, format!("/{gname}/Coordinates: dataset missing")))?;
+    match read_vec3(&g, path, &gname, "Velocities", n)? {
+        Some(v) => all.vel = v,
+        None => notes.push(format!(
+            "{}: /{gname}/Velocities missing; set to zero",
+            path.display()
+        )),
+    }
+    match read_ids(&g, path, &gname, n)? {
+        Some(ids) => all.id = ids,
+        None => {
+            let offset = if is_gas { 0 } else { hdr.n_per_type[TYPE_GAS] };
+            all.id = (1..=n as u64).map(|k| k + offset).collect();
+            notes.push(format!(
+                "{}: /{gname}/ParticleIDs missing; numbered from {}",
+                path.display(),
+                offset + 1
+            ));
+        }
+    }
+    all.mass = match read_scalar_field(&g, path, &gname, "Masses", n)? {
+        Some(m) => m,
+        None if hdr.mass_table[t] > 0.0 => vec![hdr.mass_table[t]; n],
+        None => {
+            return Err(SimError::input(
+                path,
+                format!("/{gname}/Masses: dataset missing and Header/MassTable[{t}] is 0"),
+            ));
+        }
+    };
+    if let Some((k, m)) = all.mass.iter().enumerate().find(|(_, m)| **m <= 0.0) {
+        return Err(SimError::input(
+            path,
+            format!("/{gname}/Masses[{k}] = {m}: masses must be positive"),
+        ));
+    }
+    let mut gas = Gas::with_len(if is_gas { n } else { 0 });
+    if is_gas {
+        read_gas_fields(&g, path, &gname, n, &mut gas, notes)?;
+    }
+    Ok(Particles {
+        n_gas: if is_gas { n } else { 0 },
+        all,
+        gas,
+    })
+}
+
+fn read_gas_fields(
+    g: &Group,
+    path: &Path,
+    gname: &str,
+    n: usize,
+    gas: &mut Gas,
+    notes: &mut Vec<String>,
+) -> Result<()> {
+    match read_scalar_field(g, path, gname, "InternalEnergy", n)? {
+        Some(u) => {
+            if let Some((k, v)) = u.iter().enumerate().find(|(_, v)| **v < 0.0) {
+                return Err(SimError::input(
+                    path,
+                    format!("/{gname}/InternalEnergy[{k}] = {v}: must not be negative"),
+                ));
+            }
+            gas.u = u;
+        }
+        None => notes.push(format!(
+            "{}: /{gname}/InternalEnergy missing; set to zero",
+            path.display()
+        )),
+    }
+    if let Some(d) = read_scalar_field(g, path, gname, "Density", n)? {
+        gas.density = d;
+    }
+    if let Some(h) = read_scalar_field(g, path, gname, "SmoothingLength", n)? {
+        gas.h = h;
+    }
+    Ok(())
+}
+
+fn check_finite(path: &Path, gname: &str, name: &str, v: &[f64]) -> Result<()> {
+    if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+        return Err(SimError::input(
+            path,
+            format!(
+                "/{gname}/{name}: entry {k} is {} (values must be finite)",
+                v[k]
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn read_vec3(
+    g: &Group,
+    path: &Path,
+    gname: &str,
+    name: &str,
+    n: usize,
+) -> Result<Option<Vec<Vec3>>> {
+    let Ok(ds) = g.dataset(name) else {
+        return Ok(None);
+    };
+    let shape = ds.shape();
+    if shape != [n, 3] {
+        return Err(SimError::input(path, format!("/{gname}/{name}: expected shape ({n}, 3) from the header's particle count, found {shape:?}")));
+    }
+    let flat: Vec<f64> = ds.read_raw().map_err(|e| {
+        SimError::input(
+            path,
+            format!("/{gname}/{name}: cannot read as floating point: {e}"),
+        )
+    })?;
+    check_finite(path, gname, name, &flat)?;
+    Ok(Some(
+        flat.chunks_exact(3)
+            .map(|c| Vec3::new(c[0], c[1], c[2]))
+            .collect(),
+    ))
+}
+
+fn read_scalar_field(
+    g: &Group,
+    path: &Path,
+    gname: &str,
+    name: &str,
+    n: usize,
+) -> Result<Option<Vec<f64>>> {
+    let Ok(ds) = g.dataset(name) else {
+        return Ok(None);
+    };
+    let shape = ds.shape();
+    if shape != [n] {
+        return Err(SimError::input(path, format!("/{gname}/{name}: expected shape ({n},) from the header's particle count, found {shape:?}")));
+    }
+    let v: Vec<f64> = ds.read_raw().map_err(|e| {
+        SimError::input(
+            path,
+            format!("/{gname}/{name}: cannot read as floating point: {e}"),
+        )
+    })?;
+    check_finite(path, gname, name, &v)?;
+    Ok(Some(v))
+}
+
+fn read_ids(g: &Group, path: &Path, gname: &str, n: usize) -> Result<Option<Vec<u64>>> {
+    let Ok(ds) = g.dataset("ParticleIDs") else {
+        return Ok(None);
+    };
+    let shape = ds.shape();
+    if shape != [n] {
+        return Err(SimError::input(
+            path,
+            format!("/{gname}/ParticleIDs: expected shape ({n},), found {shape:?}"),
+        ));
+    }
+    let bad = |e: hdf5::Error| {
+        SimError::input(
+            path,
+            format!("/{gname}/ParticleIDs: cannot read as integers: {e}"),
+        )
+    };
+    let dt = ds.dtype().map_err(bad)?;
+    if dt.is::<f32>() || dt.is::<f64>() {
+        return Err(SimError::input(
+            path,
+            format!(
+                "/{gname}/ParticleIDs: stored as floating point; expected 32- or 64-bit integers"
+            ),
+        ));
+    }
+    if dt.is::<i32>() || dt.is::<i64>() {
+        let v: Vec<i64> = ds.read_raw().map_err(bad)?;
+        if let Some(k) = v.iter().position(|&x| x < 0) {
+            return Err(SimError::input(
+                path,
+                format!(
+                    "/{gname}/ParticleIDs[{k}] = {}: IDs must not be negative",
+                    v[k]
+                ),
+            ));
+        }
+        return Ok(Some(v.into_iter().map(|x| x as u64).collect()));
+    }
+    Ok(Some(ds.read_raw::<u64>().map_err(bad)?))
+}
+
+fn check_unique_ids(path: &Path, p: &Particles) -> Result<()> {
+    let mut ids = p.all.id.clone();
+    ids.sort_unstable();
+    if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+        return Err(SimError::input(
+            path,
+            format!("ParticleIDs: ID {} appears more than once", w[0]),
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,8 @@
+//! Input and output: snapshot fields, HDF5 snapshots in the GADGET-4/SWIFT layout, reading
+//! initial conditions from other tools, and restart checkpoints.
+
+pub mod fields;
+pub mod h5;
+pub mod ics;
+pub mod restart;
+pub mod snapshot;

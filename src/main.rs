@@ -1,0 +1,132 @@
+//! Thin binary: parse the command line, dispatch, map errors to exit codes.
+
+use clap::Parser;
+use galforge::cli::{Cli, Command, IcProblem, IcUnits};
+use galforge::config::Config;
+use galforge::error::{Result, SimError};
+use galforge::simulation::Simulation;
+use galforge::units::Units;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = dispatch(cli) {
+        eprintln!("error: {e}");
+        std::process::exit(e.exit_code());
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Run {
+            config,
+            set,
+            restart,
+            threads,
+        } => run(&config, &set, restart, threads),
+        Command::Check { config, set } => {
+            let cfg = Config::load(&config, &set)?;
+            println!(
+                "{}: valid ({} stages: {})",
+                config.display(),
+                galforge::pipeline::Pipeline::from_config(&cfg)
+                    .names()
+                    .len(),
+                galforge::pipeline::Pipeline::from_config(&cfg)
+                    .names()
+                    .join(", ")
+            );
+            Ok(())
+        }
+        Command::Info { snapshot, json } => {
+            let info = galforge::analysis::info::snapshot_info(&snapshot)?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&info).map_err(|e| SimError::Usage(e.to_string()))?
+                );
+            } else {
+                print!("{}", info.text());
+            }
+            Ok(())
+        }
+        Command::Ic { problem } => ic(problem),
+    }
+}
+
+/// A pool of `n` worker threads (0 = one per core). The run executes inside it, so parallel
+/// loops start from a worker and small ones stay on that thread.
+fn thread_pool(n: usize) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .map_err(|e| SimError::Usage(format!("--threads {n}: {e}")))
+}
+
+fn run(
+    config: &Path,
+    set: &[String],
+    restart: Option<PathBuf>,
+    threads: Option<usize>,
+) -> Result<()> {
+    let cfg = Config::load(config, set)?;
+    let pool = thread_pool(threads.unwrap_or(cfg.run.threads))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .map_err(|e| SimError::Usage(format!("cannot install signal handler: {e}")))?;
+    }
+    let mut sim = match restart {
+        Some(p) => {
+            let path = if p.as_os_str().is_empty() {
+                galforge::io::restart::path_in(&cfg.output.dir)
+            } else {
+                p
+            };
+            Simulation::from_checkpoint(cfg, &path)?
+        }
+        None => Simulation::new(cfg)?,
+    };
+    sim.set_stop_flag(stop);
+    pool.install(|| sim.run())?;
+    Ok(())
+}
+
+fn ic(problem: IcProblem) -> Result<()> {
+    match problem {
+        IcProblem::Orbit {
+            out,
+            n,
+            a,
+            e,
+            central_mass,
+            particle_mass,
+            seed,
+            units,
+        } => {
+            let units = match units {
+                IcUnits::Dimensionless => Units::dimensionless(),
+                IcUnits::Galactic => Units::galactic(),
+            };
+            let params = galforge::ic::orbit::OrbitParams {
+                n,
+                semi_major: a,
+                eccentricity: e,
+                central_mass,
+                particle_mass,
+                g: units.g_internal,
+                seed,
+            };
+            let p = galforge::ic::orbit::make(&params)?;
+            galforge::ic::write_ics(&out, &p, units, 0.0, false)?;
+            println!(
+                "{}: {} test particles on Kepler orbits",
+                out.display(),
+                p.len()
+            );
+            Ok(())
+        }
+    }
+}

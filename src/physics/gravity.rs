@@ -1,0 +1,165 @@
+//! Self-gravity by direct summation over all pairs with the spline softening of GADGET-2.
+//!
+//! This is the exact twin against which the tree (next issue) is tested, and the solver for
+//! small N. Each active particle gathers the force of every other particle (gather form: it
+//! writes only its own acceleration), so the result is the same for any thread count. A pair
+//! is softened with the larger of the two softening lengths, which keeps forces symmetric.
+
+use crate::config::{GravityConfig, TimestepConfig};
+use crate::error::Result;
+use crate::math::{ordered_sum, Vec3};
+use crate::particles::{permute_vec, Particles};
+use crate::physics::softening::{force_kernel, pot_kernel, SPLINE_PER_PLUMMER};
+use crate::pipeline::{DtVotes, Stage, StageArrays, State, StepCtx};
+use rayon::prelude::*;
+
+/// Spline support h = 2.8 epsilon of every particle, gas first [internal length].
+pub fn spline_support(p: &Particles, cfg: &GravityConfig) -> Vec<f64> {
+    (0..p.len())
+        .map(|i| {
+            let eps = if i < p.n_gas {
+                cfg.softening_gas
+            } else {
+                cfg.softening_dm
+            };
+            SPLINE_PER_PLUMMER * eps
+        })
+        .collect()
+}
+
+/// Softened acceleration and potential at particle `i` from every other particle, by direct
+/// summation (`g` the gravitational constant, `h` the spline supports).
+pub fn direct_acc_pot(pos: &[Vec3], mass: &[f64], h: &[f64], g: f64, i: usize) -> (Vec3, f64) {
+    let xi = pos[i];
+    let mut acc = Vec3::zeros();
+    let mut pot = 0.0;
+    for j in 0..pos.len() {
+        if j == i {
+            continue;
+        }
+        let d = xi - pos[j];
+        let r = d.norm();
+        let hij = h[i].max(h[j]);
+        acc -= d * (mass[j] * force_kernel(r, hij));
+        pot += mass[j] * pot_kernel(r, hij);
+    }
+    (acc * g, pot * g)
+}
+
+/// Direct-summation gravity stage.
+pub struct DirectGravity {
+    cfg: GravityConfig,
+    eta: f64,
+    /// Self-gravity part of each particle's potential [internal velocity^2].
+    pot_self: Vec<f64>,
+    /// |a_grav| of the last computation, for the timestep vote.
+    acc_norm: Vec<f64>,
+}
+
+impl DirectGravity {
+    /// Stage with softenings from `cfg` and vote parameter `ts.eta_gravity`.
+    pub fn new(cfg: &GravityConfig, ts: &TimestepConfig) -> Self {
+        Self {
+            cfg: cfg.clone(),
+            eta: ts.eta_gravity,
+            pot_self: vec![],
+            acc_norm: vec![],
+        }
+    }
+}
+
+impl Stage for DirectGravity {
+    fn name(&self) -> &'static str {
+        "gravity"
+    }
+
+    fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
+        let p = &mut state.particles;
+        let n = p.len();
+        let h = spline_support(p, &self.cfg);
+        self.pot_self.resize(n, 0.0);
+        self.acc_norm.resize(n, 0.0);
+        let g = ctx.units.g_internal;
+        let (pos, mass) = (&p.all.pos, &p.all.mass);
+        let results: Vec<(usize, Vec3, f64)> = ctx
+            .active
+            .list
+            .par_iter()
+            .map(|&i| {
+                let (a, phi) = direct_acc_pot(pos, mass, &h, g, i);
+                (i, a, phi)
+            })
+            .collect();
+        for (i, a, phi) in results {
+            p.all.acc[i] += a;
+            p.all.pot[i] += phi;
+            self.pot_self[i] = phi;
+            self.acc_norm[i] = a.norm();
+        }
+        Ok(())
+    }
+
+    fn vote_dt(&self, ctx: &StepCtx, state: &State, votes: &mut DtVotes) {
+        let n_gas = state.particles.n_gas;
+        let (eta, acc) = (self.eta, &self.acc_norm);
+        let (eps_gas, eps_dm) = (self.cfg.softening_gas, self.cfg.softening_dm);
+        // GADGET-2 (Springel 2005) eq. 34: dt = sqrt(2 eta epsilon / |a|).
+        votes.vote_each(&ctx.active.mask, "gravity", |i| {
+            let eps = if i < n_gas { eps_gas } else { eps_dm };
+            if acc[i] > 0.0 {
+                (2.0 * eta * eps / acc[i]).sqrt()
+            } else {
+                f64::INFINITY
+            }
+        });
+    }
+
+    fn permute(&mut self, perm: &[usize]) {
+        permute_vec(&mut self.pot_self, perm);
+        permute_vec(&mut self.acc_norm, perm);
+    }
+
+    fn potential_energy(&self, state: &State) -> f64 {
+        let m = &state.particles.all.mass;
+        if self.pot_self.len() != m.len() {
+            return 0.0;
+        }
+        0.5 * ordered_sum(m.len(), |i| m[i] * self.pot_self[i])
+    }
+
+    fn save(&self) -> StageArrays {
+        vec![
+            ("pot_self".into(), self.pot_self.clone()),
+            ("acc_norm".into(), self.acc_norm.clone()),
+        ]
+    }
+
+    fn restore(&mut self, arrays: StageArrays) -> Result<()> {
+        for (name, v) in arrays {
+            match name.as_str() {
+                "pot_self" => self.pot_self = v,
+                "acc_norm" => self.acc_norm = v,
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two unsoftened-distance particles: Newton's law exactly, forces equal and opposite.
+    #[test]
+    fn two_body_newton() {
+        let pos = vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(3.0, 0.0, 0.0)];
+        let mass = vec![2.0, 5.0];
+        let h = vec![0.1, 0.2];
+        let (a0, p0) = direct_acc_pot(&pos, &mass, &h, 1.5, 0);
+        let (a1, _) = direct_acc_pot(&pos, &mass, &h, 1.5, 1);
+        assert!((a0.x - 1.5 * 5.0 / 9.0).abs() < 1e-14);
+        assert!((p0 + 1.5 * 5.0 / 3.0).abs() < 1e-14);
+        assert!((a0 * 2.0 + a1 * 5.0).norm() < 1e-14);
+    }
+}

@@ -1,0 +1,5 @@
+//! Physics modules, one file per swappable module, each an `impl Stage`.
+
+pub mod external;
+pub mod gravity;
+pub mod softening;

@@ -1,0 +1,88 @@
+//! Spline-kernel gravitational softening of GADGET-2 (Springel 2005, MNRAS 364, 1105, eq. 4
+//! and the force kernel that follows from it).
+//!
+//! The kernel support is h = 2.8 epsilon with epsilon the Plummer-equivalent softening, so the
+//! potential at zero separation is -G m / epsilon, as for a Plummer sphere. Beyond h the
+//! interaction is exactly Newtonian.
+
+/// Ratio of spline support to Plummer-equivalent softening.
+pub const SPLINE_PER_PLUMMER: f64 = 2.8;
+
+/// Potential kernel: Phi = G m * `pot_kernel(r, h)` [1/length], i.e. -1/r for r >= h.
+#[inline]
+pub fn pot_kernel(r: f64, h: f64) -> f64 {
+    if r >= h {
+        return -1.0 / r;
+    }
+    let u = r / h;
+    let w2 = if u < 0.5 {
+        // 16/3 u^2 - 48/5 u^4 + 32/5 u^5 - 14/5
+        let u2 = u * u;
+        u2 * (16.0 / 3.0 + u2 * (-48.0 / 5.0 + u * 32.0 / 5.0)) - 14.0 / 5.0
+    } else {
+        // 1/(15u) + 32/3 u^2 - 16 u^3 + 48/5 u^4 - 32/15 u^5 - 16/5
+        let u2 = u * u;
+        1.0 / (15.0 * u) + u2 * (32.0 / 3.0 + u * (-16.0 + u * (48.0 / 5.0 - u * 32.0 / 15.0)))
+            - 16.0 / 5.0
+    };
+    w2 / h
+}
+
+/// Force kernel g(r, h): the acceleration of i due to j is -G m_j (x_i - x_j) g; g = 1/r^3 for r >= h.
+#[inline]
+pub fn force_kernel(r: f64, h: f64) -> f64 {
+    if r >= h {
+        return 1.0 / (r * r * r);
+    }
+    let h3_inv = 1.0 / (h * h * h);
+    let u = r / h;
+    if u < 0.5 {
+        // 32/3 - 192/5 u^2 + 32 u^3
+        h3_inv * (32.0 / 3.0 + u * u * (-192.0 / 5.0 + 32.0 * u))
+    } else {
+        // 64/3 - 48 u + 192/5 u^2 - 32/3 u^3 - 1/(15 u^3)
+        h3_inv
+            * (64.0 / 3.0 + u * (-48.0 + u * (192.0 / 5.0 - u * 32.0 / 3.0))
+                - 1.0 / (15.0 * u * u * u))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn newtonian_outside_and_plummer_depth() {
+        let h = 2.8;
+        assert_eq!(pot_kernel(3.0, h), -1.0 / 3.0);
+        assert!(
+            (pot_kernel(0.0, h) + 1.0).abs() < 1e-14,
+            "central potential is -1/eps"
+        );
+        // continuity at u = 1/2 and u = 1
+        for &r in &[0.5 * h, h] {
+            assert!(
+                (pot_kernel(r * (1.0 - 1e-12), h) - pot_kernel(r * (1.0 + 1e-12), h)).abs() < 1e-9
+            );
+            assert!(
+                (force_kernel(r * (1.0 - 1e-12), h) - force_kernel(r * (1.0 + 1e-12), h)).abs()
+                    < 1e-8
+            );
+        }
+    }
+
+    #[test]
+    fn force_is_minus_gradient_of_potential() {
+        let h = 1.3;
+        for k in 1..40 {
+            let r = 0.035 * k as f64;
+            let d = 1e-6;
+            let dphi = (pot_kernel(r + d, h) - pot_kernel(r - d, h)) / (2.0 * d);
+            let g = force_kernel(r, h) * r; // |a| / (G m)
+            assert!(
+                (dphi - g).abs() < 1e-6 * g.abs().max(1.0),
+                "r = {r}: dphi/dr {dphi} vs {g}"
+            );
+        }
+    }
+}

@@ -1,0 +1,116 @@
+//! What a stage sees: the step context (time, units, active set) and the mutable state.
+
+use crate::config::{Boundary, Config};
+use crate::math::Vec3;
+use crate::particles::Particles;
+use crate::units::Units;
+use rayon::prelude::*;
+
+/// The evolving physical state.
+#[derive(Debug, Clone)]
+pub struct State {
+    /// All local particles.
+    pub particles: Particles,
+    /// Boundary conditions.
+    pub boundary: Boundary,
+    /// Period of a periodic box [internal length] (0 when isolated).
+    pub period: f64,
+}
+
+impl State {
+    /// Nearest-image separation `a - b` under the boundary conditions.
+    pub fn separation(&self, a: &Vec3, b: &Vec3) -> Vec3 {
+        let mut d = a - b;
+        if self.boundary == Boundary::Periodic {
+            let l = self.period;
+            for k in 0..3 {
+                d[k] -= l * (d[k] / l).round();
+            }
+        }
+        d
+    }
+}
+
+/// The particles that get new forces this step.
+#[derive(Debug, Clone, Default)]
+pub struct ActiveSet {
+    /// Indices of active particles, increasing.
+    pub list: Vec<usize>,
+    /// `mask[i]` is true when particle i is active.
+    pub mask: Vec<bool>,
+}
+
+impl ActiveSet {
+    /// Every one of `n` particles active.
+    pub fn all(n: usize) -> Self {
+        Self {
+            list: (0..n).collect(),
+            mask: vec![true; n],
+        }
+    }
+
+    /// Number of active particles.
+    pub fn len(&self) -> usize {
+        self.list.len()
+    }
+
+    /// True when nothing is active.
+    pub fn is_empty(&self) -> bool {
+        self.list.is_empty()
+    }
+}
+
+/// Read-only context of one force computation.
+pub struct StepCtx<'a> {
+    /// Current time [internal time].
+    pub time: f64,
+    /// Current integer time.
+    pub ti_current: u64,
+    /// Internal units.
+    pub units: &'a Units,
+    /// The run configuration.
+    pub config: &'a Config,
+    /// Which particles are active.
+    pub active: &'a ActiveSet,
+}
+
+/// Timestep votes: each active particle's smallest requested step and who asked for it.
+#[derive(Debug, Clone, Default)]
+pub struct DtVotes {
+    /// Smallest requested timestep [internal time].
+    pub dt: Vec<f64>,
+    /// Name of the criterion that set `dt`.
+    pub reason: Vec<&'static str>,
+}
+
+impl DtVotes {
+    /// Votes for `n` particles, all starting at `dt_max` with reason "dt_max".
+    pub fn reset(&mut self, n: usize, dt_max: f64) {
+        self.dt.clear();
+        self.dt.resize(n, dt_max);
+        self.reason.clear();
+        self.reason.resize(n, "dt_max");
+    }
+
+    /// Lower the vote of every active particle i to `f(i)` where that is smaller.
+    pub fn vote_each(
+        &mut self,
+        mask: &[bool],
+        reason: &'static str,
+        f: impl Fn(usize) -> f64 + Sync,
+    ) {
+        self.dt
+            .par_iter_mut()
+            .zip(self.reason.par_iter_mut())
+            .enumerate()
+            .with_min_len(crate::math::PAR_MIN_LEN)
+            .filter(|(i, _)| mask[*i])
+            .for_each(|(i, (dt, r))| {
+                let v = f(i);
+                if v < *dt {
+                    *dt = v;
+                    *r = reason;
+                }
+            });
+    }
+}

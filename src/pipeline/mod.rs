@@ -1,0 +1,132 @@
+//! The modular step pipeline: every piece of physics is a `Stage`, chosen at run time from the
+//! configuration and run in a fixed order on the active particles.
+//!
+//! Adding physics means one new file with `impl Stage`, a config section and one line in
+//! `Pipeline::from_config`; its timestep limit, output fields, private per-particle state and
+//! checkpoint data come through the trait, so nothing else changes.
+
+pub mod context;
+pub mod timers;
+
+pub use context::{ActiveSet, DtVotes, State, StepCtx};
+pub use timers::Timers;
+
+use crate::config::{Config, ExternalKind, GravitySolver};
+use crate::error::Result;
+use crate::io::fields::FieldData;
+use crate::physics::{external::ExternalPotential, gravity::DirectGravity};
+
+/// Named per-particle arrays a stage saves in a checkpoint.
+pub type StageArrays = Vec<(String, Vec<f64>)>;
+
+/// One piece of physics in the step.
+pub trait Stage: Send {
+    /// Short name used in the log and timers.
+    fn name(&self) -> &'static str;
+    /// Compute this stage's contribution for the active particles (`ctx.active`).
+    fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()>;
+    /// Lower `votes` for active particles where this stage limits the timestep.
+    fn vote_dt(&self, _ctx: &StepCtx, _state: &State, _votes: &mut DtVotes) {}
+    /// Reorder private per-particle state: new index k holds old `perm[k]`.
+    fn permute(&mut self, _perm: &[usize]) {}
+    /// Extra snapshot fields this stage computed.
+    fn output_fields(&self, _state: &State) -> Vec<FieldData> {
+        vec![]
+    }
+    /// This stage's contribution to the potential energy [internal energy].
+    fn potential_energy(&self, _state: &State) -> f64 {
+        0.0
+    }
+    /// Private state to keep in a checkpoint.
+    fn save(&self) -> StageArrays {
+        vec![]
+    }
+    /// Restore what `save` wrote.
+    fn restore(&mut self, _arrays: StageArrays) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// The ordered list of stages of one run, with their timers.
+pub struct Pipeline {
+    stages: Vec<Box<dyn Stage>>,
+}
+
+impl Pipeline {
+    /// Build the stages the configuration asks for, in the order of DESIGN.md: tree, density,
+    /// Jeans guard, hydro forces, gravity, external potential, cooling.
+    pub fn from_config(cfg: &Config) -> Self {
+        let mut stages: Vec<Box<dyn Stage>> = Vec::new();
+        match cfg.gravity.solver {
+            GravitySolver::None => {}
+            GravitySolver::Direct => {
+                stages.push(Box::new(DirectGravity::new(&cfg.gravity, &cfg.timestep)))
+            }
+        }
+        if cfg.external.kind != ExternalKind::None {
+            stages.push(Box::new(ExternalPotential::new(
+                &cfg.external,
+                &cfg.timestep,
+            )));
+        }
+        Self { stages }
+    }
+
+    /// Names of the stages in order.
+    pub fn names(&self) -> Vec<&'static str> {
+        self.stages.iter().map(|s| s.name()).collect()
+    }
+
+    /// Run every stage on the active particles, timing each.
+    pub fn run(&mut self, ctx: &StepCtx, state: &mut State, timers: &mut Timers) -> Result<()> {
+        for s in &mut self.stages {
+            let t0 = std::time::Instant::now();
+            s.run(ctx, state)?;
+            timers.add(s.name(), t0.elapsed());
+        }
+        Ok(())
+    }
+
+    /// Collect every stage's timestep votes.
+    pub fn vote_dt(&self, ctx: &StepCtx, state: &State, votes: &mut DtVotes) {
+        for s in &self.stages {
+            s.vote_dt(ctx, state, votes);
+        }
+    }
+
+    /// Permute every stage's private state.
+    pub fn permute(&mut self, perm: &[usize]) {
+        for s in &mut self.stages {
+            s.permute(perm);
+        }
+    }
+
+    /// Extra snapshot fields from every stage.
+    pub fn output_fields(&self, state: &State) -> Vec<FieldData> {
+        self.stages
+            .iter()
+            .flat_map(|s| s.output_fields(state))
+            .collect()
+    }
+
+    /// Total potential energy over the stages.
+    pub fn potential_energy(&self, state: &State) -> f64 {
+        self.stages.iter().map(|s| s.potential_energy(state)).sum()
+    }
+
+    /// Checkpoint data of every stage, keyed by stage name.
+    pub fn save(&self) -> Vec<(&'static str, StageArrays)> {
+        self.stages.iter().map(|s| (s.name(), s.save())).collect()
+    }
+
+    /// Restore checkpoint data by stage name.
+    pub fn restore(&mut self, mut data: Vec<(String, StageArrays)>) -> Result<()> {
+        for s in &mut self.stages {
+            if let Some(k) = data.iter().position(|(n, _)| n == s.name()) {
+                let (_, arrays) = data.swap_remove(k);
+                s.restore(arrays)?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,634 @@
+//! The simulation: configuration, particles, pipeline and timeline, and the step loop.
+//!
+//! One step (KDK leapfrog with individual power-of-two timesteps):
+//! snapshots due before the next sync point are written from predicted values → drift every
+//! particle to the sync point → forces for the active particles (the stages in order) →
+//! second half-kick of the active particles → new bins from the votes → first half-kick →
+//! diagnostics row, log line, snapshots due now, re-sort, checkpoint when due.
+
+use crate::config::{Boundary, Config};
+use crate::diagnostics::{self, DiagnosticsFile, Logger};
+use crate::error::{Result, SimError};
+use crate::integrate::kick_drift::{drift_all, half_kick, predicted_velocities};
+use crate::integrate::timeline::Timeline;
+use crate::integrate::timestep::{assign_bins, BinReport};
+use crate::io::ics::read_particles;
+use crate::io::restart;
+use crate::io::snapshot::{core_fields, counts, write_snapshot, SnapshotMeta};
+use crate::math::Vec3;
+use crate::particles::reorder::hilbert_permutation;
+use crate::pipeline::{ActiveSet, DtVotes, Pipeline, State, StepCtx, Timers};
+use crate::units::Units;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Where output coordinates live: Coordinates = internal position + `shift`, inside [0, box_size).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutputFrame {
+    /// BoxSize written to snapshot headers [internal length].
+    pub box_size: f64,
+    /// Offset added to internal positions on output [internal length].
+    pub shift: Vec3,
+}
+
+impl OutputFrame {
+    /// Frame for an isolated system: side `box_size` (0 = a power of two at least four times the
+    /// largest half-extent) centred on the origin when the particles surround it, else on the
+    /// centre of their bounding box.
+    pub fn isolated(pos: &[Vec3], box_size: f64) -> Self {
+        let (lo, hi) = extent(pos);
+        // a system around the origin keeps the origin at the box centre (Shift = BoxSize / 2)
+        let around_origin = lo.iter().all(|&x| x <= 0.0) && hi.iter().all(|&x| x >= 0.0);
+        let centre = if around_origin {
+            Vec3::zeros()
+        } else {
+            (lo + hi) * 0.5
+        };
+        let half = (hi - centre).abs().max().max((lo - centre).abs().max());
+        let l = if box_size > 0.0 {
+            box_size
+        } else if half > 0.0 {
+            2f64.powi((4.0 * half).log2().ceil() as i32)
+        } else {
+            1.0
+        };
+        Self {
+            box_size: l,
+            shift: Vec3::repeat(0.5 * l) - centre,
+        }
+    }
+
+    /// Grow an isolated frame (doubling, about its centre) until every particle lies inside.
+    /// Returns true when it grew.
+    pub fn fit(&mut self, pos: &[Vec3]) -> bool {
+        let (lo, hi) = extent(pos);
+        let mut grew = false;
+        while (lo + self.shift).min() < 0.0 || (hi + self.shift).max() >= self.box_size {
+            self.shift += Vec3::repeat(0.5 * self.box_size);
+            self.box_size *= 2.0;
+            grew = true;
+        }
+        grew
+    }
+}
+
+fn extent(pos: &[Vec3]) -> (Vec3, Vec3) {
+    if pos.is_empty() {
+        return (Vec3::zeros(), Vec3::zeros());
+    }
+    pos.iter()
+        .fold((pos[0], pos[0]), |(lo, hi), p| (lo.inf(p), hi.sup(p)))
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Reached time.t_end.
+    Finished,
+    /// Stopped by a signal or `run.stop_after_steps`, after writing a checkpoint.
+    Checkpointed,
+}
+
+/// Integer-time bookkeeping that a checkpoint must carry.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Clock {
+    /// Current tick.
+    pub ti_current: u64,
+    /// Steps taken.
+    pub step: u64,
+    /// Index of the next snapshot in the output list.
+    pub next_output: usize,
+    /// Forces have been computed at least once.
+    pub forces_computed: bool,
+}
+
+/// A run in progress.
+pub struct Simulation {
+    pub config: Config,
+    pub units: Units,
+    pub state: State,
+    pub pipeline: Pipeline,
+    pub timeline: Timeline,
+    pub clock: Clock,
+    pub frame: OutputFrame,
+    /// Snapshot ticks, increasing.
+    output_ticks: Vec<u64>,
+    active: ActiveSet,
+    votes: DtVotes,
+    vel_pred: Vec<Vec3>,
+    pub timers: Timers,
+    diag: Option<DiagnosticsFile>,
+    log: Option<Logger>,
+    last_bins: BinReport,
+    stop_flag: Arc<AtomicBool>,
+    last_checkpoint: Instant,
+}
+
+/// Path of snapshot number `k` in `dir`.
+pub fn snapshot_path(dir: &Path, k: usize) -> PathBuf {
+    dir.join(format!("snapshot_{k:04}.hdf5"))
+}
+
+impl Simulation {
+    /// Set up a fresh run: read the initial conditions, build the pipeline and timeline.
+    pub fn new(config: Config) -> Result<Self> {
+        let loaded = read_particles(&config.ics.file)?;
+        let mut particles = loaded.particles;
+        let (boundary, period) = resolve_box(&config, loaded.header.box_size)?;
+        if boundary == Boundary::Periodic {
+            for x in &mut particles.all.pos {
+                for k in 0..3 {
+                    x[k] = x[k].rem_euclid(period);
+                }
+            }
+        }
+        let frame = match boundary {
+            Boundary::Periodic => OutputFrame {
+                box_size: period,
+                shift: Vec3::zeros(),
+            },
+            Boundary::Vacuum => OutputFrame::isolated(&particles.all.pos, config.run.box_size),
+        };
+        let state = State {
+            particles,
+            boundary,
+            period,
+        };
+        let mut sim = Self::assemble(config, state, frame)?;
+        for note in loaded.notes {
+            sim.log_info(&format!("note: {note}"));
+        }
+        Ok(sim)
+    }
+
+    fn assemble(config: Config, state: State, frame: OutputFrame) -> Result<Self> {
+        if state.particles.is_empty() {
+            return Err(SimError::input(
+                &config.ics.file,
+                "the initial conditions hold no particles",
+            ));
+        }
+        let units = config.units.units();
+        let t = &config.time;
+        let timeline = Timeline::new(t.t_begin, t.t_end, t.dt_max)?;
+        let output_ticks = output_schedule(&config, &timeline);
+        let pipeline = Pipeline::from_config(&config);
+        let n = state.particles.len();
+        Ok(Self {
+            units,
+            pipeline,
+            timeline,
+            clock: Clock::default(),
+            frame,
+            output_ticks,
+            active: ActiveSet::all(n),
+            votes: DtVotes::default(),
+            vel_pred: vec![],
+            timers: Timers::default(),
+            diag: None,
+            log: None,
+            last_bins: BinReport::default(),
+            stop_flag: Arc::new(AtomicBool::new(false)),
+            last_checkpoint: Instant::now(),
+            config,
+            state,
+        })
+    }
+
+    /// Resume from a checkpoint written by `checkpoint`.
+    pub fn from_checkpoint(config: Config, path: &Path) -> Result<Self> {
+        let ck = restart::read(path)?;
+        ck.check_compatible(&config, path)?;
+        let state = State {
+            particles: ck.particles,
+            boundary: config.run.boundary,
+            period: ck.period,
+        };
+        let mut sim = Self::assemble(config, state, ck.frame)?;
+        sim.clock = ck.clock;
+        sim.pipeline.restore(ck.stages)?;
+        let dir = sim.config.output.dir.clone();
+        sim.diag = Some(DiagnosticsFile::resume(
+            &dir.join("diagnostics.csv"),
+            ck.diagnostics_len,
+        )?);
+        sim.open_log()?;
+        sim.log_info(&format!(
+            "restarted from {} at step {} t = {}",
+            path.display(),
+            sim.clock.step,
+            sim.time()
+        ));
+        Ok(sim)
+    }
+
+    /// A flag that, once set (e.g. by SIGINT/SIGTERM), makes the run checkpoint and stop.
+    pub fn set_stop_flag(&mut self, flag: Arc<AtomicBool>) {
+        self.stop_flag = flag;
+    }
+
+    /// Current time [internal time].
+    pub fn time(&self) -> f64 {
+        self.timeline.time(self.clock.ti_current)
+    }
+
+    fn open_log(&mut self) -> Result<()> {
+        let dir = &self.config.output.dir;
+        self.log = Some(Logger::open(
+            &dir.join("galforge.log"),
+            self.config.output.log_every,
+            self.timeline.ti_end,
+        )?);
+        Ok(())
+    }
+
+    fn log_info(&mut self, msg: &str) {
+        match &mut self.log {
+            Some(l) => l.info(msg),
+            None => println!("{msg}"),
+        }
+    }
+
+    /// Run to t_end (or until stopped), writing snapshots, diagnostics, log and checkpoints.
+    pub fn run(&mut self) -> Result<Outcome> {
+        let dir = self.config.output.dir.clone();
+        std::fs::create_dir_all(&dir).map_err(|e| SimError::output(&dir, e))?;
+        if self.log.is_none() {
+            self.open_log()?;
+        }
+        if !self.clock.forces_computed {
+            std::fs::write(dir.join("used_config.toml"), self.config.to_toml())
+                .map_err(|e| SimError::output(dir.join("used_config.toml"), e))?;
+            self.diag = Some(DiagnosticsFile::create(&dir.join("diagnostics.csv"))?);
+            let msg = format!(
+                "galforge run '{}': {} gas + {} dark matter particles, stages [{}], t = {} .. {}, {} snapshots planned",
+                self.config.run.name,
+                self.state.particles.n_gas,
+                self.state.particles.n_dm(),
+                self.pipeline.names().join(", "),
+                self.timeline.t_begin,
+                self.timeline.t_end,
+                self.output_ticks.len()
+            );
+            self.log_info(&msg);
+            self.start()?;
+        }
+        let outcome = self.step_loop();
+        let summary = self.timers.summary();
+        self.log_info(&summary);
+        if let Some(l) = &mut self.log {
+            l.finish();
+        }
+        if let Some(d) = &mut self.diag {
+            d.flush_len()?;
+        }
+        outcome
+    }
+
+    fn step_loop(&mut self) -> Result<Outcome> {
+        let mut steps_this_run = 0u64;
+        while self.clock.ti_current < self.timeline.ti_end {
+            self.step()?;
+            steps_this_run += 1;
+            let every = self.config.output.timers_every;
+            if every > 0 && self.clock.step % every == 0 {
+                let s = self.timers.summary();
+                self.log_info(&s);
+            }
+            if self.clock.ti_current >= self.timeline.ti_end {
+                break;
+            }
+            if let Some(reason) = self.stop_reason(steps_this_run) {
+                let path = self.checkpoint()?;
+                self.log_info(&format!(
+                    "{reason}: checkpoint {} written at step {}; continue with --restart",
+                    path.display(),
+                    self.clock.step
+                ));
+                return Ok(Outcome::Checkpointed);
+            }
+            self.periodic_checkpoint()?;
+        }
+        self.log_info(&format!(
+            "finished at t = {} after {} steps",
+            self.time(),
+            self.clock.step
+        ));
+        Ok(Outcome::Finished)
+    }
+
+    fn stop_reason(&self, _steps_this_run: u64) -> Option<&'static str> {
+        if self.stop_flag.load(Ordering::Relaxed) {
+            return Some("stopped by signal");
+        }
+        let n = self.config.run.stop_after_steps;
+        if n > 0 && self.clock.step >= n {
+            return Some("run.stop_after_steps reached");
+        }
+        None
+    }
+
+    fn periodic_checkpoint(&mut self) -> Result<()> {
+        let minutes = self.config.output.checkpoint_minutes;
+        if minutes > 0.0 && self.last_checkpoint.elapsed().as_secs_f64() >= 60.0 * minutes {
+            let p = self.checkpoint()?;
+            self.log_info(&format!(
+                "checkpoint {} written at step {}",
+                p.display(),
+                self.clock.step
+            ));
+        }
+        Ok(())
+    }
+
+    /// First force computation at t_begin, bins and first half-kick for everyone.
+    fn start(&mut self) -> Result<()> {
+        self.active = ActiveSet::all(self.state.particles.len());
+        self.compute_forces()?;
+        self.clock.forces_computed = true;
+        self.new_bins_and_kick()?;
+        self.after_step(0.0)
+    }
+
+    /// One step to the next sync point.
+    pub fn step(&mut self) -> Result<()> {
+        let ti_now = self.clock.ti_current;
+        let b_min = self
+            .state
+            .particles
+            .all
+            .time_bin
+            .iter()
+            .copied()
+            .min()
+            .unwrap_or(0);
+        let ti_next = Timeline::next_sync(ti_now, b_min).min(self.timeline.ti_end);
+        self.outputs_before(ti_next)?;
+        let t0 = Instant::now();
+        let from = self.clock.ti_current;
+        drift_all(&mut self.state, self.timeline.span(ti_next - from));
+        self.clock.ti_current = ti_next;
+        self.select_active(ti_next);
+        self.timers.add("drift", t0.elapsed());
+        self.compute_forces()?;
+        let t0 = Instant::now();
+        half_kick(&mut self.state.particles, &self.active.mask, &self.timeline);
+        self.timers.add("kick", t0.elapsed());
+        self.new_bins_and_kick()?;
+        self.clock.step += 1;
+        self.after_step(self.timeline.span(ti_next - ti_now))
+    }
+
+    fn select_active(&mut self, ti: u64) {
+        let bins = &self.state.particles.all.time_bin;
+        self.active.mask.resize(bins.len(), false);
+        self.active
+            .mask
+            .par_iter_mut()
+            .zip(bins.par_iter())
+            .with_min_len(crate::math::PAR_MIN_LEN)
+            .for_each(|(m, &b)| *m = ti % Timeline::ticks_of_bin(b) == 0);
+        self.active.list.clear();
+        self.active
+            .list
+            .extend((0..bins.len()).filter(|&i| self.active.mask[i]));
+    }
+
+    /// Zero the active particles' accelerations and potentials, then run every stage.
+    fn compute_forces(&mut self) -> Result<()> {
+        let mask = &self.active.mask;
+        let all = &mut self.state.particles.all;
+        all.acc
+            .par_iter_mut()
+            .zip(all.pot.par_iter_mut())
+            .enumerate()
+            .with_min_len(crate::math::PAR_MIN_LEN)
+            .filter(|(i, _)| mask[*i])
+            .for_each(|(_, (a, p))| {
+                *a = Vec3::zeros();
+                *p = 0.0;
+            });
+        let ctx = StepCtx {
+            time: self.timeline.time(self.clock.ti_current),
+            ti_current: self.clock.ti_current,
+            units: &self.units,
+            config: &self.config,
+            active: &self.active,
+        };
+        self.pipeline.run(&ctx, &mut self.state, &mut self.timers)
+    }
+
+    fn new_bins_and_kick(&mut self) -> Result<()> {
+        let t0 = Instant::now();
+        let n = self.state.particles.len();
+        self.votes.reset(n, self.config.time.dt_max);
+        let ctx = StepCtx {
+            time: self.timeline.time(self.clock.ti_current),
+            ti_current: self.clock.ti_current,
+            units: &self.units,
+            config: &self.config,
+            active: &self.active,
+        };
+        self.pipeline.vote_dt(&ctx, &self.state, &mut self.votes);
+        let ti = self.clock.ti_current;
+        self.last_bins = assign_bins(
+            &mut self.state.particles,
+            &self.active.list,
+            &self.votes,
+            &self.timeline,
+            ti,
+            self.config.time.dt_min,
+        )?;
+        half_kick(&mut self.state.particles, &self.active.mask, &self.timeline);
+        self.timers.add("timestep", t0.elapsed());
+        Ok(())
+    }
+
+    /// Diagnostics row, log line, snapshots due at this tick, re-sort.
+    fn after_step(&mut self, dt: f64) -> Result<()> {
+        let t0 = Instant::now();
+        let ti = self.clock.ti_current;
+        predicted_velocities(
+            &self.state.particles,
+            ti,
+            &self.timeline,
+            &mut self.vel_pred,
+        );
+        let mut c = diagnostics::measure(&self.state.particles, &self.vel_pred);
+        c.e_pot = self.pipeline.potential_energy(&self.state);
+        let n_active = self.active.len();
+        let synced = n_active == self.state.particles.len();
+        let (step, time) = (self.clock.step, self.time());
+        let every = self.config.output.diagnostics_every;
+        if let Some(d) = self
+            .diag
+            .as_mut()
+            .filter(|_| synced || (every > 0 && step % every == 0))
+        {
+            d.row(step, time, dt, n_active, synced, &c)?;
+        }
+        self.timers.add("diagnostics", t0.elapsed());
+        let n = self.state.particles.len();
+        let bins = &self.last_bins;
+        let timers = &mut self.timers;
+        let line = || {
+            format!(
+                "step {step} t={time:.6e} dt={dt:.3e} active={n_active}/{n} E={:.9e} next_dt_min={:.3e} ({}) {}",
+                c.e_total(),
+                bins.min_dt,
+                bins.min_reason,
+                timers.take_step_line()
+            )
+        };
+        if let Some(l) = &mut self.log {
+            l.step_line(step, ti, line);
+        }
+        while self.clock.next_output < self.output_ticks.len()
+            && self.output_ticks[self.clock.next_output] == ti
+        {
+            self.write_snapshot(true)?;
+        }
+        self.maybe_reorder();
+        Ok(())
+    }
+
+    /// Snapshots whose time lies strictly before `ti_next`: drift everyone there first.
+    fn outputs_before(&mut self, ti_next: u64) -> Result<()> {
+        while self.clock.next_output < self.output_ticks.len()
+            && self.output_ticks[self.clock.next_output] < ti_next
+        {
+            let ti_out = self.output_ticks[self.clock.next_output];
+            let from = self.clock.ti_current;
+            drift_all(&mut self.state, self.timeline.span(ti_out - from));
+            self.clock.ti_current = ti_out;
+            predicted_velocities(
+                &self.state.particles,
+                ti_out,
+                &self.timeline,
+                &mut self.vel_pred,
+            );
+            self.write_snapshot(false)?;
+        }
+        Ok(())
+    }
+
+    /// Write the next snapshot with the predicted velocities in `vel_pred`.
+    fn write_snapshot(&mut self, _at_sync: bool) -> Result<()> {
+        let t0 = Instant::now();
+        let k = self.clock.next_output;
+        let path = snapshot_path(&self.config.output.dir, k);
+        if self.state.boundary == Boundary::Vacuum && self.frame.fit(&self.state.particles.all.pos)
+        {
+            let msg = format!(
+                "note: particles left the output frame; BoxSize grown to {}",
+                self.frame.box_size
+            );
+            self.log_info(&msg);
+        }
+        let mut fields = core_fields(
+            &self.state.particles,
+            &self.vel_pred,
+            self.frame.shift,
+            self.clock.forces_computed,
+        );
+        fields.extend(self.pipeline.output_fields(&self.state));
+        let meta = SnapshotMeta {
+            time: self.time(),
+            box_size: self.frame.box_size,
+            shift: self.frame.shift,
+            units: self.units,
+            double_precision: self.config.output.double_precision,
+            config: Some(&self.config),
+            flags: vec![],
+        };
+        write_snapshot(&path, counts(&self.state.particles), &fields, &meta)?;
+        self.clock.next_output += 1;
+        self.timers.add("snapshot", t0.elapsed());
+        let msg = format!("snapshot {} written at t = {}", path.display(), self.time());
+        self.log_info(&msg);
+        Ok(())
+    }
+
+    fn maybe_reorder(&mut self) {
+        let every = self.config.run.reorder_every;
+        if every == 0 || self.clock.step % every != 0 {
+            return;
+        }
+        let t0 = Instant::now();
+        let p = &mut self.state.particles;
+        let perm = hilbert_permutation(&p.all.pos, p.n_gas);
+        p.permute(&perm);
+        self.pipeline.permute(&perm);
+        self.timers.add("reorder", t0.elapsed());
+    }
+
+    /// Write the checkpoint (output.dir/restart.hdf5) and return its path.
+    pub fn checkpoint(&mut self) -> Result<PathBuf> {
+        let t0 = Instant::now();
+        let diagnostics_len = match &mut self.diag {
+            Some(d) => d.flush_len()?,
+            None => 0,
+        };
+        let path = restart::path_in(&self.config.output.dir);
+        let ck = restart::CheckpointRef {
+            config: &self.config,
+            particles: &self.state.particles,
+            period: self.state.period,
+            frame: self.frame,
+            clock: self.clock,
+            diagnostics_len,
+            stages: self.pipeline.save(),
+        };
+        restart::write(&path, &ck)?;
+        self.last_checkpoint = Instant::now();
+        self.timers.add("checkpoint", t0.elapsed());
+        Ok(path)
+    }
+}
+
+/// Boundary and period from the config, falling back on the initial conditions' BoxSize.
+fn resolve_box(cfg: &Config, ic_box: f64) -> Result<(Boundary, f64)> {
+    match cfg.run.boundary {
+        Boundary::Vacuum => Ok((Boundary::Vacuum, 0.0)),
+        Boundary::Periodic => {
+            let l = if cfg.run.box_size > 0.0 {
+                cfg.run.box_size
+            } else {
+                ic_box
+            };
+            if l > 0.0 {
+                Ok((Boundary::Periodic, l))
+            } else {
+                Err(SimError::input(&cfg.ics.file, "run.boundary = \"periodic\" needs run.box_size > 0 or Header/BoxSize > 0 in the initial conditions"))
+            }
+        }
+    }
+}
+
+/// Snapshot ticks: `output.times` if given, else every `output.interval` from t_begin, and
+/// always t_begin and t_end in interval mode.
+fn output_schedule(cfg: &Config, tl: &Timeline) -> Vec<u64> {
+    let o = &cfg.output;
+    let mut times: Vec<f64> = if !o.times.is_empty() {
+        o.times
+            .iter()
+            .copied()
+            .filter(|&t| t >= tl.t_begin && t <= tl.t_end)
+            .collect()
+    } else {
+        let mut v = vec![tl.t_begin];
+        if o.interval > 0.0 {
+            let n = ((tl.t_end - tl.t_begin) / o.interval + 1e-9).floor() as u64;
+            v.extend((1..=n).map(|k| tl.t_begin + k as f64 * o.interval));
+        }
+        v.push(tl.t_end);
+        v
+    };
+    times.retain(|t| t.is_finite());
+    let mut ticks: Vec<u64> = times.iter().map(|&t| tl.tick_of_time(t)).collect();
+    ticks.dedup();
+    ticks
+}
