@@ -22,8 +22,8 @@ pub enum Command {
         #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
         set: Vec<String>,
         /// Continue from a checkpoint (default: the newest one, output.dir/restart.hdf5).
-        #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "")]
-        restart: Option<PathBuf>,
+        #[arg(long, value_name = "FILE")]
+        restart: Option<Option<PathBuf>>,
         /// Worker threads (overrides run.threads; 0 = one per core).
         #[arg(long)]
         threads: Option<usize>,

@@ -54,7 +54,8 @@ pub struct RunConfig {
     pub threads: usize,
     /// Steps between re-sorts of the particles along the Peano-Hilbert curve (0 = never). Default 64.
     pub reorder_every: u64,
-    /// Write a checkpoint and stop cleanly after this many steps (0 = no limit). Default 0.
+    /// Write a checkpoint and stop cleanly after this many steps of this invocation (0 = no
+    /// limit). Default 0.
     pub stop_after_steps: u64,
 }
 
@@ -414,6 +415,9 @@ impl Config {
         positive("timestep.eta_external", self.timestep.eta_external)?;
         positive("gravity.softening_dm", self.gravity.softening_dm)?;
         positive("gravity.softening_gas", self.gravity.softening_gas)?;
+        if self.gravity.solver != GravitySolver::None && self.run.boundary == Boundary::Periodic {
+            return Err("key `gravity.solver`: self-gravity in a periodic box needs Ewald summation, which galforge does not have yet; use run.boundary = \"vacuum\" or gravity.solver = \"none\"".into());
+        }
         let g = self.hydro.gamma;
         if !(g > 1.0 && g.is_finite()) {
             return Err(format!("key `hydro.gamma` = {g}: must be greater than 1"));

@@ -26,6 +26,9 @@
 //! - [`analysis`]: snapshot summaries.
 //! - [`simulation`]: the run loop. [`diagnostics`]: conserved quantities and the log.
 
+// `!(x > 0.0)` is used on purpose: unlike `x <= 0.0` it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod analysis;
 pub mod cli;
 pub mod config;

@@ -68,7 +68,7 @@ fn thread_pool(n: usize) -> Result<rayon::ThreadPool> {
 fn run(
     config: &Path,
     set: &[String],
-    restart: Option<PathBuf>,
+    restart: Option<Option<PathBuf>>,
     threads: Option<usize>,
 ) -> Result<()> {
     let cfg = Config::load(config, set)?;
@@ -80,11 +80,7 @@ fn run(
     }
     let mut sim = match restart {
         Some(p) => {
-            let path = if p.as_os_str().is_empty() {
-                galforge::io::restart::path_in(&cfg.output.dir)
-            } else {
-                p
-            };
+            let path = p.unwrap_or_else(|| galforge::io::restart::path_in(&cfg.output.dir));
             Simulation::from_checkpoint(cfg, &path)?
         }
         None => Simulation::new(cfg)?,

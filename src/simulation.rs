@@ -320,12 +320,12 @@ impl Simulation {
         Ok(Outcome::Finished)
     }
 
-    fn stop_reason(&self, _steps_this_run: u64) -> Option<&'static str> {
+    fn stop_reason(&self, steps_this_run: u64) -> Option<&'static str> {
         if self.stop_flag.load(Ordering::Relaxed) {
             return Some("stopped by signal");
         }
         let n = self.config.run.stop_after_steps;
-        if n > 0 && self.clock.step >= n {
+        if n > 0 && steps_this_run >= n {
             return Some("run.stop_after_steps reached");
         }
         None

@@ -50,7 +50,13 @@ pub fn open_hdf5(path: &Path) -> Result<File> {
         ));
     }
     drop(bytes);
-    File::open(path).map_err(|e| SimError::input(path, format!("cannot open as HDF5: {e}")))
+    // No file locking when reading: HDF5 opens files without close-on-exec, so a child process
+    // started meanwhile (a test harness, a pipeline script) can inherit a writer's lock and make
+    // a later read fail although the writer has long closed the file.
+    File::with_options()
+        .with_fapl(|p| p.file_locking(false))
+        .open(path)
+        .map_err(|e| SimError::input(path, format!("cannot open as HDF5: {e}")))
 }
 
 /// Read particles from a GADGET/SWIFT-layout HDF5 file.

@@ -158,8 +158,8 @@ fn write_file(
     write_header(&h5::group(&file, "Header")?, n, meta)?;
     write_units(&h5::group(&file, "Units")?, &meta.units)?;
     write_parameters(&h5::group(&file, "Parameters")?, meta)?;
-    for t in 0..N_TYPES {
-        if n[t] == 0 {
+    for (t, &count) in n.iter().enumerate() {
+        if count == 0 {
             continue;
         }
         let g = h5::group(&file, &format!("PartType{t}"))?;

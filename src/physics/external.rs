@@ -246,7 +246,7 @@ impl Stage for ExternalPotential {
                     .into(),
                 values: Values::F64(self.pot_ext[state.particles.type_range(t)].to_vec()),
             })
-            .filter(|f| f.len() > 0)
+            .filter(|f| !f.is_empty())
             .collect()
     }
 

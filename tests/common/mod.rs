@@ -1,0 +1,86 @@
+//! Helpers shared by the integration tests: the binary, scratch folders, runs.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Path of the galforge binary built for the tests.
+pub fn bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_galforge"))
+}
+
+/// Repository root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A fresh scratch folder (removed when dropped).
+pub fn scratch() -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix("galforge-test-")
+        .tempdir()
+        .expect("temp dir")
+}
+
+/// Run galforge with `args`; returns the output.
+pub fn galforge(args: &[&str]) -> Output {
+    Command::new(bin())
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("run galforge")
+}
+
+/// Run galforge and insist on success.
+pub fn galforge_ok(args: &[&str]) -> Output {
+    let out = galforge(args);
+    assert!(
+        out.status.success(),
+        "galforge {args:?} failed ({:?}):\nstdout: {}\nstderr: {}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Path as &str.
+pub fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+/// Rows of diagnostics.csv as (header, rows of numbers).
+pub fn read_diagnostics(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).expect("diagnostics.csv");
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .expect("header")
+        .split(',')
+        .map(String::from)
+        .collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse::<f64>().expect("number"))
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+/// Column `name` of diagnostics rows.
+pub fn column(header: &[String], rows: &[Vec<f64>], name: &str) -> Vec<f64> {
+    let k = header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    rows.iter().map(|r| r[k]).collect()
+}
+
+/// Make Kepler-orbit initial conditions with `args` appended to `galforge ic orbit`.
+pub fn orbit_ics(out: &Path, extra: &[&str]) {
+    let mut args = vec!["ic", "orbit", "--out", s(out)];
+    args.extend_from_slice(extra);
+    galforge_ok(&args);
+}

@@ -1,0 +1,231 @@
+//! Restarts: a run stopped by `run.stop_after_steps` or by SIGTERM writes a checkpoint and
+//! exits cleanly; `--restart` continues it, and every snapshot and diagnostics.csv end up
+//! identical, byte for byte, to those of the uninterrupted run.
+
+mod common;
+use common::*;
+use std::path::Path;
+
+/// Settings shared by both runs: hierarchical bins, direct self-gravity between the orbiting
+/// particles (so the gravity stage's private state must survive), frequent re-sorts.
+fn args<'a>(ics: &'a str, dir: &'a str, t_end: &'a str) -> Vec<String> {
+    [
+        "run",
+        "configs/kepler.toml",
+        "--set",
+        &format!("ics.file={ics}"),
+        "--set",
+        &format!("output.dir={dir}"),
+        "--set",
+        &format!("time.t_end={t_end}"),
+        "--set",
+        "output.interval=2.5",
+        "--set",
+        "gravity.solver=direct",
+        "--set",
+        "gravity.softening_dm=0.01",
+        "--set",
+        "run.reorder_every=16",
+        "--set",
+        "output.log_every=1000",
+    ]
+    .iter()
+    .map(|x| x.to_string())
+    .collect()
+}
+
+fn run(a: &[String], extra: &[&str]) {
+    let mut v: Vec<&str> = a.iter().map(|x| x.as_str()).collect();
+    v.extend_from_slice(extra);
+    galforge_ok(&v);
+}
+
+/// Every snapshot and diagnostics.csv of `a` equals that of `b` byte for byte.
+fn assert_same_files(a: &Path, b: &Path) -> usize {
+    let mut n = 0;
+    for name in output_names(a) {
+        let x = std::fs::read(a.join(&name)).unwrap();
+        let y =
+            std::fs::read(b.join(&name)).unwrap_or_else(|_| panic!("{name} missing after restart"));
+        assert!(
+            x == y,
+            "{name} differs between the uninterrupted and the restarted run"
+        );
+        n += 1;
+    }
+    n
+}
+
+fn output_names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_str().unwrap().to_string())
+        .filter(|n| n.starts_with("snapshot_") || n == "diagnostics.csv")
+        .collect();
+    v.sort();
+    v
+}
+
+/// Every dataset bit for bit, every /Header and /Units attribute, and /Parameters apart from
+/// `run.stop_after_steps` (the one key the interrupted legs set differently).
+fn assert_same_content(a: &Path, b: &Path) -> usize {
+    let mut n = 0;
+    for name in output_names(a) {
+        let (pa, pb) = (a.join(&name), b.join(&name));
+        if name == "diagnostics.csv" {
+            assert!(
+                std::fs::read(&pa).unwrap() == std::fs::read(&pb).unwrap(),
+                "diagnostics.csv differs"
+            );
+            n += 1;
+            continue;
+        }
+        let (fa, fb) = (
+            galforge::io::ics::open_hdf5(&pa).unwrap(),
+            galforge::io::ics::open_hdf5(&pb).unwrap(),
+        );
+        for g in ["PartType0", "PartType1"] {
+            let (Ok(ga), Ok(gb)) = (fa.group(g), fb.group(g)) else {
+                continue;
+            };
+            for ds in ga.member_names().unwrap() {
+                let x: Vec<f64> = ga.dataset(&ds).unwrap().read_raw().unwrap();
+                let y: Vec<f64> = gb.dataset(&ds).unwrap().read_raw().unwrap();
+                let same =
+                    x.len() == y.len() && x.iter().zip(&y).all(|(p, q)| p.to_bits() == q.to_bits());
+                assert!(same, "{name}: /{g}/{ds} differs");
+            }
+        }
+        for g in ["Header", "Units", "Parameters"] {
+            let (ga, gb) = (fa.group(g).unwrap(), fb.group(g).unwrap());
+            for at in ga.attr_names().unwrap() {
+                if at == "run:stop_after_steps" || at == "galforge_config_toml" {
+                    continue;
+                }
+                let (x, y) = (ga.attr(&at).unwrap(), gb.attr(&at).unwrap());
+                match (x.read_raw::<f64>(), y.read_raw::<f64>()) {
+                    (Ok(x), Ok(y)) => assert!(
+                        x.iter().zip(&y).all(|(p, q)| p.to_bits() == q.to_bits()),
+                        "{name}: {g}/{at} differs"
+                    ),
+                    _ => {
+                        let (x, y) = (
+                            galforge::io::h5::read_attr_str(&ga, &at).unwrap(),
+                            galforge::io::h5::read_attr_str(&gb, &at).unwrap(),
+                        );
+                        assert_eq!(x, y, "{name}: {g}/{at} differs");
+                    }
+                }
+            }
+        }
+        n += 1;
+    }
+    n
+}
+
+#[test]
+fn stop_and_restart_is_bit_identical() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ics.hdf5");
+    orbit_ics(
+        &ics,
+        &[
+            "--n",
+            "6",
+            "--a",
+            "0.5,1.0,2.0",
+            "--e",
+            "0.5",
+            "--particle-mass",
+            "1e-3",
+        ],
+    );
+    // both runs write to the same output.dir (the first is moved away), so even the recorded
+    // configuration agrees
+    let (dir, full) = (tmp.path().join("out"), tmp.path().join("full"));
+    run(&args(s(&ics), s(&dir), "10.0"), &[]);
+    std::fs::rename(&dir, &full).unwrap();
+    // stop twice on the way, restarting each time
+    run(
+        &args(s(&ics), s(&dir), "10.0"),
+        &["--set", "run.stop_after_steps=1500"],
+    );
+    assert!(dir.join("restart.hdf5").exists());
+    assert!(
+        !dir.join("snapshot_0004.hdf5").exists(),
+        "the first leg must stop before t_end"
+    );
+    run(
+        &args(s(&ics), s(&dir), "10.0"),
+        &["--set", "run.stop_after_steps=2000", "--restart"],
+    );
+    run(&args(s(&ics), s(&dir), "10.0"), &["--restart"]);
+    let n = assert_same_content(&full, &dir);
+    assert_eq!(n, 6, "five snapshots and diagnostics.csv compared");
+}
+
+#[test]
+fn sigterm_checkpoints_and_restart_matches() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ics.hdf5");
+    orbit_ics(
+        &ics,
+        &[
+            "--n",
+            "6",
+            "--a",
+            "0.5,1.0,2.0",
+            "--e",
+            "0.5",
+            "--particle-mass",
+            "1e-3",
+        ],
+    );
+    let (split, full) = (tmp.path().join("out"), tmp.path().join("full"));
+    run(&args(s(&ics), s(&split), "60.0"), &[]);
+    std::fs::rename(&split, &full).unwrap();
+    let a = args(s(&ics), s(&split), "60.0");
+    let mut child = std::process::Command::new(bin())
+        .args(&a)
+        .current_dir(root())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // wait until the run is under way, then ask it to stop
+    let diag = split.join("diagnostics.csv");
+    let t0 = std::time::Instant::now();
+    while std::fs::metadata(&diag).map(|m| m.len()).unwrap_or(0) < 20_000 {
+        assert!(t0.elapsed().as_secs() < 60, "run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let pid = child.id().to_string();
+    assert!(std::process::Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let status = child.wait().unwrap();
+    assert!(
+        status.success(),
+        "a signalled run exits cleanly, got {status:?}"
+    );
+    assert!(
+        split.join("restart.hdf5").exists(),
+        "checkpoint written on SIGTERM"
+    );
+    let log = std::fs::read_to_string(split.join("galforge.log")).unwrap();
+    assert!(
+        log.contains("stopped by signal"),
+        "the log says why it stopped"
+    );
+    assert!(
+        !split.join("snapshot_0024.hdf5").exists(),
+        "the signal arrived before the end"
+    );
+    run(&a, &["--restart"]);
+    let n = assert_same_files(&full, &split);
+    assert_eq!(
+        n, 26,
+        "25 snapshots and diagnostics.csv compared byte for byte"
+    );
+}
