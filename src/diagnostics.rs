@@ -162,11 +162,14 @@ pub struct Logger {
 }
 
 impl Logger {
-    /// Open (append to) `path`; show a progress bar of `total` ticks on a terminal.
-    pub fn open(path: &Path, log_every: u64, total: u64) -> Result<Self> {
+    /// Open `path` afresh, or append to it for a restart; show a progress bar of `total` ticks
+    /// on a terminal.
+    pub fn open(path: &Path, append: bool, log_every: u64, total: u64) -> Result<Self> {
         let f = OpenOptions::new()
             .create(true)
-            .append(true)
+            .write(true)
+            .append(append)
+            .truncate(!append)
             .open(path)
             .map_err(|e| SimError::output(path, e))?;
         let bar = if std::io::stderr().is_terminal() {

@@ -40,8 +40,10 @@ impl OutputFrame {
     /// centre of their bounding box.
     pub fn isolated(pos: &[Vec3], box_size: f64) -> Self {
         let (lo, hi) = extent(pos);
-        // a system around the origin keeps the origin at the box centre (Shift = BoxSize / 2)
-        let around_origin = lo.iter().all(|&x| x <= 0.0) && hi.iter().all(|&x| x >= 0.0);
+        // a system around the origin (the origin within its bounding box widened by half its
+        // size on each side) keeps the origin at the box centre: Shift = BoxSize / 2
+        let pad = (hi - lo) * 0.5;
+        let around_origin = (0..3).all(|k| lo[k] - pad[k] <= 0.0 && hi[k] + pad[k] >= 0.0);
         let centre = if around_origin {
             Vec3::zeros()
         } else {
@@ -215,7 +217,7 @@ impl Simulation {
             &dir.join("diagnostics.csv"),
             ck.diagnostics_len,
         )?);
-        sim.open_log()?;
+        sim.open_log(true)?;
         sim.log_info(&format!(
             "restarted from {} at step {} t = {}",
             path.display(),
@@ -235,10 +237,11 @@ impl Simulation {
         self.timeline.time(self.clock.ti_current)
     }
 
-    fn open_log(&mut self) -> Result<()> {
+    fn open_log(&mut self, append: bool) -> Result<()> {
         let dir = &self.config.output.dir;
         self.log = Some(Logger::open(
             &dir.join("galforge.log"),
+            append,
             self.config.output.log_every,
             self.timeline.ti_end,
         )?);
@@ -257,7 +260,7 @@ impl Simulation {
         let dir = self.config.output.dir.clone();
         std::fs::create_dir_all(&dir).map_err(|e| SimError::output(&dir, e))?;
         if self.log.is_none() {
-            self.open_log()?;
+            self.open_log(false)?;
         }
         if !self.clock.forces_computed {
             std::fs::write(dir.join("used_config.toml"), self.config.to_toml())

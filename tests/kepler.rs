@@ -135,6 +135,8 @@ fn hierarchical_steps_move_subsets() {
         "time.t_end=20.0",
         "--set",
         "output.interval=0",
+        "--set",
+        "output.diagnostics_every=1",
     ]);
     let (h, rows) = read_diagnostics(&tmp.path().join("diagnostics.csv"));
     let active = column(&h, &rows, "n_active");
