@@ -22,6 +22,7 @@ pub struct Config {
     pub output: OutputConfig,
     pub timestep: TimestepConfig,
     pub gravity: GravityConfig,
+    pub tree: TreeConfig,
     pub hydro: HydroConfig,
     pub external: ExternalConfig,
 }
@@ -238,18 +239,38 @@ impl Default for TimestepConfig {
 #[serde(rename_all = "kebab-case")]
 pub enum GravitySolver {
     /// No self-gravity (test particles, external potentials only).
-    #[default]
     None,
+    /// Octree with monopole and quadrupole moments.
+    #[default]
+    Tree,
     /// Direct summation over all pairs, O(N^2): exact, for tests and small N.
     Direct,
+}
+
+/// Tree opening criterion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum OpeningCriterion {
+    /// GADGET-2's relative criterion G M l^2 / r^4 <= alpha |a_old| (Springel 2005, eq. 18);
+    /// the first force computation, which has no a_old, uses the geometric one.
+    #[default]
+    Relative,
+    /// Barnes & Hut (1986): l / r < theta.
+    Geometric,
 }
 
 /// `[gravity]`: self-gravity.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GravityConfig {
-    /// "none" or "direct". Default "none".
+    /// "tree", "direct" or "none". Default "tree".
     pub solver: GravitySolver,
+    /// "relative" or "geometric". Default "relative".
+    pub opening: OpeningCriterion,
+    /// alpha of the relative criterion [dimensionless]. Default 0.0025.
+    pub error_tolerance: f64,
+    /// theta of the geometric criterion, also used for the first force computation. Default 0.5.
+    pub theta: f64,
     /// Plummer-equivalent softening of dark matter [internal length] (spline kernel of
     /// support 2.8 epsilon, GADGET-2 eq. 4). Default 0.1.
     pub softening_dm: f64,
@@ -260,9 +281,32 @@ pub struct GravityConfig {
 impl Default for GravityConfig {
     fn default() -> Self {
         Self {
-            solver: GravitySolver::None,
+            solver: GravitySolver::Tree,
+            opening: OpeningCriterion::Relative,
+            error_tolerance: 0.0025,
+            theta: 0.5,
             softening_dm: 0.1,
             softening_gas: 0.1,
+        }
+    }
+}
+
+/// `[tree]`: the octree shared by gravity and neighbour search.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TreeConfig {
+    /// Largest number of particles in a leaf. Default 8.
+    pub leaf_size: usize,
+    /// Rebuild the tree once the force computations since the last build exceed this fraction
+    /// of the particle number; otherwise refresh its moments after each drift. Default 0.1.
+    pub rebuild_fraction: f64,
+}
+
+impl Default for TreeConfig {
+    fn default() -> Self {
+        Self {
+            leaf_size: 8,
+            rebuild_fraction: 0.1,
         }
     }
 }
@@ -415,6 +459,15 @@ impl Config {
         positive("timestep.eta_external", self.timestep.eta_external)?;
         positive("gravity.softening_dm", self.gravity.softening_dm)?;
         positive("gravity.softening_gas", self.gravity.softening_gas)?;
+        positive("gravity.error_tolerance", self.gravity.error_tolerance)?;
+        positive("gravity.theta", self.gravity.theta)?;
+        if self.tree.leaf_size == 0 || self.tree.leaf_size > 4096 {
+            return Err(format!(
+                "key `tree.leaf_size` = {}: must be between 1 and 4096",
+                self.tree.leaf_size
+            ));
+        }
+        non_negative("tree.rebuild_fraction", self.tree.rebuild_fraction)?;
         if self.gravity.solver != GravitySolver::None && self.run.boundary == Boundary::Periodic {
             return Err("key `gravity.solver`: self-gravity in a periodic box needs Ewald summation, which galforge does not have yet; use run.boundary = \"vacuum\" or gravity.solver = \"none\"".into());
         }

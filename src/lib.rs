@@ -19,7 +19,8 @@
 //! - [`units`]: internal units and cgs conversion.
 //! - [`particles`]: struct-of-arrays storage, gas first; space-filling-curve reorder.
 //! - [`pipeline`]: the `Stage` trait, step context, timers.
-//! - [`physics`]: stages (direct gravity with spline softening, external potentials).
+//! - [`tree`]: the octree (Peano-Hilbert build, refresh, multipoles, gravity walk) and its stage.
+//! - [`physics`]: stages (gravity by tree or direct summation with spline softening, external potentials).
 //! - [`integrate`]: integer timeline, kicks and drifts, timestep bins.
 //! - [`io`]: snapshot fields, HDF5 snapshots, initial-condition reading, checkpoints.
 //! - [`ic`]: initial-condition generators.
@@ -42,4 +43,5 @@ pub mod particles;
 pub mod physics;
 pub mod pipeline;
 pub mod simulation;
+pub mod tree;
 pub mod units;

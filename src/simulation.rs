@@ -154,11 +154,7 @@ impl Simulation {
             },
             Boundary::Vacuum => OutputFrame::isolated(&particles.all.pos, config.run.box_size),
         };
-        let state = State {
-            particles,
-            boundary,
-            period,
-        };
+        let state = State::new(particles, boundary, period);
         let mut sim = Self::assemble(config, state, frame)?;
         for note in loaded.notes {
             sim.log_info(&format!("note: {note}"));
@@ -204,14 +200,10 @@ impl Simulation {
     pub fn from_checkpoint(config: Config, path: &Path) -> Result<Self> {
         let ck = restart::read(path)?;
         ck.check_compatible(&config, path)?;
-        let state = State {
-            particles: ck.particles,
-            boundary: config.run.boundary,
-            period: ck.period,
-        };
+        let state = State::new(ck.particles, config.run.boundary, ck.period);
         let mut sim = Self::assemble(config, state, ck.frame)?;
         sim.clock = ck.clock;
-        sim.pipeline.restore(ck.stages)?;
+        sim.pipeline.restore(ck.stages, &mut sim.state)?;
         let dir = sim.config.output.dir.clone();
         sim.diag = Some(DiagnosticsFile::resume(
             &dir.join("diagnostics.csv"),
@@ -561,9 +553,9 @@ impl Simulation {
             return;
         }
         let t0 = Instant::now();
-        let p = &mut self.state.particles;
+        let p = &self.state.particles;
         let perm = hilbert_permutation(&p.all.pos, p.n_gas);
-        p.permute(&perm);
+        self.state.permute(&perm);
         self.pipeline.permute(&perm);
         self.timers.add("reorder", t0.elapsed());
     }
@@ -583,7 +575,7 @@ impl Simulation {
             frame: self.frame,
             clock: self.clock,
             diagnostics_len,
-            stages: self.pipeline.save(),
+            stages: self.pipeline.save(&self.state),
         };
         restart::write(&path, &ck)?;
         self.last_checkpoint = Instant::now();

@@ -231,6 +231,7 @@ impl Checkpoint {
             ("run.boundary", old.run.boundary == cfg.run.boundary),
             ("units", old.units == cfg.units),
             ("gravity", old.gravity == cfg.gravity),
+            ("tree", old.tree == cfg.tree),
             ("hydro", old.hydro == cfg.hydro),
             ("external", old.external == cfg.external),
             ("timestep", old.timestep == cfg.timestep),

@@ -258,11 +258,11 @@ impl Stage for ExternalPotential {
         ordered_sum(m.len(), |i| m[i] * self.pot_ext[i])
     }
 
-    fn save(&self) -> StageArrays {
+    fn save(&self, _state: &State) -> StageArrays {
         vec![("pot_ext".into(), self.pot_ext.clone())]
     }
 
-    fn restore(&mut self, arrays: StageArrays) -> Result<()> {
+    fn restore(&mut self, arrays: StageArrays, _state: &mut State) -> Result<()> {
         for (name, v) in arrays {
             if name == "pot_ext" {
                 self.pot_ext = v;

@@ -1,29 +1,28 @@
-//! Self-gravity by direct summation over all pairs with the spline softening of GADGET-2.
+//! Self-gravity with the spline softening of GADGET-2: by the octree (monopole + quadrupole,
+//! relative or geometric opening) or by direct summation over all pairs.
 //!
-//! This is the exact twin against which the tree (next issue) is tested, and the solver for
-//! small N. Each active particle gathers the force of every other particle (gather form: it
-//! writes only its own acceleration), so the result is the same for any thread count. A pair
-//! is softened with the larger of the two softening lengths, which keeps forces symmetric.
+//! Direct summation is the exact twin against which the tree is tested and the solver for
+//! small N. Each active particle gathers its own force (it writes only its own acceleration),
+//! so the result is the same for any thread count. A pair is softened with the larger of the
+//! two softening lengths, which keeps forces symmetric, in both solvers.
 
-use crate::config::{GravityConfig, TimestepConfig};
+use crate::config::{GravityConfig, GravitySolver, OpeningCriterion, TimestepConfig};
 use crate::error::Result;
 use crate::math::{ordered_sum, Vec3};
 use crate::particles::{permute_vec, Particles};
 use crate::physics::softening::{force_kernel, pot_kernel, SPLINE_PER_PLUMMER};
 use crate::pipeline::{DtVotes, Stage, StageArrays, State, StepCtx};
+use crate::tree::walk::Opening;
 use rayon::prelude::*;
 
 /// Spline support h = 2.8 epsilon of every particle, gas first [internal length].
 pub fn spline_support(p: &Particles, cfg: &GravityConfig) -> Vec<f64> {
+    let (hg, hd) = (
+        SPLINE_PER_PLUMMER * cfg.softening_gas,
+        SPLINE_PER_PLUMMER * cfg.softening_dm,
+    );
     (0..p.len())
-        .map(|i| {
-            let eps = if i < p.n_gas {
-                cfg.softening_gas
-            } else {
-                cfg.softening_dm
-            };
-            SPLINE_PER_PLUMMER * eps
-        })
+        .map(|i| if i < p.n_gas { hg } else { hd })
         .collect()
 }
 
@@ -46,55 +45,92 @@ pub fn direct_acc_pot(pos: &[Vec3], mass: &[f64], h: &[f64], g: f64, i: usize) -
     (acc * g, pot * g)
 }
 
-/// Direct-summation gravity stage.
-pub struct DirectGravity {
+/// Forces of one computation for the listed particles: (index, acceleration, potential,
+/// interactions).
+pub type ForceList = Vec<(usize, Vec3, f64, u64)>;
+
+/// The self-gravity stage.
+pub struct Gravity {
     cfg: GravityConfig,
     eta: f64,
     /// Self-gravity part of each particle's potential [internal velocity^2].
     pot_self: Vec<f64>,
-    /// |a_grav| of the last computation, for the timestep vote.
+    /// |a_grav| of the last computation: the relative criterion's a_old and the timestep vote.
     acc_norm: Vec<f64>,
+    /// Interactions (nodes + particles) of the last computation.
+    pub last_interactions: u64,
 }
 
-impl DirectGravity {
-    /// Stage with softenings from `cfg` and vote parameter `ts.eta_gravity`.
+impl Gravity {
+    /// Stage with solver and softenings from `cfg` and vote parameter `ts.eta_gravity`.
     pub fn new(cfg: &GravityConfig, ts: &TimestepConfig) -> Self {
         Self {
             cfg: cfg.clone(),
             eta: ts.eta_gravity,
             pot_self: vec![],
             acc_norm: vec![],
+            last_interactions: 0,
+        }
+    }
+
+    /// Opening criterion for a particle whose previous |a| is `a_old` (0 before the first).
+    fn opening(&self, a_old: f64) -> Opening {
+        match self.cfg.opening {
+            OpeningCriterion::Relative if a_old > 0.0 => Opening::Relative {
+                alpha: self.cfg.error_tolerance,
+            },
+            _ => Opening::Geometric {
+                theta: self.cfg.theta,
+            },
+        }
+    }
+
+    /// Forces on the particles `list` of `state` with gravitational constant `g`.
+    pub fn forces(&self, state: &State, list: &[usize], g: f64) -> ForceList {
+        let p = &state.particles;
+        let h = spline_support(p, &self.cfg);
+        let (pos, mass) = (&p.all.pos, &p.all.mass);
+        match self.cfg.solver {
+            GravitySolver::Tree => {
+                let tree = &state.tree;
+                list.par_iter()
+                    .map(|&i| {
+                        let a_old = self.acc_norm.get(i).copied().unwrap_or(0.0);
+                        let r =
+                            tree.gravity_at(pos[i], i as u32, h[i], a_old, self.opening(a_old), g);
+                        (i, r.acc, r.pot, (r.nodes + r.particles) as u64)
+                    })
+                    .collect()
+            }
+            _ => list
+                .par_iter()
+                .map(|&i| {
+                    let (a, phi) = direct_acc_pot(pos, mass, &h, g, i);
+                    (i, a, phi, pos.len() as u64 - 1)
+                })
+                .collect(),
         }
     }
 }
 
-impl Stage for DirectGravity {
+impl Stage for Gravity {
     fn name(&self) -> &'static str {
         "gravity"
     }
 
     fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
-        let p = &mut state.particles;
-        let n = p.len();
-        let h = spline_support(p, &self.cfg);
+        let n = state.particles.len();
         self.pot_self.resize(n, 0.0);
         self.acc_norm.resize(n, 0.0);
-        let g = ctx.units.g_internal;
-        let (pos, mass) = (&p.all.pos, &p.all.mass);
-        let results: Vec<(usize, Vec3, f64)> = ctx
-            .active
-            .list
-            .par_iter()
-            .map(|&i| {
-                let (a, phi) = direct_acc_pot(pos, mass, &h, g, i);
-                (i, a, phi)
-            })
-            .collect();
-        for (i, a, phi) in results {
-            p.all.acc[i] += a;
-            p.all.pot[i] += phi;
+        let results = self.forces(state, &ctx.active.list, ctx.units.g_internal);
+        let all = &mut state.particles.all;
+        self.last_interactions = 0;
+        for (i, a, phi, k) in results {
+            all.acc[i] += a;
+            all.pot[i] += phi;
             self.pot_self[i] = phi;
             self.acc_norm[i] = a.norm();
+            self.last_interactions += k;
         }
         Ok(())
     }
@@ -127,14 +163,14 @@ impl Stage for DirectGravity {
         0.5 * ordered_sum(m.len(), |i| m[i] * self.pot_self[i])
     }
 
-    fn save(&self) -> StageArrays {
+    fn save(&self, _state: &State) -> StageArrays {
         vec![
             ("pot_self".into(), self.pot_self.clone()),
             ("acc_norm".into(), self.acc_norm.clone()),
         ]
     }
 
-    fn restore(&mut self, arrays: StageArrays) -> Result<()> {
+    fn restore(&mut self, arrays: StageArrays, _state: &mut State) -> Result<()> {
         for (name, v) in arrays {
             match name.as_str() {
                 "pot_self" => self.pot_self = v,
@@ -150,7 +186,7 @@ impl Stage for DirectGravity {
 mod tests {
     use super::*;
 
-    /// Two unsoftened-distance particles: Newton's law exactly, forces equal and opposite.
+    /// Two particles beyond the softening: Newton's law exactly, forces equal and opposite.
     #[test]
     fn two_body_newton() {
         let pos = vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(3.0, 0.0, 0.0)];

@@ -3,6 +3,7 @@
 use crate::config::{Boundary, Config};
 use crate::math::Vec3;
 use crate::particles::Particles;
+use crate::tree::Tree;
 use crate::units::Units;
 use rayon::prelude::*;
 
@@ -15,9 +16,28 @@ pub struct State {
     pub boundary: Boundary,
     /// Period of a periodic box [internal length] (0 when isolated).
     pub period: f64,
+    /// The octree over all particles, built or refreshed by the tree stage (empty without one).
+    pub tree: Tree,
 }
 
 impl State {
+    /// State of `particles` with no tree yet.
+    pub fn new(particles: Particles, boundary: Boundary, period: f64) -> Self {
+        Self {
+            particles,
+            boundary,
+            period,
+            tree: Tree::default(),
+        }
+    }
+
+    /// Re-sort the particles (new index k holds old particle `perm[k]`), keeping the tree's
+    /// references valid.
+    pub fn permute(&mut self, perm: &[usize]) {
+        self.particles.permute(perm);
+        self.tree.remap(perm);
+    }
+
     /// Nearest-image separation `a - b` under the boundary conditions.
     pub fn separation(&self, a: &Vec3, b: &Vec3) -> Vec3 {
         let mut d = a - b;

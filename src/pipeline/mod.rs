@@ -14,7 +14,8 @@ pub use timers::Timers;
 use crate::config::{Config, ExternalKind, GravitySolver};
 use crate::error::Result;
 use crate::io::fields::FieldData;
-use crate::physics::{external::ExternalPotential, gravity::DirectGravity};
+use crate::physics::{external::ExternalPotential, gravity::Gravity};
+use crate::tree::stage::TreeStage;
 
 /// Named per-particle arrays a stage saves in a checkpoint.
 pub type StageArrays = Vec<(String, Vec<f64>)>;
@@ -37,12 +38,12 @@ pub trait Stage: Send {
     fn potential_energy(&self, _state: &State) -> f64 {
         0.0
     }
-    /// Private state to keep in a checkpoint.
-    fn save(&self) -> StageArrays {
+    /// Private state (and any shared state it owns, such as the tree) to keep in a checkpoint.
+    fn save(&self, _state: &State) -> StageArrays {
         vec![]
     }
     /// Restore what `save` wrote.
-    fn restore(&mut self, _arrays: StageArrays) -> Result<()> {
+    fn restore(&mut self, _arrays: StageArrays, _state: &mut State) -> Result<()> {
         Ok(())
     }
 }
@@ -57,11 +58,11 @@ impl Pipeline {
     /// Jeans guard, hydro forces, gravity, external potential, cooling.
     pub fn from_config(cfg: &Config) -> Self {
         let mut stages: Vec<Box<dyn Stage>> = Vec::new();
-        match cfg.gravity.solver {
-            GravitySolver::None => {}
-            GravitySolver::Direct => {
-                stages.push(Box::new(DirectGravity::new(&cfg.gravity, &cfg.timestep)))
-            }
+        if cfg.gravity.solver == GravitySolver::Tree {
+            stages.push(Box::new(TreeStage::new(&cfg.tree, &cfg.gravity)));
+        }
+        if cfg.gravity.solver != GravitySolver::None {
+            stages.push(Box::new(Gravity::new(&cfg.gravity, &cfg.timestep)));
         }
         if cfg.external.kind != ExternalKind::None {
             stages.push(Box::new(ExternalPotential::new(
@@ -115,16 +116,23 @@ impl Pipeline {
     }
 
     /// Checkpoint data of every stage, keyed by stage name.
-    pub fn save(&self) -> Vec<(&'static str, StageArrays)> {
-        self.stages.iter().map(|s| (s.name(), s.save())).collect()
+    pub fn save(&self, state: &State) -> Vec<(&'static str, StageArrays)> {
+        self.stages
+            .iter()
+            .map(|s| (s.name(), s.save(state)))
+            .collect()
     }
 
     /// Restore checkpoint data by stage name.
-    pub fn restore(&mut self, mut data: Vec<(String, StageArrays)>) -> Result<()> {
+    pub fn restore(
+        &mut self,
+        mut data: Vec<(String, StageArrays)>,
+        state: &mut State,
+    ) -> Result<()> {
         for s in &mut self.stages {
             if let Some(k) = data.iter().position(|(n, _)| n == s.name()) {
                 let (_, arrays) = data.swap_remove(k);
-                s.restore(arrays)?;
+                s.restore(arrays, state)?;
             }
         }
         Ok(())

@@ -1,0 +1,102 @@
+//! One octree over all particles, shared by gravity and (with the SPH module) neighbour search.
+//!
+//! The tree keeps its own list of particle indices sorted along the Peano-Hilbert curve
+//! (`order`), so leaves are contiguous ranges of that list whatever the order of the particle
+//! arrays, and copies of positions, masses and softenings in that order for cache-friendly
+//! leaf loops. Every cell of the Hilbert curve at every level is one contiguous key range, so a
+//! node's children are the runs of equal 3-bit key digits at the next level.
+//!
+//! Nodes are stored depth first: a node's first child follows it and `skip` jumps over its
+//! subtree, which gives a stackless walk. Each node carries mass, centre of mass, traceless
+//! quadrupole, the bounding box of its particles, the largest softening support inside and, for
+//! gas, the largest kernel radius inside. After a drift the tree can be *refreshed*: the same
+//! nodes and membership, with moments and boxes recomputed from the new positions, which keeps
+//! the multipoles exact (only the boxes get looser), or rebuilt from scratch.
+
+pub mod build;
+pub mod moments;
+pub mod stage;
+pub mod walk;
+
+use crate::math::Vec3;
+
+/// One tree node.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Node {
+    /// Total mass [internal mass].
+    pub mass: f64,
+    /// Centre of mass.
+    pub com: Vec3,
+    /// Traceless quadrupole about the centre of mass, sum m (3 x x^T - r^2 I):
+    /// (xx, yy, zz, xy, xz, yz).
+    pub quad: [f64; 6],
+    /// Centre of the bounding box of the node's particles.
+    pub centre: Vec3,
+    /// Side of the smallest cube centred on `centre` that holds the particles.
+    pub side: f64,
+    /// Largest gravitational softening support (2.8 epsilon) of the particles inside.
+    pub h_soft_max: f64,
+    /// Largest gas kernel radius inside (0 when no gas or no smoothing lengths yet).
+    pub h_gas_max: f64,
+    /// First entry of the node's particles in `Tree::order`.
+    pub start: u32,
+    /// Number of particles.
+    pub count: u32,
+    /// Number of nodes in this subtree including itself: the next node outside is `i + skip`.
+    pub skip: u32,
+    /// True when the node has no children.
+    pub leaf: bool,
+}
+
+/// The octree and the particle data it holds in tree order.
+#[derive(Debug, Clone, Default)]
+pub struct Tree {
+    /// Nodes, depth first; node 0 is the root.
+    pub nodes: Vec<Node>,
+    /// Particle indices in Peano-Hilbert order.
+    pub order: Vec<u32>,
+    /// Positions in tree order.
+    pub pos: Vec<Vec3>,
+    /// Masses in tree order.
+    pub mass: Vec<f64>,
+    /// Softening supports in tree order.
+    pub h_soft: Vec<f64>,
+    /// Largest number of particles in a leaf.
+    pub leaf_size: usize,
+}
+
+impl Tree {
+    /// Follow a re-sort of the particle arrays (new index k holds old particle `perm[k]`):
+    /// the tree's references are renumbered, its structure and data stay.
+    pub fn remap(&mut self, perm: &[usize]) {
+        if self.order.len() != perm.len() {
+            self.order.clear(); // stale: the tree stage rebuilds it
+            return;
+        }
+        let mut new_index = vec![0u32; perm.len()];
+        for (k, &old) in perm.iter().enumerate() {
+            new_index[old] = k as u32;
+        }
+        for o in &mut self.order {
+            *o = new_index[*o as usize];
+        }
+    }
+
+    /// Number of particles in the tree.
+    pub fn len(&self) -> usize {
+        self.order.len()
+    }
+
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.order.is_empty()
+    }
+
+    /// Bytes held by the tree (nodes and its copies of particle data).
+    pub fn bytes(&self) -> usize {
+        self.nodes.capacity() * std::mem::size_of::<Node>()
+            + self.order.capacity() * 4
+            + self.pos.capacity() * std::mem::size_of::<Vec3>()
+            + (self.mass.capacity() + self.h_soft.capacity()) * 8
+    }
+}

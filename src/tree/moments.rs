@@ -1,0 +1,146 @@
+//! Node moments: mass, centre of mass, traceless quadrupole, bounding box, largest softening
+//! and gas kernel radius, recomputed bottom-up from the particles (a "refresh").
+
+use super::{Node, Tree};
+use crate::math::Vec3;
+use rayon::prelude::*;
+
+/// Traceless quadrupole contribution m (3 d d^T - |d|^2 I) as (xx, yy, zz, xy, xz, yz).
+#[inline]
+fn quad_of(m: f64, d: Vec3) -> [f64; 6] {
+    let r2 = d.norm_squared();
+    [
+        m * (3.0 * d.x * d.x - r2),
+        m * (3.0 * d.y * d.y - r2),
+        m * (3.0 * d.z * d.z - r2),
+        m * 3.0 * d.x * d.y,
+        m * 3.0 * d.x * d.z,
+        m * 3.0 * d.y * d.z,
+    ]
+}
+
+#[inline]
+fn add6(a: &mut [f64; 6], b: &[f64; 6]) {
+    for k in 0..6 {
+        a[k] += b[k];
+    }
+}
+
+/// Per-node bounding boxes used while aggregating.
+#[derive(Clone, Copy)]
+struct Bounds {
+    lo: Vec3,
+    hi: Vec3,
+}
+
+impl Tree {
+    /// Recompute the particle copies (from `pos`, `mass`, `h_soft` indexed by particle) and every
+    /// node's moments, keeping the structure. `h_gas` holds gas kernel radii for particles
+    /// `0..h_gas.len()` (empty when there are none).
+    pub fn refresh(&mut self, pos: &[Vec3], mass: &[f64], h_soft: &[f64], h_gas: &[f64]) {
+        let order = &self.order;
+        self.pos = order.par_iter().map(|&i| pos[i as usize]).collect();
+        self.mass = order.par_iter().map(|&i| mass[i as usize]).collect();
+        self.h_soft = order.par_iter().map(|&i| h_soft[i as usize]).collect();
+        let h_gas_of = |k: usize| h_gas.get(order[k] as usize).copied().unwrap_or(0.0);
+        // leaves in parallel
+        let (tp, tm, th) = (&self.pos, &self.mass, &self.h_soft);
+        let mut bounds: Vec<Bounds> = self
+            .nodes
+            .par_iter_mut()
+            .map(|node| {
+                if !node.leaf {
+                    return Bounds {
+                        lo: Vec3::zeros(),
+                        hi: Vec3::zeros(),
+                    };
+                }
+                let r = node.start as usize..(node.start + node.count) as usize;
+                leaf_moments(
+                    node,
+                    &tp[r.clone()],
+                    &tm[r.clone()],
+                    &th[r.clone()],
+                    r.clone().map(h_gas_of).fold(0.0, f64::max),
+                )
+            })
+            .collect();
+        // internal nodes bottom-up: children have larger indices than their parent
+        for i in (0..self.nodes.len()).rev() {
+            if self.nodes[i].leaf {
+                continue;
+            }
+            bounds[i] = self.merge_children(i, &bounds);
+        }
+    }
+
+    fn merge_children(&mut self, i: usize, bounds: &[Bounds]) -> Bounds {
+        let end = i + self.nodes[i].skip as usize;
+        let (mut mass, mut mx) = (0.0, Vec3::zeros());
+        let mut b = Bounds {
+            lo: Vec3::repeat(f64::INFINITY),
+            hi: Vec3::repeat(f64::NEG_INFINITY),
+        };
+        let (mut hs, mut hg) = (0.0f64, 0.0f64);
+        let mut c = i + 1;
+        while c < end {
+            let ch = &self.nodes[c];
+            mass += ch.mass;
+            mx += ch.com * ch.mass;
+            b.lo = b.lo.inf(&bounds[c].lo);
+            b.hi = b.hi.sup(&bounds[c].hi);
+            hs = hs.max(ch.h_soft_max);
+            hg = hg.max(ch.h_gas_max);
+            c += ch.skip as usize;
+        }
+        let com = if mass > 0.0 {
+            mx / mass
+        } else {
+            (b.lo + b.hi) * 0.5
+        };
+        let mut quad = [0.0; 6];
+        let mut c = i + 1;
+        while c < end {
+            let ch = &self.nodes[c];
+            add6(&mut quad, &ch.quad);
+            add6(&mut quad, &quad_of(ch.mass, ch.com - com));
+            c += ch.skip as usize;
+        }
+        let n = &mut self.nodes[i];
+        n.mass = mass;
+        n.com = com;
+        n.quad = quad;
+        n.centre = (b.lo + b.hi) * 0.5;
+        n.side = (b.hi - b.lo).max();
+        n.h_soft_max = hs;
+        n.h_gas_max = hg;
+        b
+    }
+}
+
+fn leaf_moments(node: &mut Node, pos: &[Vec3], mass: &[f64], h_soft: &[f64], h_gas: f64) -> Bounds {
+    let mut b = Bounds {
+        lo: Vec3::repeat(f64::INFINITY),
+        hi: Vec3::repeat(f64::NEG_INFINITY),
+    };
+    let (mut m, mut mx) = (0.0, Vec3::zeros());
+    for (x, &mi) in pos.iter().zip(mass) {
+        m += mi;
+        mx += x * mi;
+        b.lo = b.lo.inf(x);
+        b.hi = b.hi.sup(x);
+    }
+    let com = if m > 0.0 { mx / m } else { (b.lo + b.hi) * 0.5 };
+    let mut quad = [0.0; 6];
+    for (x, &mi) in pos.iter().zip(mass) {
+        add6(&mut quad, &quad_of(mi, x - com));
+    }
+    node.mass = m;
+    node.com = com;
+    node.quad = quad;
+    node.centre = (b.lo + b.hi) * 0.5;
+    node.side = (b.hi - b.lo).max();
+    node.h_soft_max = h_soft.iter().cloned().fold(0.0, f64::max);
+    node.h_gas_max = h_gas;
+    b
+}

@@ -1,0 +1,132 @@
+//! The tree stage (first in the pipeline): rebuild the octree when enough particles have had
+//! forces computed since the last build, otherwise refresh its moments after the drift.
+
+use super::Tree;
+use crate::config::{GravityConfig, TreeConfig};
+use crate::error::{Result, SimError};
+use crate::physics::gravity::spline_support;
+use crate::pipeline::{Stage, StageArrays, State, StepCtx};
+
+/// Builds or refreshes `State::tree`.
+pub struct TreeStage {
+    cfg: TreeConfig,
+    gravity: GravityConfig,
+    /// Force computations (active particles) since the last rebuild.
+    active_since_build: u64,
+    /// Rebuilds and refreshes so far (for the log).
+    pub rebuilds: u64,
+    pub refreshes: u64,
+}
+
+impl TreeStage {
+    /// Stage with leaf size and rebuild policy from `cfg`, softenings from `gravity`.
+    pub fn new(cfg: &TreeConfig, gravity: &GravityConfig) -> Self {
+        Self {
+            cfg: cfg.clone(),
+            gravity: gravity.clone(),
+            active_since_build: 0,
+            rebuilds: 0,
+            refreshes: 0,
+        }
+    }
+}
+
+impl Stage for TreeStage {
+    fn name(&self) -> &'static str {
+        "tree"
+    }
+
+    fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
+        let p = &state.particles;
+        let n = p.len();
+        let h_soft = spline_support(p, &self.gravity);
+        let stale = state.tree.len() != n
+            || self.active_since_build as f64 > self.cfg.rebuild_fraction * n as f64;
+        if stale {
+            state.tree = Tree::build(
+                &p.all.pos,
+                &p.all.mass,
+                &h_soft,
+                &p.gas.h,
+                self.cfg.leaf_size,
+            );
+            self.active_since_build = 0;
+            self.rebuilds += 1;
+        } else {
+            state
+                .tree
+                .refresh(&p.all.pos, &p.all.mass, &h_soft, &p.gas.h);
+            self.refreshes += 1;
+        }
+        self.active_since_build += ctx.active.len() as u64;
+        Ok(())
+    }
+
+    fn save(&self, state: &State) -> StageArrays {
+        let t = &state.tree;
+        let f = |v: &mut Vec<f64>, x: u32| v.push(x as f64);
+        let mut nodes = Vec::with_capacity(4 * t.nodes.len());
+        for n in &t.nodes {
+            f(&mut nodes, n.start);
+            f(&mut nodes, n.count);
+            f(&mut nodes, n.skip);
+            f(&mut nodes, n.leaf as u32);
+        }
+        vec![
+            ("order".into(), t.order.iter().map(|&i| i as f64).collect()),
+            ("nodes".into(), nodes),
+            (
+                "meta".into(),
+                vec![self.active_since_build as f64, t.leaf_size as f64],
+            ),
+        ]
+    }
+
+    fn restore(&mut self, arrays: StageArrays, state: &mut State) -> Result<()> {
+        let bad = || SimError::Physics {
+            stage: "tree",
+            msg: "checkpoint tree data is inconsistent".into(),
+        };
+        let get = |name: &str| {
+            arrays
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, v)| v)
+                .ok_or_else(bad)
+        };
+        let order = get("order")?;
+        let nodes = get("nodes")?;
+        let meta = get("meta")?;
+        if nodes.len() % 4 != 0 || meta.len() != 2 {
+            return Err(bad());
+        }
+        let mut t = Tree {
+            order: order.iter().map(|&x| x as u32).collect(),
+            leaf_size: meta[1] as usize,
+            ..Tree::default()
+        };
+        t.nodes = nodes
+            .chunks_exact(4)
+            .map(|c| super::Node {
+                start: c[0] as u32,
+                count: c[1] as u32,
+                skip: c[2] as u32,
+                leaf: c[3] != 0.0,
+                ..super::Node::default()
+            })
+            .collect();
+        self.active_since_build = meta[0] as u64;
+        let p = &state.particles;
+        if t.order.len() != p.len() {
+            return Err(bad());
+        }
+        t.refresh(
+            &p.all.pos,
+            &p.all.mass,
+            &spline_support(p, &self.gravity),
+            &p.gas.h,
+        );
+        state.tree = t;
+        Ok(())
+    }
+}

@@ -1,0 +1,261 @@
+//! The gravity walk: monopole plus quadrupole node interactions, softened particle-particle
+//! interactions in opened leaves, and the opening criteria of GADGET-2 (Springel 2005,
+//! MNRAS 364, 1105): the relative criterion of eq. 18, G M l^2 / r^4 > alpha |a_old|, the
+//! geometric (Barnes & Hut 1986) criterion l / r > theta, and in both cases a node is opened
+//! when the target lies inside its box widened by 20% per side (GADGET-2 sec. 3.1) or within
+//! the softening support of the target or of any particle in the node, so node interactions
+//! are always Newtonian.
+
+use super::{Node, Tree};
+use crate::math::Vec3;
+use crate::physics::softening::{force_kernel, pot_kernel};
+
+/// When a node is accepted as a whole.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Opening {
+    /// Accept when side / r < theta.
+    Geometric { theta: f64 },
+    /// Accept when G M side^2 / r^4 <= alpha |a_old| (needs the previous acceleration).
+    Relative { alpha: f64 },
+}
+
+/// Acceleration, potential and interaction counts at one target.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GravityAt {
+    pub acc: Vec3,
+    pub pot: f64,
+    /// Node (multipole) interactions.
+    pub nodes: u32,
+    /// Particle-particle interactions.
+    pub particles: u32,
+}
+
+/// Monopole + quadrupole field of `n` at separation `d` = target - centre of mass (G = 1):
+/// Phi = -M/r - (d.Q.d) / (2 r^5); a = -M d / r^3 + Q.d / r^5 - 5/2 (d.Q.d) d / r^7.
+#[inline]
+pub fn multipole(n: &Node, d: Vec3) -> (Vec3, f64) {
+    let r2 = d.norm_squared();
+    let r_inv = r2.sqrt().recip();
+    let r2_inv = r_inv * r_inv;
+    let r3_inv = r_inv * r2_inv;
+    let r5_inv = r3_inv * r2_inv;
+    let q = &n.quad;
+    let qd = Vec3::new(
+        q[0] * d.x + q[3] * d.y + q[4] * d.z,
+        q[3] * d.x + q[1] * d.y + q[5] * d.z,
+        q[4] * d.x + q[5] * d.y + q[2] * d.z,
+    );
+    let dqd = d.dot(&qd);
+    let acc = d * (-n.mass * r3_inv - 2.5 * dqd * r5_inv * r2_inv) + qd * r5_inv;
+    let pot = -n.mass * r_inv - 0.5 * dqd * r5_inv;
+    (acc, pot)
+}
+
+impl Tree {
+    /// Gravity at position `x` of particle `self_idx` (skipped) with softening support `h_i`,
+    /// previous acceleration magnitude `a_old`, gravitational constant `g`.
+    pub fn gravity_at(
+        &self,
+        x: Vec3,
+        self_idx: u32,
+        h_i: f64,
+        a_old: f64,
+        opening: Opening,
+        g: f64,
+    ) -> GravityAt {
+        let mut out = GravityAt::default();
+        let mut i = 0usize;
+        let n_nodes = self.nodes.len();
+        // relative criterion in the form M side^2 > (alpha |a_old| / G) r^4
+        let (theta2, crit) = match opening {
+            Opening::Geometric { theta } => (theta * theta, 0.0),
+            Opening::Relative { alpha } => (0.0, alpha * a_old / g),
+        };
+        while i < n_nodes {
+            let node = &self.nodes[i];
+            let d = x - node.com;
+            let r2 = d.norm_squared();
+            let accept = self.accept(node, x, d, r2, h_i, theta2, crit);
+            if accept {
+                let (a, p) = multipole(node, d);
+                out.acc += a;
+                out.pot += p;
+                out.nodes += 1;
+                i += node.skip as usize;
+            } else if node.leaf {
+                self.leaf_direct(node, x, self_idx, h_i, &mut out);
+                i += 1;
+            } else {
+                i += 1;
+            }
+        }
+        out.acc *= g;
+        out.pot *= g;
+        out
+    }
+
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn accept(
+        &self,
+        node: &Node,
+        x: Vec3,
+        d: Vec3,
+        r2: f64,
+        h_i: f64,
+        theta2: f64,
+        crit: f64,
+    ) -> bool {
+        if node.leaf && node.count <= 1 {
+            return false; // a single particle is cheaper and exact as a particle
+        }
+        let h = h_i.max(node.h_soft_max);
+        if r2 < h * h {
+            return false;
+        }
+        let lim = 0.6 * node.side;
+        let c = x - node.centre;
+        if c.x.abs() < lim && c.y.abs() < lim && c.z.abs() < lim {
+            return false;
+        }
+        let s2 = node.side * node.side;
+        if crit > 0.0 {
+            node.mass * s2 <= crit * r2 * r2
+        } else {
+            let _ = d;
+            s2 < theta2 * r2
+        }
+    }
+
+    #[inline]
+    fn leaf_direct(&self, node: &Node, x: Vec3, self_idx: u32, h_i: f64, out: &mut GravityAt) {
+        let r = node.start as usize..(node.start + node.count) as usize;
+        for k in r {
+            if self.order[k] == self_idx {
+                continue;
+            }
+            let d = x - self.pos[k];
+            let dist = d.norm();
+            let h = h_i.max(self.h_soft[k]);
+            out.acc -= d * (self.mass[k] * force_kernel(dist, h));
+            out.pot += self.mass[k] * pot_kernel(dist, h);
+            out.particles += 1;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The multipole field of a node equals minus the gradient of its potential.
+    #[test]
+    fn multipole_acceleration_is_minus_grad_phi() {
+        let n = Node {
+            mass: 2.0,
+            quad: [0.3, -0.1, -0.2, 0.05, -0.07, 0.11],
+            ..Node::default()
+        };
+        let x = Vec3::new(1.3, -0.7, 2.1);
+        let (a, _) = multipole(&n, x);
+        let h = 1e-6;
+        for k in 0..3 {
+            let mut e = Vec3::zeros();
+            e[k] = h;
+            let g = (multipole(&n, x + e).1 - multipole(&n, x - e).1) / (2.0 * h);
+            assert!((a[k] + g).abs() < 1e-8, "component {k}: {} vs {}", a[k], -g);
+        }
+    }
+
+    /// Far from a cluster of particles the quadrupole expansion beats the monopole by the
+    /// expected order: error ~ (size/r)^3 instead of (size/r)^2.
+    #[test]
+    fn quadrupole_improves_far_field() {
+        let pos: Vec<Vec3> = (0..20)
+            .map(|k| {
+                Vec3::new(
+                    (k as f64 * 0.37).sin(),
+                    (k as f64 * 0.91).cos(),
+                    (k as f64 * 0.13).sin(),
+                ) * 0.5
+            })
+            .collect();
+        let mass: Vec<f64> = (0..20).map(|k| 1.0 + 0.1 * k as f64).collect();
+        let h = vec![1e-3; 20];
+        let tree = Tree::build(&pos, &mass, &h, &[], 32);
+        let root = tree.nodes[0];
+        let x = Vec3::new(6.0, 2.0, -3.0);
+        let exact: Vec3 = pos
+            .iter()
+            .zip(&mass)
+            .map(|(p, m)| -(x - p) * (m / (x - p).norm().powi(3)))
+            .sum();
+        let (quad, _) = multipole(&root, x - root.com);
+        let mono = -(x - root.com) * (root.mass / (x - root.com).norm().powi(3));
+        let (eq, em) = (
+            (quad - exact).norm() / exact.norm(),
+            (mono - exact).norm() / exact.norm(),
+        );
+        assert!(
+            eq < 0.05 * em,
+            "quadrupole error {eq:.2e}, monopole {em:.2e}"
+        );
+    }
+}
+
+#[cfg(test)]
+mod accuracy {
+    use super::*;
+    use crate::physics::gravity::direct_acc_pot;
+
+    /// A Hernquist sphere's positions (r = a sqrt(m) / (1 - sqrt(m)), Hernquist 1990 eq. 3),
+    /// from a fixed low-discrepancy sequence.
+    fn hernquist_positions(n: usize) -> Vec<Vec3> {
+        (0..n)
+            .map(|k| {
+                let f = |s: f64| ((k as f64 + 0.5) * s).fract();
+                let m = 0.98 * f(0.618_033_988_749_895);
+                let r = m.sqrt() / (1.0 - m.sqrt());
+                let cos_t = 2.0 * f(0.754_877_666_246_693) - 1.0;
+                let phi = 2.0 * std::f64::consts::PI * f(0.569_840_290_998_053);
+                let s = (1.0 - cos_t * cos_t).sqrt();
+                Vec3::new(s * phi.cos(), s * phi.sin(), cos_t) * r
+            })
+            .collect()
+    }
+
+    /// Tree forces agree with direct summation, better for tighter opening.
+    #[test]
+    fn tree_matches_direct_and_converges() {
+        let n = 4000;
+        let pos = hernquist_positions(n);
+        let mass = vec![1.0 / n as f64; n];
+        let h = vec![2.8 * 0.01; n];
+        let tree = Tree::build(&pos, &mass, &h, &[], 8);
+        let exact: Vec<(Vec3, f64)> = (0..n)
+            .map(|i| direct_acc_pot(&pos, &mass, &h, 1.0, i))
+            .collect();
+        let p99 = |opening: &dyn Fn(usize) -> Opening| {
+            let mut e: Vec<f64> = (0..n)
+                .map(|i| {
+                    let r =
+                        tree.gravity_at(pos[i], i as u32, h[i], exact[i].0.norm(), opening(i), 1.0);
+                    (r.acc - exact[i].0).norm() / exact[i].0.norm()
+                })
+                .collect();
+            e.sort_by(f64::total_cmp);
+            e[(0.99 * n as f64) as usize]
+        };
+        let geo: Vec<f64> = [0.8, 0.5, 0.3]
+            .iter()
+            .map(|&t| p99(&|_| Opening::Geometric { theta: t }))
+            .collect();
+        let rel: Vec<f64> = [0.01, 0.001, 0.0001]
+            .iter()
+            .map(|&a| p99(&|_| Opening::Relative { alpha: a }))
+            .collect();
+        println!("p99 error geometric {geo:?}, relative {rel:?}");
+        assert!(geo[0] > geo[1] && geo[1] > geo[2] && geo[2] < 1e-3);
+        assert!(rel[0] > rel[1] && rel[1] > rel[2] && rel[2] < 2e-4);
+    }
+}
