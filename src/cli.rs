@@ -41,6 +41,11 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Benchmarks of throughput, accuracy and memory.
+    Bench {
+        #[command(subcommand)]
+        kind: BenchKind,
+    },
     /// Validate a configuration without running it.
     Check {
         /// Configuration file.
@@ -89,5 +94,44 @@ pub enum IcProblem {
         /// Unit system (sets G).
         #[arg(long, value_enum, default_value_t = IcUnits::Dimensionless)]
         units: IcUnits,
+    },
+}
+
+/// Benchmarks.
+#[derive(Debug, Subcommand)]
+pub enum BenchKind {
+    /// Tree build and force computation on a Hernquist sphere (M = a = G = 1), checked against
+    /// direct summation on a random subset.
+    Gravity {
+        /// Number of particles.
+        #[arg(long, default_value_t = 100_000)]
+        n: usize,
+        /// Plummer-equivalent softening [a].
+        #[arg(long, default_value_t = 0.01)]
+        softening: f64,
+        /// alpha of the relative opening criterion (default: gravity.error_tolerance's default).
+        #[arg(long, default_value_t = 0.0025)]
+        error_tolerance: f64,
+        /// theta of the first, geometric force computation.
+        #[arg(long, default_value_t = 0.5)]
+        theta: f64,
+        /// Largest particles per leaf.
+        #[arg(long, default_value_t = 8)]
+        leaf_size: usize,
+        /// Targets sharing one interaction list (0 = one walk per particle).
+        #[arg(long, default_value_t = 32)]
+        group_size: usize,
+        /// Particles compared with direct summation.
+        #[arg(long, default_value_t = 1000)]
+        check: usize,
+        /// Seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Worker threads (0 = one per core).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
     },
 }

@@ -297,6 +297,10 @@ impl Default for GravityConfig {
 pub struct TreeConfig {
     /// Largest number of particles in a leaf. Default 8.
     pub leaf_size: usize,
+    /// Gravity targets sharing one interaction list: the walk runs once per tree node of at
+    /// most this many particles, accepting a node only if the criterion holds for the whole
+    /// group (0 = one walk per particle). Default 32.
+    pub group_size: usize,
     /// Rebuild the tree once the force computations since the last build exceed this fraction
     /// of the particle number; otherwise refresh its moments after each drift. Default 0.1.
     pub rebuild_fraction: f64,
@@ -306,6 +310,7 @@ impl Default for TreeConfig {
     fn default() -> Self {
         Self {
             leaf_size: 8,
+            group_size: 32,
             rebuild_fraction: 0.1,
         }
     }

@@ -1,7 +1,7 @@
 //! Thin binary: parse the command line, dispatch, map errors to exit codes.
 
 use clap::Parser;
-use galforge::cli::{Cli, Command, IcProblem, IcUnits};
+use galforge::cli::{BenchKind, Cli, Command, IcProblem, IcUnits};
 use galforge::config::Config;
 use galforge::error::{Result, SimError};
 use galforge::simulation::Simulation;
@@ -53,6 +53,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Ic { problem } => ic(problem),
+        Command::Bench { kind } => bench(kind),
     }
 }
 
@@ -122,6 +123,44 @@ fn ic(problem: IcProblem) -> Result<()> {
                 out.display(),
                 p.len()
             );
+            Ok(())
+        }
+    }
+}
+
+fn bench(kind: BenchKind) -> Result<()> {
+    match kind {
+        BenchKind::Gravity {
+            n,
+            softening,
+            error_tolerance,
+            theta,
+            leaf_size,
+            group_size,
+            check,
+            seed,
+            threads,
+            json,
+        } => {
+            let params = galforge::bench::GravityBenchParams {
+                n,
+                softening,
+                error_tolerance,
+                theta,
+                leaf_size,
+                group_size,
+                n_check: check,
+                seed,
+            };
+            let r = thread_pool(threads)?.install(|| galforge::bench::gravity(&params))?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&r).map_err(|e| SimError::Usage(e.to_string()))?
+                );
+            } else {
+                println!("{}", r.text());
+            }
             Ok(())
         }
     }

@@ -6,13 +6,13 @@
 //! so the result is the same for any thread count. A pair is softened with the larger of the
 //! two softening lengths, which keeps forces symmetric, in both solvers.
 
-use crate::config::{GravityConfig, GravitySolver, OpeningCriterion, TimestepConfig};
+use crate::config::{GravityConfig, GravitySolver, OpeningCriterion, TimestepConfig, TreeConfig};
 use crate::error::Result;
 use crate::math::{ordered_sum, Vec3};
 use crate::particles::{permute_vec, Particles};
 use crate::physics::softening::{force_kernel, pot_kernel, SPLINE_PER_PLUMMER};
 use crate::pipeline::{DtVotes, Stage, StageArrays, State, StepCtx};
-use crate::tree::walk::Opening;
+use crate::tree::walk::{InteractionList, Opening};
 use rayon::prelude::*;
 
 /// Spline support h = 2.8 epsilon of every particle, gas first [internal length].
@@ -59,12 +59,16 @@ pub struct Gravity {
     acc_norm: Vec<f64>,
     /// Interactions (nodes + particles) of the last computation.
     pub last_interactions: u64,
+    /// Targets per shared interaction list (0 = one walk per particle).
+    group_size: usize,
 }
 
 impl Gravity {
-    /// Stage with solver and softenings from `cfg` and vote parameter `ts.eta_gravity`.
-    pub fn new(cfg: &GravityConfig, ts: &TimestepConfig) -> Self {
+    /// Stage with solver and softenings from `cfg`, walk grouping from `tree`, and vote
+    /// parameter `ts.eta_gravity`.
+    pub fn new(cfg: &GravityConfig, tree: &TreeConfig, ts: &TimestepConfig) -> Self {
         Self {
+            group_size: tree.group_size,
             cfg: cfg.clone(),
             eta: ts.eta_gravity,
             pot_self: vec![],
@@ -91,6 +95,7 @@ impl Gravity {
         let h = spline_support(p, &self.cfg);
         let (pos, mass) = (&p.all.pos, &p.all.mass);
         match self.cfg.solver {
+            GravitySolver::Tree if self.group_size > 0 => self.grouped_forces(state, list, &h, g),
             GravitySolver::Tree => {
                 let tree = &state.tree;
                 list.par_iter()
@@ -110,6 +115,47 @@ impl Gravity {
                 })
                 .collect(),
         }
+    }
+}
+
+impl Gravity {
+    /// Tree forces by groups of up to `group_size` targets sharing one interaction list; only
+    /// the listed (active) particles of each group are evaluated.
+    fn grouped_forces(&self, state: &State, list: &[usize], h: &[f64], g: f64) -> ForceList {
+        let tree = &state.tree;
+        let mut wanted = vec![false; state.particles.len()];
+        for &i in list {
+            wanted[i] = true;
+        }
+        let groups = tree.groups(self.group_size);
+        let per_group: Vec<ForceList> = groups
+            .par_iter()
+            .map_init(InteractionList::default, |ilist, gr| {
+                let node = &tree.nodes[gr.node as usize];
+                let slots: Vec<u32> = (node.start..node.start + node.count)
+                    .filter(|&k| wanted[tree.order[k as usize] as usize])
+                    .collect();
+                if slots.is_empty() {
+                    return vec![];
+                }
+                let idx: Vec<usize> = slots
+                    .iter()
+                    .map(|&k| tree.order[k as usize] as usize)
+                    .collect();
+                let hs: Vec<f64> = idx.iter().map(|&i| h[i]).collect();
+                let ao: Vec<f64> = idx
+                    .iter()
+                    .map(|&i| self.acc_norm.get(i).copied().unwrap_or(0.0))
+                    .collect();
+                let opening = self.opening(ao.iter().cloned().fold(f64::INFINITY, f64::min));
+                let res = tree.gravity_group(gr.node, &slots, &hs, &ao, opening, g, ilist);
+                idx.into_iter()
+                    .zip(res)
+                    .map(|(i, r)| (i, r.acc, r.pot, (r.nodes + r.particles) as u64))
+                    .collect()
+            })
+            .collect();
+        per_group.into_iter().flatten().collect()
     }
 }
 

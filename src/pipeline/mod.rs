@@ -62,7 +62,11 @@ impl Pipeline {
             stages.push(Box::new(TreeStage::new(&cfg.tree, &cfg.gravity)));
         }
         if cfg.gravity.solver != GravitySolver::None {
-            stages.push(Box::new(Gravity::new(&cfg.gravity, &cfg.timestep)));
+            stages.push(Box::new(Gravity::new(
+                &cfg.gravity,
+                &cfg.tree,
+                &cfg.timestep,
+            )));
         }
         if cfg.external.kind != ExternalKind::None {
             stages.push(Box::new(ExternalPotential::new(

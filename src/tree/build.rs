@@ -40,11 +40,13 @@ impl Tree {
         let mut tree = Tree {
             nodes,
             order,
+            slot: vec![],
             pos: vec![],
             mass: vec![],
             h_soft: vec![],
             leaf_size,
         };
+        tree.set_slots();
         tree.refresh(pos, mass, h_soft, h_gas);
         tree
     }

@@ -55,6 +55,8 @@ pub struct Tree {
     pub nodes: Vec<Node>,
     /// Particle indices in Peano-Hilbert order.
     pub order: Vec<u32>,
+    /// Inverse of `order`: the tree slot of particle i.
+    pub slot: Vec<u32>,
     /// Positions in tree order.
     pub pos: Vec<Vec3>,
     /// Masses in tree order.
@@ -80,6 +82,15 @@ impl Tree {
         for o in &mut self.order {
             *o = new_index[*o as usize];
         }
+        self.set_slots();
+    }
+
+    /// Recompute `slot` from `order`.
+    pub fn set_slots(&mut self) {
+        self.slot.resize(self.order.len(), 0);
+        for (k, &i) in self.order.iter().enumerate() {
+            self.slot[i as usize] = k as u32;
+        }
     }
 
     /// Number of particles in the tree.
@@ -95,7 +106,7 @@ impl Tree {
     /// Bytes held by the tree (nodes and its copies of particle data).
     pub fn bytes(&self) -> usize {
         self.nodes.capacity() * std::mem::size_of::<Node>()
-            + self.order.capacity() * 4
+            + (self.order.capacity() + self.slot.capacity()) * 4
             + self.pos.capacity() * std::mem::size_of::<Vec3>()
             + (self.mass.capacity() + self.h_soft.capacity()) * 8
     }

@@ -115,6 +115,7 @@ impl Stage for TreeStage {
                 ..super::Node::default()
             })
             .collect();
+        t.set_slots();
         self.active_since_build = meta[0] as u64;
         let p = &state.particles;
         if t.order.len() != p.len() {

@@ -259,3 +259,210 @@ mod accuracy {
         assert!(rel[0] > rel[1] && rel[1] > rel[2] && rel[2] < 2e-4);
     }
 }
+
+/// Interaction list of one group of targets: accepted nodes (as multipoles, SoA) and ranges of
+/// tree slots to sum particle by particle.
+#[derive(Debug, Default, Clone)]
+pub struct InteractionList {
+    mass: Vec<f64>,
+    com: [Vec<f64>; 3],
+    quad: [Vec<f64>; 6],
+    ranges: Vec<(u32, u32)>,
+}
+
+impl InteractionList {
+    fn clear(&mut self) {
+        self.mass.clear();
+        self.com.iter_mut().for_each(Vec::clear);
+        self.quad.iter_mut().for_each(Vec::clear);
+        self.ranges.clear();
+    }
+
+    fn push_node(&mut self, n: &Node) {
+        self.mass.push(n.mass);
+        for k in 0..3 {
+            self.com[k].push(n.com[k]);
+        }
+        for k in 0..6 {
+            self.quad[k].push(n.quad[k]);
+        }
+    }
+}
+
+/// A group of targets walked together: the tree node holding them and their bounding box.
+#[derive(Debug, Clone, Copy)]
+pub struct Group {
+    /// Tree node whose particles form the group.
+    pub node: u32,
+}
+
+impl Tree {
+    /// Groups for the grouped walk: the largest nodes with at most `max_size` particles.
+    pub fn groups(&self, max_size: usize) -> Vec<Group> {
+        let mut out = Vec::new();
+        let mut i = 0;
+        while i < self.nodes.len() {
+            let n = &self.nodes[i];
+            if n.leaf || n.count as usize <= max_size {
+                out.push(Group { node: i as u32 });
+                i += n.skip as usize;
+            } else {
+                i += 1;
+            }
+        }
+        out
+    }
+
+    /// Gravity at the tree slots `targets` (all inside group node `group`), with one shared
+    /// interaction list: a node is accepted only if the criterion holds for every point of the
+    /// group's box (distance from the node's centre of mass to the nearest point of the box, the
+    /// smallest a_old of the targets, the largest softening). `a_old[k]` and `h[k]` are indexed
+    /// by position in `targets`. Results in the order of `targets`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn gravity_group(
+        &self,
+        group: u32,
+        targets: &[u32],
+        h: &[f64],
+        a_old: &[f64],
+        opening: Opening,
+        g: f64,
+        list: &mut InteractionList,
+    ) -> Vec<GravityAt> {
+        let gn = &self.nodes[group as usize];
+        let (glo, ghi) = self.slot_bounds(gn);
+        let h_max = h.iter().cloned().fold(0.0, f64::max);
+        let a_min = a_old.iter().cloned().fold(f64::INFINITY, f64::min);
+        let (theta2, crit) = match opening {
+            Opening::Geometric { theta } => (theta * theta, 0.0),
+            Opening::Relative { alpha } if a_min > 0.0 && a_min.is_finite() => {
+                (0.0, alpha * a_min / g)
+            }
+            Opening::Relative { .. } => (0.25, 0.0),
+        };
+        list.clear();
+        let mut i = 0usize;
+        while i < self.nodes.len() {
+            let node = &self.nodes[i];
+            if i == group as usize {
+                // the group itself: its own particles directly
+                list.ranges.push((node.start, node.start + node.count));
+                i += node.skip as usize;
+                continue;
+            }
+            if self.accept_for_box(node, glo, ghi, h_max, theta2, crit) {
+                list.push_node(node);
+                i += node.skip as usize;
+            } else if node.leaf {
+                list.ranges.push((node.start, node.start + node.count));
+                i += 1;
+            } else {
+                i += 1;
+            }
+        }
+        targets
+            .iter()
+            .zip(h)
+            .map(|(&slot, &hi)| {
+                let mut r = self.evaluate(list, slot, hi);
+                r.acc *= g;
+                r.pot *= g;
+                r
+            })
+            .collect()
+    }
+
+    fn slot_bounds(&self, n: &Node) -> (Vec3, Vec3) {
+        let r = n.start as usize..(n.start + n.count) as usize;
+        let mut lo = Vec3::repeat(f64::INFINITY);
+        let mut hi = Vec3::repeat(f64::NEG_INFINITY);
+        for x in &self.pos[r] {
+            lo = lo.inf(x);
+            hi = hi.sup(x);
+        }
+        (lo, hi)
+    }
+
+    #[inline]
+    fn accept_for_box(
+        &self,
+        node: &Node,
+        glo: Vec3,
+        ghi: Vec3,
+        h_max: f64,
+        theta2: f64,
+        crit: f64,
+    ) -> bool {
+        if node.leaf && node.count <= 1 {
+            return false;
+        }
+        // nearest point of the group box to the node's centre of mass
+        let near = node.com.sup(&glo).inf(&ghi);
+        let r2 = (node.com - near).norm_squared();
+        let h = h_max.max(node.h_soft_max);
+        if r2 < h * h {
+            return false;
+        }
+        // the group box must not reach into the node's box widened by 20% per side
+        let lim = 0.6 * node.side;
+        let (nlo, nhi) = (
+            node.centre - Vec3::repeat(lim),
+            node.centre + Vec3::repeat(lim),
+        );
+        let overlap = (0..3).all(|k| ghi[k] > nlo[k] && glo[k] < nhi[k]);
+        if overlap {
+            return false;
+        }
+        let s2 = node.side * node.side;
+        if crit > 0.0 {
+            node.mass * s2 <= crit * r2 * r2
+        } else {
+            s2 < theta2 * r2
+        }
+    }
+
+    /// Sum an interaction list at tree slot `slot` (G = 1).
+    fn evaluate(&self, list: &InteractionList, slot: u32, h_i: f64) -> GravityAt {
+        let x = self.pos[slot as usize];
+        let mut out = GravityAt {
+            nodes: list.mass.len() as u32,
+            ..GravityAt::default()
+        };
+        let (mut ax, mut ay, mut az, mut pot) = (0.0, 0.0, 0.0, 0.0);
+        let [cx, cy, cz] = &list.com;
+        let [qxx, qyy, qzz, qxy, qxz, qyz] = &list.quad;
+        for j in 0..list.mass.len() {
+            let (dx, dy, dz) = (x.x - cx[j], x.y - cy[j], x.z - cz[j]);
+            let r2 = dx * dx + dy * dy + dz * dz;
+            let r_inv = 1.0 / r2.sqrt();
+            let r2_inv = r_inv * r_inv;
+            let r3_inv = r_inv * r2_inv;
+            let r5_inv = r3_inv * r2_inv;
+            let qdx = qxx[j] * dx + qxy[j] * dy + qxz[j] * dz;
+            let qdy = qxy[j] * dx + qyy[j] * dy + qyz[j] * dz;
+            let qdz = qxz[j] * dx + qyz[j] * dy + qzz[j] * dz;
+            let dqd = dx * qdx + dy * qdy + dz * qdz;
+            let radial = -list.mass[j] * r3_inv - 2.5 * dqd * r5_inv * r2_inv;
+            ax += dx * radial + qdx * r5_inv;
+            ay += dy * radial + qdy * r5_inv;
+            az += dz * radial + qdz * r5_inv;
+            pot += -list.mass[j] * r_inv - 0.5 * dqd * r5_inv;
+        }
+        out.acc = Vec3::new(ax, ay, az);
+        out.pot = pot;
+        for &(a, b) in &list.ranges {
+            for k in a as usize..b as usize {
+                if k == slot as usize {
+                    continue;
+                }
+                let d = x - self.pos[k];
+                let dist = d.norm();
+                let h = h_i.max(self.h_soft[k]);
+                out.acc -= d * (self.mass[k] * force_kernel(dist, h));
+                out.pot += self.mass[k] * pot_kernel(dist, h);
+                out.particles += 1;
+            }
+        }
+        out
+    }
+}

@@ -1,0 +1,268 @@
+//! `galforge bench KIND`: throughput and accuracy benchmarks (never timed tests).
+
+use crate::error::{Result, SimError};
+use crate::math::Vec3;
+use crate::physics::gravity::direct_acc_pot;
+use crate::tree::walk::Opening;
+use crate::tree::Tree;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::time::Instant;
+
+/// Settings of `galforge bench gravity`.
+#[derive(Debug, Clone)]
+pub struct GravityBenchParams {
+    /// Particles in the Hernquist sphere (M = a = G = 1).
+    pub n: usize,
+    /// Plummer-equivalent softening [a].
+    pub softening: f64,
+    /// alpha of the relative criterion.
+    pub error_tolerance: f64,
+    /// theta of the first (geometric) pass.
+    pub theta: f64,
+    /// Leaf size.
+    pub leaf_size: usize,
+    /// Targets per shared interaction list (0 = one walk per particle).
+    pub group_size: usize,
+    /// Particles compared with direct summation.
+    pub n_check: usize,
+    /// Seed of the sphere and the checked subset.
+    pub seed: u64,
+}
+
+/// What `galforge bench gravity` measures.
+#[derive(Debug, Clone, Serialize)]
+pub struct GravityBench {
+    pub n: usize,
+    pub threads: usize,
+    pub error_tolerance: f64,
+    pub theta_first: f64,
+    pub leaf_size: usize,
+    pub group_size: usize,
+    pub softening: f64,
+    pub build_seconds: f64,
+    pub refresh_seconds: f64,
+    /// One force computation for all particles with the relative criterion.
+    pub walk_seconds: f64,
+    /// The first (geometric) force computation, which provides a_old.
+    pub first_walk_seconds: f64,
+    pub interactions_per_particle: f64,
+    pub node_interactions_per_particle: f64,
+    pub forces_per_second_per_core: f64,
+    pub n_checked: usize,
+    pub rel_error_p50: f64,
+    pub rel_error_p99: f64,
+    pub rel_error_max: f64,
+    pub first_walk_rel_error_p99: f64,
+    pub peak_rss_bytes: u64,
+    pub bytes_per_particle: f64,
+    pub tree_bytes: usize,
+}
+
+/// Peak resident set size of this process [bytes] (VmHWM), 0 where /proc is missing.
+pub fn peak_rss_bytes() -> u64 {
+    let Ok(s) = std::fs::read_to_string("/proc/self/status") else {
+        return 0;
+    };
+    s.lines()
+        .find(|l| l.starts_with("VmHWM:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|kb| kb.parse::<u64>().ok())
+        .map_or(0, |kb| kb * 1024)
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((q * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)]
+}
+
+/// Positions of a Hernquist (1990) sphere with a = 1 truncated at 100 a: radius from the
+/// inverse enclosed mass r = sqrt(m) / (1 - sqrt(m)) (eq. 3 inverted), isotropic directions.
+/// (Forces need positions only; `galforge ic hernquist` samples velocities too.)
+pub fn hernquist_positions(n: usize, seed: u64) -> Result<Vec<Vec3>> {
+    let mut rng = crate::ic::rng(seed)?;
+    let m_max = (100.0f64 / 101.0).powi(2);
+    Ok((0..n)
+        .map(|_| {
+            let m = m_max * rng.uniform();
+            let r = m.sqrt() / (1.0 - m.sqrt());
+            crate::ic::random_unit_vector(&mut rng) * r
+        })
+        .collect())
+}
+
+/// Build a Hernquist sphere, time the tree build, a refresh, the first (geometric) and a
+/// relative-criterion force computation for all particles, and compare a random subset with
+/// direct summation.
+pub fn gravity(p: &GravityBenchParams) -> Result<GravityBench> {
+    if p.n < 2 {
+        return Err(SimError::Usage("--n must be at least 2".into()));
+    }
+    let pos = &hernquist_positions(p.n, p.seed)?;
+    let mass = &vec![1.0 / p.n as f64; p.n];
+    let h = vec![crate::physics::softening::SPLINE_PER_PLUMMER * p.softening; p.n];
+    let t0 = Instant::now();
+    let mut tree = Tree::build(pos, mass, &h, &[], p.leaf_size);
+    let build_seconds = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    tree.refresh(pos, mass, &h, &[]);
+    let refresh_seconds = t0.elapsed().as_secs_f64();
+    let walk = |a_old: &[f64], opening: Opening| -> (Vec<(Vec3, u32, u32)>, f64) {
+        let t0 = Instant::now();
+        let r: Vec<(Vec3, u32, u32)> = if p.group_size == 0 {
+            (0..p.n)
+                .into_par_iter()
+                .map(|i| {
+                    let g = tree.gravity_at(pos[i], i as u32, h[i], a_old[i], opening, 1.0);
+                    (g.acc, g.nodes, g.particles)
+                })
+                .collect()
+        } else {
+            grouped_walk(&tree, &h, a_old, opening, p.group_size)
+        };
+        (r, t0.elapsed().as_secs_f64())
+    };
+    let zeros = vec![0.0; p.n];
+    let (first, first_walk_seconds) = walk(&zeros, Opening::Geometric { theta: p.theta });
+    let a_old: Vec<f64> = first.iter().map(|r| r.0.norm()).collect();
+    let (second, walk_seconds) = walk(
+        &a_old,
+        Opening::Relative {
+            alpha: p.error_tolerance,
+        },
+    );
+    let check = check_subset(p, pos, mass, &h, &[&first, &second]);
+    let threads = rayon::current_num_threads();
+    let nodes: f64 = second.iter().map(|r| r.1 as f64).sum::<f64>() / p.n as f64;
+    let parts: f64 = second.iter().map(|r| r.2 as f64).sum::<f64>() / p.n as f64;
+    let peak = peak_rss_bytes();
+    Ok(GravityBench {
+        n: p.n,
+        threads,
+        error_tolerance: p.error_tolerance,
+        theta_first: p.theta,
+        leaf_size: p.leaf_size,
+        group_size: p.group_size,
+        softening: p.softening,
+        build_seconds,
+        refresh_seconds,
+        walk_seconds,
+        first_walk_seconds,
+        interactions_per_particle: nodes + parts,
+        node_interactions_per_particle: nodes,
+        forces_per_second_per_core: p.n as f64 / walk_seconds / threads as f64,
+        n_checked: check[1].len(),
+        rel_error_p50: percentile(&check[1], 0.5),
+        rel_error_p99: percentile(&check[1], 0.99),
+        rel_error_max: check[1].last().copied().unwrap_or(f64::NAN),
+        first_walk_rel_error_p99: percentile(&check[0], 0.99),
+        peak_rss_bytes: peak,
+        bytes_per_particle: peak as f64 / p.n as f64,
+        tree_bytes: tree.bytes(),
+    })
+}
+
+/// Forces on every particle by the grouped walk, indexed by particle.
+fn grouped_walk(
+    tree: &Tree,
+    h: &[f64],
+    a_old: &[f64],
+    opening: Opening,
+    group_size: usize,
+) -> Vec<(Vec3, u32, u32)> {
+    let groups = tree.groups(group_size);
+    let per_group: Vec<Vec<(u32, Vec3, u32, u32)>> = groups
+        .par_iter()
+        .map_init(crate::tree::walk::InteractionList::default, |list, gr| {
+            let node = &tree.nodes[gr.node as usize];
+            let slots: Vec<u32> = (node.start..node.start + node.count).collect();
+            let hs: Vec<f64> = slots
+                .iter()
+                .map(|&k| h[tree.order[k as usize] as usize])
+                .collect();
+            let ao: Vec<f64> = slots
+                .iter()
+                .map(|&k| a_old[tree.order[k as usize] as usize])
+                .collect();
+            let res = tree.gravity_group(gr.node, &slots, &hs, &ao, opening, 1.0, list);
+            slots
+                .iter()
+                .zip(res)
+                .map(|(&k, r)| (tree.order[k as usize], r.acc, r.nodes, r.particles))
+                .collect()
+        })
+        .collect();
+    let mut out = vec![(Vec3::zeros(), 0, 0); tree.len()];
+    for (i, a, nn, np) in per_group.into_iter().flatten() {
+        out[i as usize] = (a, nn, np);
+    }
+    out
+}
+
+/// Sorted relative force errors of each result set on a random subset, against direct summation.
+fn check_subset(
+    p: &GravityBenchParams,
+    pos: &[Vec3],
+    mass: &[f64],
+    h: &[f64],
+    sets: &[&[(Vec3, u32, u32)]],
+) -> Vec<Vec<f64>> {
+    let mut rng = crate::ic::rng(p.seed + 1).unwrap_or_else(|_| unreachable!());
+    let mut idx: Vec<usize> = (0..p.n_check.min(p.n))
+        .map(|_| (rng.uniform() * p.n as f64) as usize % p.n)
+        .collect();
+    idx.sort_unstable();
+    idx.dedup();
+    let exact: Vec<Vec3> = idx
+        .par_iter()
+        .map(|&i| direct_acc_pot(pos, mass, h, 1.0, i).0)
+        .collect();
+    sets.iter()
+        .map(|set| {
+            let mut e: Vec<f64> = idx
+                .iter()
+                .zip(&exact)
+                .map(|(&i, a)| (set[i].0 - a).norm() / a.norm())
+                .collect();
+            e.sort_by(f64::total_cmp);
+            e
+        })
+        .collect()
+}
+
+impl GravityBench {
+    /// Human-readable lines.
+    pub fn text(&self) -> String {
+        format!(
+            "gravity bench: N = {}, {} threads, alpha = {}, theta(first) = {}, leaf {}, group {}, eps = {}\n\
+             build {:.3} s, refresh {:.3} s, walk {:.3} s (first, geometric {:.3} s)\n\
+             interactions per particle {:.1} ({:.1} nodes), {:.3e} forces / s / core\n\
+             relative force error vs direct ({} particles): p50 {:.2e}, p99 {:.2e}, max {:.2e} (first walk p99 {:.2e})\n\
+             peak memory {:.1} MiB = {:.0} bytes per particle (tree {:.1} MiB)",
+            self.n,
+            self.threads,
+            self.error_tolerance,
+            self.theta_first,
+            self.leaf_size,
+            self.group_size,
+            self.softening,
+            self.build_seconds,
+            self.refresh_seconds,
+            self.walk_seconds,
+            self.first_walk_seconds,
+            self.interactions_per_particle,
+            self.node_interactions_per_particle,
+            self.forces_per_second_per_core,
+            self.n_checked,
+            self.rel_error_p50,
+            self.rel_error_p99,
+            self.rel_error_max,
+            self.first_walk_rel_error_p99,
+            self.peak_rss_bytes as f64 / (1024.0 * 1024.0),
+            self.bytes_per_particle,
+            self.tree_bytes as f64 / (1024.0 * 1024.0)
+        )
+    }
+}
