@@ -210,11 +210,15 @@ fn check_subset(
     sets: &[&[(Vec3, u32, u32)]],
 ) -> Vec<Vec<f64>> {
     let mut rng = crate::ic::rng(p.seed + 1).unwrap_or_else(|_| unreachable!());
-    let mut idx: Vec<usize> = (0..p.n_check.min(p.n))
-        .map(|_| (rng.uniform() * p.n as f64) as usize % p.n)
-        .collect();
+    // a random subset without repeats: the first n_check entries of a partial Fisher-Yates shuffle
+    let mut all: Vec<usize> = (0..p.n).collect();
+    let k = p.n_check.min(p.n);
+    for j in 0..k {
+        let r = j + ((rng.uniform() * (p.n - j) as f64) as usize).min(p.n - j - 1);
+        all.swap(j, r);
+    }
+    let mut idx = all[..k].to_vec();
     idx.sort_unstable();
-    idx.dedup();
     let exact: Vec<Vec3> = idx
         .par_iter()
         .map(|&i| direct_acc_pot(pos, mass, h, 1.0, i).0)

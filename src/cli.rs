@@ -110,7 +110,7 @@ pub enum BenchKind {
         #[arg(long, default_value_t = 0.01)]
         softening: f64,
         /// alpha of the relative opening criterion (default: gravity.error_tolerance's default).
-        #[arg(long, default_value_t = 0.0025)]
+        #[arg(long, default_value_t = 0.005)]
         error_tolerance: f64,
         /// theta of the first, geometric force computation.
         #[arg(long, default_value_t = 0.5)]

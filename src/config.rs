@@ -267,7 +267,7 @@ pub struct GravityConfig {
     pub solver: GravitySolver,
     /// "relative" or "geometric". Default "relative".
     pub opening: OpeningCriterion,
-    /// alpha of the relative criterion [dimensionless]. Default 0.0025.
+    /// alpha of the relative criterion [dimensionless]. Default 0.005.
     pub error_tolerance: f64,
     /// theta of the geometric criterion, also used for the first force computation. Default 0.5.
     pub theta: f64,
@@ -283,7 +283,7 @@ impl Default for GravityConfig {
         Self {
             solver: GravitySolver::Tree,
             opening: OpeningCriterion::Relative,
-            error_tolerance: 0.0025,
+            error_tolerance: 0.005,
             theta: 0.5,
             softening_dm: 0.1,
             softening_gas: 0.1,
