@@ -127,12 +127,7 @@ pub fn gravity(p: &GravityBenchParams) -> Result<GravityBench> {
     let zeros = vec![0.0; p.n];
     let (first, first_walk_seconds) = walk(&zeros, Opening::Geometric { theta: p.theta });
     let a_old: Vec<f64> = first.iter().map(|r| r.0.norm()).collect();
-    let (second, walk_seconds) = walk(
-        &a_old,
-        Opening::Relative {
-            alpha: p.error_tolerance,
-        },
-    );
+    let (second, walk_seconds) = walk(&a_old, Opening::Relative { alpha: p.error_tolerance });
     let check = check_subset(p, pos, mass, &h, &[&first, &second]);
     let threads = rayon::current_num_threads();
     let nodes: f64 = second.iter().map(|r| r.1 as f64).sum::<f64>() / p.n as f64;
@@ -165,33 +160,17 @@ pub fn gravity(p: &GravityBenchParams) -> Result<GravityBench> {
 }
 
 /// Forces on every particle by the grouped walk, indexed by particle.
-fn grouped_walk(
-    tree: &Tree,
-    h: &[f64],
-    a_old: &[f64],
-    opening: Opening,
-    group_size: usize,
-) -> Vec<(Vec3, u32, u32)> {
+fn grouped_walk(tree: &Tree, h: &[f64], a_old: &[f64], opening: Opening, group_size: usize) -> Vec<(Vec3, u32, u32)> {
     let groups = tree.groups(group_size);
     let per_group: Vec<Vec<(u32, Vec3, u32, u32)>> = groups
         .par_iter()
         .map_init(crate::tree::walk::InteractionList::default, |list, gr| {
             let node = &tree.nodes[gr.node as usize];
             let slots: Vec<u32> = (node.start..node.start + node.count).collect();
-            let hs: Vec<f64> = slots
-                .iter()
-                .map(|&k| h[tree.order[k as usize] as usize])
-                .collect();
-            let ao: Vec<f64> = slots
-                .iter()
-                .map(|&k| a_old[tree.order[k as usize] as usize])
-                .collect();
+            let hs: Vec<f64> = slots.iter().map(|&k| h[tree.order[k as usize] as usize]).collect();
+            let ao: Vec<f64> = slots.iter().map(|&k| a_old[tree.order[k as usize] as usize]).collect();
             let res = tree.gravity_group(gr.node, &slots, &hs, &ao, opening, 1.0, list);
-            slots
-                .iter()
-                .zip(res)
-                .map(|(&k, r)| (tree.order[k as usize], r.acc, r.nodes, r.particles))
-                .collect()
+            slots.iter().zip(res).map(|(&k, r)| (tree.order[k as usize], r.acc, r.nodes, r.particles)).collect()
         })
         .collect();
     let mut out = vec![(Vec3::zeros(), 0, 0); tree.len()];
@@ -219,17 +198,10 @@ fn check_subset(
     }
     let mut idx = all[..k].to_vec();
     idx.sort_unstable();
-    let exact: Vec<Vec3> = idx
-        .par_iter()
-        .map(|&i| direct_acc_pot(pos, mass, h, 1.0, i).0)
-        .collect();
+    let exact: Vec<Vec3> = idx.par_iter().map(|&i| direct_acc_pot(pos, mass, h, 1.0, i).0).collect();
     sets.iter()
         .map(|set| {
-            let mut e: Vec<f64> = idx
-                .iter()
-                .zip(&exact)
-                .map(|(&i, a)| (set[i].0 - a).norm() / a.norm())
-                .collect();
+            let mut e: Vec<f64> = idx.iter().zip(&exact).map(|(&i, a)| (set[i].0 - a).norm() / a.norm()).collect();
             e.sort_by(f64::total_cmp);
             e
         })

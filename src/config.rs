@@ -84,9 +84,7 @@ pub struct IcsConfig {
 
 impl Default for IcsConfig {
     fn default() -> Self {
-        Self {
-            file: PathBuf::from("ics.hdf5"),
-        }
+        Self { file: PathBuf::from("ics.hdf5") }
     }
 }
 
@@ -122,9 +120,7 @@ impl UnitsConfig {
         match self.system {
             UnitSystemKind::Galactic => Units::galactic(),
             UnitSystemKind::Dimensionless => Units::dimensionless(),
-            UnitSystemKind::Custom => {
-                Units::from_cgs(self.length_cm, self.mass_g, self.velocity_cm_per_s)
-            }
+            UnitSystemKind::Custom => Units::from_cgs(self.length_cm, self.mass_g, self.velocity_cm_per_s),
         }
     }
 }
@@ -146,12 +142,7 @@ pub struct TimeConfig {
 
 impl Default for TimeConfig {
     fn default() -> Self {
-        Self {
-            t_begin: 0.0,
-            t_end: 1.0,
-            dt_max: 0.01,
-            dt_min: 1e-12,
-        }
+        Self { t_begin: 0.0, t_end: 1.0, dt_max: 0.01, dt_min: 1e-12 }
     }
 }
 
@@ -226,11 +217,7 @@ pub struct TimestepConfig {
 
 impl Default for TimestepConfig {
     fn default() -> Self {
-        Self {
-            eta_gravity: 0.025,
-            eta_external: 0.01,
-            external_criterion: ExternalCriterion::Orbital,
-        }
+        Self { eta_gravity: 0.025, eta_external: 0.01, external_criterion: ExternalCriterion::Orbital }
     }
 }
 
@@ -308,11 +295,7 @@ pub struct TreeConfig {
 
 impl Default for TreeConfig {
     fn default() -> Self {
-        Self {
-            leaf_size: 8,
-            group_size: 32,
-            rebuild_fraction: 0.1,
-        }
+        Self { leaf_size: 8, group_size: 32, rebuild_fraction: 0.1 }
     }
 }
 
@@ -394,17 +377,15 @@ impl Config {
 
     /// Parse TOML text (`origin` names it in errors), apply overrides, validate.
     pub fn from_toml_str(text: &str, origin: &Path, overrides: &[String]) -> Result<Self> {
-        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-            SimError::config(origin, toml_syntax_message(text, &e))
-        })?;
+        let mut table: toml::Table =
+            text.parse().map_err(|e: toml::de::Error| SimError::config(origin, toml_syntax_message(text, &e)))?;
         for ov in overrides {
             apply_override(&mut table, ov).map_err(|m| SimError::config(origin, m))?;
         }
-        let cfg: Config =
-            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
-                let path = e.path().to_string();
-                SimError::config(origin, format!("key `{path}`: {}", e.inner().message()))
-            })?;
+        let cfg: Config = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            let path = e.path().to_string();
+            SimError::config(origin, format!("key `{path}`: {}", e.inner().message()))
+        })?;
         cfg.validate().map_err(|m| SimError::config(origin, m))?;
         Ok(cfg)
     }
@@ -420,18 +401,12 @@ impl Config {
         finite("time.t_begin", t.t_begin)?;
         finite("time.t_end", t.t_end)?;
         if t.t_end <= t.t_begin {
-            return Err(format!(
-                "key `time.t_end` = {}: must be greater than time.t_begin = {}",
-                t.t_end, t.t_begin
-            ));
+            return Err(format!("key `time.t_end` = {}: must be greater than time.t_begin = {}", t.t_end, t.t_begin));
         }
         positive("time.dt_max", t.dt_max)?;
         positive("time.dt_min", t.dt_min)?;
         if t.dt_min > t.dt_max {
-            return Err(format!(
-                "key `time.dt_min` = {}: must not exceed time.dt_max = {}",
-                t.dt_min, t.dt_max
-            ));
+            return Err(format!("key `time.dt_min` = {}: must not exceed time.dt_max = {}", t.dt_min, t.dt_max));
         }
         let o = &self.output;
         non_negative("output.interval", o.interval)?;
@@ -467,10 +442,7 @@ impl Config {
         positive("gravity.error_tolerance", self.gravity.error_tolerance)?;
         positive("gravity.theta", self.gravity.theta)?;
         if self.tree.leaf_size == 0 || self.tree.leaf_size > 4096 {
-            return Err(format!(
-                "key `tree.leaf_size` = {}: must be between 1 and 4096",
-                self.tree.leaf_size
-            ));
+            return Err(format!("key `tree.leaf_size` = {}: must be between 1 and 4096", self.tree.leaf_size));
         }
         non_negative("tree.rebuild_fraction", self.tree.rebuild_fraction)?;
         if self.gravity.solver != GravitySolver::None && self.run.boundary == Boundary::Periodic {
@@ -523,9 +495,7 @@ fn positive(key: &str, x: f64) -> std::result::Result<(), String> {
     if x > 0.0 && x.is_finite() {
         Ok(())
     } else {
-        Err(format!(
-            "key `{key}` = {x}: must be a finite number greater than 0"
-        ))
+        Err(format!("key `{key}` = {x}: must be a finite number greater than 0"))
     }
 }
 
@@ -533,17 +503,13 @@ fn non_negative(key: &str, x: f64) -> std::result::Result<(), String> {
     if x >= 0.0 && x.is_finite() {
         Ok(())
     } else {
-        Err(format!(
-            "key `{key}` = {x}: must be a finite number of at least 0"
-        ))
+        Err(format!("key `{key}` = {x}: must be a finite number of at least 0"))
     }
 }
 
 /// One-line description of a TOML syntax error with its line number.
 fn toml_syntax_message(text: &str, e: &toml::de::Error) -> String {
-    let line = e
-        .span()
-        .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+    let line = e.span().map(|s| text[..s.start.min(text.len())].lines().count().max(1));
     match line {
         Some(l) => format!("line {l}: TOML syntax error: {}", e.message()),
         None => format!("TOML syntax error: {}", e.message()),
@@ -553,20 +519,14 @@ fn toml_syntax_message(text: &str, e: &toml::de::Error) -> String {
 /// Apply one "section.key=value" override to the parsed table. The value is read as a TOML
 /// value (number, boolean, array, quoted string) and otherwise taken as a bare string.
 pub fn apply_override(table: &mut toml::Table, ov: &str) -> std::result::Result<(), String> {
-    let (key, raw) = ov
-        .split_once('=')
-        .ok_or_else(|| format!("--set {ov}: expected section.key=value"))?;
+    let (key, raw) = ov.split_once('=').ok_or_else(|| format!("--set {ov}: expected section.key=value"))?;
     let key = key.trim();
-    let (section, field) = key.split_once('.').ok_or_else(|| {
-        format!("--set {ov}: expected section.key=value, got key `{key}` without a section")
-    })?;
+    let (section, field) = key
+        .split_once('.')
+        .ok_or_else(|| format!("--set {ov}: expected section.key=value, got key `{key}` without a section"))?;
     let value = parse_override_value(raw.trim());
-    let entry = table
-        .entry(section.to_string())
-        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-    let sec = entry
-        .as_table_mut()
-        .ok_or_else(|| format!("--set {ov}: `{section}` is not a section"))?;
+    let entry = table.entry(section.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let sec = entry.as_table_mut().ok_or_else(|| format!("--set {ov}: `{section}` is not a section"))?;
     sec.insert(field.to_string(), value);
     Ok(())
 }
@@ -574,9 +534,7 @@ pub fn apply_override(table: &mut toml::Table, ov: &str) -> std::result::Result<
 fn parse_override_value(raw: &str) -> toml::Value {
     let doc = format!("v = {raw}");
     match doc.parse::<toml::Table>() {
-        Ok(mut t) => t
-            .remove("v")
-            .unwrap_or_else(|| toml::Value::String(raw.into())),
+        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(raw.into())),
         Err(_) => toml::Value::String(raw.into()),
     }
 }

@@ -41,17 +41,7 @@ pub fn measure(p: &Particles, vel: &[Vec3]) -> Conserved {
     let s = det_sums::<9>(p.len(), |i| {
         let mv = vel[i] * m[i];
         let l = pos[i].cross(&mv);
-        [
-            m[i],
-            0.5 * m[i] * vel[i].norm_squared(),
-            mv.x,
-            mv.y,
-            mv.z,
-            l.x,
-            l.y,
-            l.z,
-            0.0,
-        ]
+        [m[i], 0.5 * m[i] * vel[i].norm_squared(), mv.x, mv.y, mv.z, l.x, l.y, l.z, 0.0]
     });
     let u = &p.gas.u;
     let th = det_sums::<1>(p.n_gas, |i| [m[i] * u[i]]);
@@ -67,8 +57,7 @@ pub fn measure(p: &Particles, vel: &[Vec3]) -> Conserved {
 }
 
 /// Header of diagnostics.csv.
-pub const CSV_HEADER: &str =
-    "step,time,dt,n_active,synchronized,e_kin,e_pot,e_therm,e_rad,e_total,px,py,pz,lx,ly,lz";
+pub const CSV_HEADER: &str = "step,time,dt,n_active,synchronized,e_kin,e_pot,e_therm,e_rad,e_total,px,py,pz,lx,ly,lz";
 
 /// The diagnostics CSV file, one row per step.
 pub struct DiagnosticsFile {
@@ -80,10 +69,7 @@ impl DiagnosticsFile {
     /// Create `path` afresh with its header.
     pub fn create(path: &Path) -> Result<Self> {
         let f = File::create(path).map_err(|e| SimError::output(path, e))?;
-        let mut d = Self {
-            path: path.into(),
-            out: BufWriter::new(f),
-        };
+        let mut d = Self { path: path.into(), out: BufWriter::new(f) };
         writeln!(d.out, "{CSV_HEADER}").map_err(|e| SimError::output(path, e))?;
         Ok(d)
     }
@@ -91,33 +77,19 @@ impl DiagnosticsFile {
     /// Reopen `path` for appending after truncating it to `len` bytes (the length recorded in
     /// a checkpoint), dropping rows written after that checkpoint.
     pub fn resume(path: &Path, len: u64) -> Result<Self> {
-        let f = OpenOptions::new().write(true).open(path).map_err(|e| {
-            SimError::input(
-                path,
-                format!("cannot reopen diagnostics for the restart: {e}"),
-            )
-        })?;
+        let f = OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(|e| SimError::input(path, format!("cannot reopen diagnostics for the restart: {e}")))?;
         f.set_len(len).map_err(|e| SimError::output(path, e))?;
         let mut f = f;
         use std::io::Seek;
-        f.seek(std::io::SeekFrom::End(0))
-            .map_err(|e| SimError::output(path, e))?;
-        Ok(Self {
-            path: path.into(),
-            out: BufWriter::new(f),
-        })
+        f.seek(std::io::SeekFrom::End(0)).map_err(|e| SimError::output(path, e))?;
+        Ok(Self { path: path.into(), out: BufWriter::new(f) })
     }
 
     /// Append one row.
-    pub fn row(
-        &mut self,
-        step: u64,
-        time: f64,
-        dt: f64,
-        n_active: usize,
-        synced: bool,
-        c: &Conserved,
-    ) -> Result<()> {
+    pub fn row(&mut self, step: u64, time: f64, dt: f64, n_active: usize, synced: bool, c: &Conserved) -> Result<()> {
         writeln!(
             self.out,
             "{step},{time:.17e},{dt:.17e},{n_active},{},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e}",
@@ -139,15 +111,8 @@ impl DiagnosticsFile {
 
     /// Flush and return the file's length in bytes.
     pub fn flush_len(&mut self) -> Result<u64> {
-        self.out
-            .flush()
-            .map_err(|e| SimError::output(&self.path, e))?;
-        let len = self
-            .out
-            .get_ref()
-            .metadata()
-            .map_err(|e| SimError::output(&self.path, e))?
-            .len();
+        self.out.flush().map_err(|e| SimError::output(&self.path, e))?;
+        let len = self.out.get_ref().metadata().map_err(|e| SimError::output(&self.path, e))?.len();
         Ok(len)
     }
 }
@@ -183,12 +148,7 @@ impl Logger {
         } else {
             None
         };
-        Ok(Self {
-            file: BufWriter::new(f),
-            path: path.into(),
-            bar,
-            log_every: log_every.max(1),
-        })
+        Ok(Self { file: BufWriter::new(f), path: path.into(), bar, log_every: log_every.max(1) })
     }
 
     /// A message that always reaches the terminal and the file.

@@ -35,26 +35,17 @@ impl SimError {
 
     /// An error in input file `file`.
     pub fn input(file: impl AsRef<Path>, msg: impl Into<String>) -> Self {
-        SimError::Input {
-            file: file.as_ref().display().to_string(),
-            msg: one_line(msg.into()),
-        }
+        SimError::Input { file: file.as_ref().display().to_string(), msg: one_line(msg.into()) }
     }
 
     /// An error in configuration `file`.
     pub fn config(file: impl AsRef<Path>, msg: impl Into<String>) -> Self {
-        SimError::Config {
-            file: file.as_ref().display().to_string(),
-            msg: one_line(msg.into()),
-        }
+        SimError::Config { file: file.as_ref().display().to_string(), msg: one_line(msg.into()) }
     }
 
     /// A failure to write `file`.
     pub fn output(file: impl AsRef<Path>, msg: impl std::fmt::Display) -> Self {
-        SimError::Output {
-            file: file.as_ref().display().to_string(),
-            msg: one_line(msg.to_string()),
-        }
+        SimError::Output { file: file.as_ref().display().to_string(), msg: one_line(msg.to_string()) }
     }
 }
 
@@ -63,11 +54,7 @@ pub fn one_line(s: String) -> String {
     if !s.contains('\n') {
         return s;
     }
-    s.split('\n')
-        .map(str::trim)
-        .filter(|l| !l.is_empty())
-        .collect::<Vec<_>>()
-        .join("; ")
+    s.split('\n').map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ")
 }
 
 /// Result alias used throughout galforge.

@@ -20,33 +20,21 @@ fn main() {
 
 fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run {
-            config,
-            set,
-            restart,
-            threads,
-        } => run(&config, &set, restart, threads),
+        Command::Run { config, set, restart, threads } => run(&config, &set, restart, threads),
         Command::Check { config, set } => {
             let cfg = Config::load(&config, &set)?;
             println!(
                 "{}: valid ({} stages: {})",
                 config.display(),
-                galforge::pipeline::Pipeline::from_config(&cfg)
-                    .names()
-                    .len(),
-                galforge::pipeline::Pipeline::from_config(&cfg)
-                    .names()
-                    .join(", ")
+                galforge::pipeline::Pipeline::from_config(&cfg).names().len(),
+                galforge::pipeline::Pipeline::from_config(&cfg).names().join(", ")
             );
             Ok(())
         }
         Command::Info { snapshot, json } => {
             let info = galforge::analysis::info::snapshot_info(&snapshot)?;
             if json {
-                println!(
-                    "{}",
-                    serde_json::to_string(&info).map_err(|e| SimError::Usage(e.to_string()))?
-                );
+                println!("{}", serde_json::to_string(&info).map_err(|e| SimError::Usage(e.to_string()))?);
             } else {
                 print!("{}", info.text());
             }
@@ -60,18 +48,10 @@ fn dispatch(cli: Cli) -> Result<()> {
 /// A pool of `n` worker threads (0 = one per core). The run executes inside it, so parallel
 /// loops start from a worker and small ones stay on that thread.
 fn thread_pool(n: usize) -> Result<rayon::ThreadPool> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(n)
-        .build()
-        .map_err(|e| SimError::Usage(format!("--threads {n}: {e}")))
+    rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| SimError::Usage(format!("--threads {n}: {e}")))
 }
 
-fn run(
-    config: &Path,
-    set: &[String],
-    restart: Option<Option<PathBuf>>,
-    threads: Option<usize>,
-) -> Result<()> {
+fn run(config: &Path, set: &[String], restart: Option<Option<PathBuf>>, threads: Option<usize>) -> Result<()> {
     let cfg = Config::load(config, set)?;
     let pool = thread_pool(threads.unwrap_or(cfg.run.threads))?;
     let stop = Arc::new(AtomicBool::new(false));
@@ -93,16 +73,7 @@ fn run(
 
 fn ic(problem: IcProblem) -> Result<()> {
     match problem {
-        IcProblem::Orbit {
-            out,
-            n,
-            a,
-            e,
-            central_mass,
-            particle_mass,
-            seed,
-            units,
-        } => {
+        IcProblem::Orbit { out, n, a, e, central_mass, particle_mass, seed, units } => {
             let units = match units {
                 IcUnits::Dimensionless => Units::dimensionless(),
                 IcUnits::Galactic => Units::galactic(),
@@ -118,11 +89,7 @@ fn ic(problem: IcProblem) -> Result<()> {
             };
             let p = galforge::ic::orbit::make(&params)?;
             galforge::ic::write_ics(&out, &p, units, 0.0, false)?;
-            println!(
-                "{}: {} test particles on Kepler orbits",
-                out.display(),
-                p.len()
-            );
+            println!("{}: {} test particles on Kepler orbits", out.display(), p.len());
             Ok(())
         }
     }
@@ -154,10 +121,7 @@ fn bench(kind: BenchKind) -> Result<()> {
             };
             let r = thread_pool(threads)?.install(|| galforge::bench::gravity(&params))?;
             if json {
-                println!(
-                    "{}",
-                    serde_json::to_string(&r).map_err(|e| SimError::Usage(e.to_string()))?
-                );
+                println!("{}", serde_json::to_string(&r).map_err(|e| SimError::Usage(e.to_string()))?);
             } else {
                 println!("{}", r.text());
             }

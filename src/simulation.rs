@@ -44,11 +44,7 @@ impl OutputFrame {
         // size on each side) keeps the origin at the box centre: Shift = BoxSize / 2
         let pad = (hi - lo) * 0.5;
         let around_origin = (0..3).all(|k| lo[k] - pad[k] <= 0.0 && hi[k] + pad[k] >= 0.0);
-        let centre = if around_origin {
-            Vec3::zeros()
-        } else {
-            (lo + hi) * 0.5
-        };
+        let centre = if around_origin { Vec3::zeros() } else { (lo + hi) * 0.5 };
         let half = (hi - centre).abs().max().max((lo - centre).abs().max());
         let l = if box_size > 0.0 {
             box_size
@@ -57,10 +53,7 @@ impl OutputFrame {
         } else {
             1.0
         };
-        Self {
-            box_size: l,
-            shift: Vec3::repeat(0.5 * l) - centre,
-        }
+        Self { box_size: l, shift: Vec3::repeat(0.5 * l) - centre }
     }
 
     /// Grow an isolated frame (doubling, about its centre) until every particle lies inside.
@@ -81,8 +74,7 @@ fn extent(pos: &[Vec3]) -> (Vec3, Vec3) {
     if pos.is_empty() {
         return (Vec3::zeros(), Vec3::zeros());
     }
-    pos.iter()
-        .fold((pos[0], pos[0]), |(lo, hi), p| (lo.inf(p), hi.sup(p)))
+    pos.iter().fold((pos[0], pos[0]), |(lo, hi), p| (lo.inf(p), hi.sup(p)))
 }
 
 /// How a run ended.
@@ -148,10 +140,7 @@ impl Simulation {
             }
         }
         let frame = match boundary {
-            Boundary::Periodic => OutputFrame {
-                box_size: period,
-                shift: Vec3::zeros(),
-            },
+            Boundary::Periodic => OutputFrame { box_size: period, shift: Vec3::zeros() },
             Boundary::Vacuum => OutputFrame::isolated(&particles.all.pos, config.run.box_size),
         };
         let state = State::new(particles, boundary, period);
@@ -164,10 +153,7 @@ impl Simulation {
 
     fn assemble(config: Config, state: State, frame: OutputFrame) -> Result<Self> {
         if state.particles.is_empty() {
-            return Err(SimError::input(
-                &config.ics.file,
-                "the initial conditions hold no particles",
-            ));
+            return Err(SimError::input(&config.ics.file, "the initial conditions hold no particles"));
         }
         let units = config.units.units();
         let t = &config.time;
@@ -205,17 +191,9 @@ impl Simulation {
         sim.clock = ck.clock;
         sim.pipeline.restore(ck.stages, &mut sim.state)?;
         let dir = sim.config.output.dir.clone();
-        sim.diag = Some(DiagnosticsFile::resume(
-            &dir.join("diagnostics.csv"),
-            ck.diagnostics_len,
-        )?);
+        sim.diag = Some(DiagnosticsFile::resume(&dir.join("diagnostics.csv"), ck.diagnostics_len)?);
         sim.open_log(true)?;
-        sim.log_info(&format!(
-            "restarted from {} at step {} t = {}",
-            path.display(),
-            sim.clock.step,
-            sim.time()
-        ));
+        sim.log_info(&format!("restarted from {} at step {} t = {}", path.display(), sim.clock.step, sim.time()));
         Ok(sim)
     }
 
@@ -231,12 +209,8 @@ impl Simulation {
 
     fn open_log(&mut self, append: bool) -> Result<()> {
         let dir = &self.config.output.dir;
-        self.log = Some(Logger::open(
-            &dir.join("galforge.log"),
-            append,
-            self.config.output.log_every,
-            self.timeline.ti_end,
-        )?);
+        self.log =
+            Some(Logger::open(&dir.join("galforge.log"), append, self.config.output.log_every, self.timeline.ti_end)?);
         Ok(())
     }
 
@@ -307,11 +281,7 @@ impl Simulation {
             }
             self.periodic_checkpoint()?;
         }
-        self.log_info(&format!(
-            "finished at t = {} after {} steps",
-            self.time(),
-            self.clock.step
-        ));
+        self.log_info(&format!("finished at t = {} after {} steps", self.time(), self.clock.step));
         Ok(Outcome::Finished)
     }
 
@@ -330,11 +300,7 @@ impl Simulation {
         let minutes = self.config.output.checkpoint_minutes;
         if minutes > 0.0 && self.last_checkpoint.elapsed().as_secs_f64() >= 60.0 * minutes {
             let p = self.checkpoint()?;
-            self.log_info(&format!(
-                "checkpoint {} written at step {}",
-                p.display(),
-                self.clock.step
-            ));
+            self.log_info(&format!("checkpoint {} written at step {}", p.display(), self.clock.step));
         }
         Ok(())
     }
@@ -351,15 +317,7 @@ impl Simulation {
     /// One step to the next sync point.
     pub fn step(&mut self) -> Result<()> {
         let ti_now = self.clock.ti_current;
-        let b_min = self
-            .state
-            .particles
-            .all
-            .time_bin
-            .iter()
-            .copied()
-            .min()
-            .unwrap_or(0);
+        let b_min = self.state.particles.all.time_bin.iter().copied().min().unwrap_or(0);
         let ti_next = Timeline::next_sync(ti_now, b_min).min(self.timeline.ti_end);
         self.outputs_before(ti_next)?;
         let t0 = Instant::now();
@@ -387,9 +345,7 @@ impl Simulation {
             .with_min_len(crate::math::PAR_MIN_LEN)
             .for_each(|(m, &b)| *m = ti % Timeline::ticks_of_bin(b) == 0);
         self.active.list.clear();
-        self.active
-            .list
-            .extend((0..bins.len()).filter(|&i| self.active.mask[i]));
+        self.active.list.extend((0..bins.len()).filter(|&i| self.active.mask[i]));
     }
 
     /// Zero the active particles' accelerations and potentials, then run every stage.
@@ -446,23 +402,14 @@ impl Simulation {
     fn after_step(&mut self, dt: f64) -> Result<()> {
         let t0 = Instant::now();
         let ti = self.clock.ti_current;
-        predicted_velocities(
-            &self.state.particles,
-            ti,
-            &self.timeline,
-            &mut self.vel_pred,
-        );
+        predicted_velocities(&self.state.particles, ti, &self.timeline, &mut self.vel_pred);
         let mut c = diagnostics::measure(&self.state.particles, &self.vel_pred);
         c.e_pot = self.pipeline.potential_energy(&self.state);
         let n_active = self.active.len();
         let synced = n_active == self.state.particles.len();
         let (step, time) = (self.clock.step, self.time());
         let every = self.config.output.diagnostics_every;
-        if let Some(d) = self
-            .diag
-            .as_mut()
-            .filter(|_| synced || (every > 0 && step % every == 0))
-        {
+        if let Some(d) = self.diag.as_mut().filter(|_| synced || (every > 0 && step % every == 0)) {
             d.row(step, time, dt, n_active, synced, &c)?;
         }
         self.timers.add("diagnostics", t0.elapsed());
@@ -481,9 +428,7 @@ impl Simulation {
         if let Some(l) = &mut self.log {
             l.step_line(step, ti, line);
         }
-        while self.clock.next_output < self.output_ticks.len()
-            && self.output_ticks[self.clock.next_output] == ti
-        {
+        while self.clock.next_output < self.output_ticks.len() && self.output_ticks[self.clock.next_output] == ti {
             self.write_snapshot(true)?;
         }
         self.maybe_reorder();
@@ -492,19 +437,12 @@ impl Simulation {
 
     /// Snapshots whose time lies strictly before `ti_next`: drift everyone there first.
     fn outputs_before(&mut self, ti_next: u64) -> Result<()> {
-        while self.clock.next_output < self.output_ticks.len()
-            && self.output_ticks[self.clock.next_output] < ti_next
-        {
+        while self.clock.next_output < self.output_ticks.len() && self.output_ticks[self.clock.next_output] < ti_next {
             let ti_out = self.output_ticks[self.clock.next_output];
             let from = self.clock.ti_current;
             drift_all(&mut self.state, self.timeline.span(ti_out - from));
             self.clock.ti_current = ti_out;
-            predicted_velocities(
-                &self.state.particles,
-                ti_out,
-                &self.timeline,
-                &mut self.vel_pred,
-            );
+            predicted_velocities(&self.state.particles, ti_out, &self.timeline, &mut self.vel_pred);
             self.write_snapshot(false)?;
         }
         Ok(())
@@ -515,20 +453,12 @@ impl Simulation {
         let t0 = Instant::now();
         let k = self.clock.next_output;
         let path = snapshot_path(&self.config.output.dir, k);
-        if self.state.boundary == Boundary::Vacuum && self.frame.fit(&self.state.particles.all.pos)
-        {
-            let msg = format!(
-                "note: particles left the output frame; BoxSize grown to {}",
-                self.frame.box_size
-            );
+        if self.state.boundary == Boundary::Vacuum && self.frame.fit(&self.state.particles.all.pos) {
+            let msg = format!("note: particles left the output frame; BoxSize grown to {}", self.frame.box_size);
             self.log_info(&msg);
         }
-        let mut fields = core_fields(
-            &self.state.particles,
-            &self.vel_pred,
-            self.frame.shift,
-            self.clock.forces_computed,
-        );
+        let mut fields =
+            core_fields(&self.state.particles, &self.vel_pred, self.frame.shift, self.clock.forces_computed);
         fields.extend(self.pipeline.output_fields(&self.state));
         let meta = SnapshotMeta {
             time: self.time(),
@@ -589,11 +519,7 @@ fn resolve_box(cfg: &Config, ic_box: f64) -> Result<(Boundary, f64)> {
     match cfg.run.boundary {
         Boundary::Vacuum => Ok((Boundary::Vacuum, 0.0)),
         Boundary::Periodic => {
-            let l = if cfg.run.box_size > 0.0 {
-                cfg.run.box_size
-            } else {
-                ic_box
-            };
+            let l = if cfg.run.box_size > 0.0 { cfg.run.box_size } else { ic_box };
             if l > 0.0 {
                 Ok((Boundary::Periodic, l))
             } else {
@@ -608,11 +534,7 @@ fn resolve_box(cfg: &Config, ic_box: f64) -> Result<(Boundary, f64)> {
 fn output_schedule(cfg: &Config, tl: &Timeline) -> Vec<u64> {
     let o = &cfg.output;
     let mut times: Vec<f64> = if !o.times.is_empty() {
-        o.times
-            .iter()
-            .copied()
-            .filter(|&t| t >= tl.t_begin && t <= tl.t_end)
-            .collect()
+        o.times.iter().copied().filter(|&t| t >= tl.t_begin && t <= tl.t_end).collect()
     } else {
         let mut v = vec![tl.t_begin];
         if o.interval > 0.0 {

@@ -54,24 +54,14 @@ impl Units {
 
     /// The dimensionless system: G = 1, all cgs factors 1.
     pub fn dimensionless() -> Self {
-        Self {
-            length_cm: 1.0,
-            mass_g: 1.0,
-            velocity_cm_s: 1.0,
-            g_internal: 1.0,
-        }
+        Self { length_cm: 1.0, mass_g: 1.0, velocity_cm_s: 1.0, g_internal: 1.0 }
     }
 
     /// A system from its cgs base units; G is derived from `G_CGS`.
     pub fn from_cgs(length_cm: f64, mass_g: f64, velocity_cm_s: f64) -> Self {
         let time_s = length_cm / velocity_cm_s;
         let g_internal = G_CGS * mass_g * time_s * time_s / (length_cm * length_cm * length_cm);
-        Self {
-            length_cm,
-            mass_g,
-            velocity_cm_s,
-            g_internal,
-        }
+        Self { length_cm, mass_g, velocity_cm_s, g_internal }
     }
 
     /// s per internal time unit.
@@ -86,9 +76,7 @@ impl Units {
 
     /// cgs factor of a quantity with dimensions length^l mass^m velocity^v.
     pub fn cgs_factor(&self, dims: Dims) -> f64 {
-        self.length_cm.powi(dims.length)
-            * self.mass_g.powi(dims.mass)
-            * self.velocity_cm_s.powi(dims.velocity)
+        self.length_cm.powi(dims.length) * self.mass_g.powi(dims.mass) * self.velocity_cm_s.powi(dims.velocity)
     }
 }
 
@@ -116,11 +104,7 @@ impl Dims {
     pub const TIME: Dims = Dims::new(1, 0, -1);
 
     pub const fn new(length: i32, mass: i32, velocity: i32) -> Self {
-        Self {
-            length,
-            mass,
-            velocity,
-        }
+        Self { length, mass, velocity }
     }
 
     /// Exponent of time for the (length, mass, time) basis used by SWIFT's attributes.
@@ -141,11 +125,7 @@ mod tests {
     #[test]
     fn galactic_g_is_43009() {
         let u = Units::galactic();
-        assert!(
-            (u.g_internal - 43009.17).abs() < 0.2,
-            "G = {}",
-            u.g_internal
-        );
+        assert!((u.g_internal - 43009.17).abs() < 0.2, "G = {}", u.g_internal);
         // kpc / (km/s) = 0.9778 Gyr
         let gyr = u.time_s() / (1e9 * YEAR_S);
         assert!((gyr - 0.9778).abs() < 1e-3, "{gyr}");

@@ -15,37 +15,15 @@ fn gadget_file(path: &Path, n: usize, edit: impl FnOnce(&hdf5::Group)) {
     write_h5(path, |f| {
         let h = f.create_group("Header").unwrap();
         let counts = [0u32, n as u32, 0, 0, 0, 0];
-        h.new_attr::<u32>()
-            .shape(6)
-            .create("NumPart_ThisFile")
-            .unwrap()
-            .write(&counts)
-            .unwrap();
-        h.new_attr::<f64>()
-            .shape(6)
-            .create("MassTable")
-            .unwrap()
-            .write(&[0.0; 6])
-            .unwrap();
+        h.new_attr::<u32>().shape(6).create("NumPart_ThisFile").unwrap().write(&counts).unwrap();
+        h.new_attr::<f64>().shape(6).create("MassTable").unwrap().write(&[0.0; 6]).unwrap();
         let g = f.create_group("PartType1").unwrap();
         let pos: Vec<f64> = (0..3 * n).map(|k| k as f64 * 0.1).collect();
         let arr = ndarray::Array2::from_shape_vec((n, 3), pos).unwrap();
-        g.new_dataset_builder()
-            .with_data(&arr)
-            .create("Coordinates")
-            .unwrap();
-        g.new_dataset_builder()
-            .with_data(&ndarray::Array2::<f64>::zeros((n, 3)))
-            .create("Velocities")
-            .unwrap();
-        g.new_dataset_builder()
-            .with_data(&vec![1.0f64; n])
-            .create("Masses")
-            .unwrap();
-        g.new_dataset_builder()
-            .with_data(&(1..=n as u64).collect::<Vec<_>>())
-            .create("ParticleIDs")
-            .unwrap();
+        g.new_dataset_builder().with_data(&arr).create("Coordinates").unwrap();
+        g.new_dataset_builder().with_data(&ndarray::Array2::<f64>::zeros((n, 3))).create("Velocities").unwrap();
+        g.new_dataset_builder().with_data(&vec![1.0f64; n]).create("Masses").unwrap();
+        g.new_dataset_builder().with_data(&(1..=n as u64).collect::<Vec<_>>()).create("ParticleIDs").unwrap();
         edit(&g);
     });
 }
@@ -61,20 +39,11 @@ fn expect_input_error(ics: &Path, out: &Path, needles: &[&str]) {
         &format!("output.dir={}", s(out)),
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(
-        o.status.code(),
-        Some(2),
-        "exit code for {}: stderr {err}",
-        ics.display()
-    );
+    assert_eq!(o.status.code(), Some(2), "exit code for {}: stderr {err}", ics.display());
     let lines: Vec<&str> = err.lines().collect();
     assert_eq!(lines.len(), 1, "exactly one error line, got: {err}");
     for n in needles {
-        assert!(
-            lines[0].contains(n),
-            "error line `{}` should mention `{n}`",
-            lines[0]
-        );
+        assert!(lines[0].contains(n), "error line `{}` should mention `{n}`", lines[0]);
     }
     assert!(!err.contains("panicked") && !err.contains("RUST_BACKTRACE"));
 }
@@ -101,11 +70,7 @@ fn each_bad_input_gets_one_line_and_exit_2() {
     let before = std::fs::read(&snap).unwrap();
     let diag_before = std::fs::read(out.join("diagnostics.csv")).unwrap();
 
-    expect_input_error(
-        &d.join("missing.hdf5"),
-        &out,
-        &["missing.hdf5", "cannot read"],
-    );
+    expect_input_error(&d.join("missing.hdf5"), &out, &["missing.hdf5", "cannot read"]);
 
     let text = d.join("text.hdf5");
     std::fs::write(&text, "this is not HDF5\n").unwrap();
@@ -120,68 +85,38 @@ fn each_bad_input_gets_one_line_and_exit_2() {
     let shape = d.join("shape.hdf5");
     gadget_file(&shape, 4, |g| {
         g.unlink("Velocities").unwrap();
-        g.new_dataset_builder()
-            .with_data(&ndarray::Array2::<f64>::zeros((4, 2)))
-            .create("Velocities")
-            .unwrap();
+        g.new_dataset_builder().with_data(&ndarray::Array2::<f64>::zeros((4, 2))).create("Velocities").unwrap();
     });
-    expect_input_error(
-        &shape,
-        &out,
-        &["shape.hdf5", "/PartType1/Velocities", "(4, 3)"],
-    );
+    expect_input_error(&shape, &out, &["shape.hdf5", "/PartType1/Velocities", "(4, 3)"]);
 
     let nan = d.join("nan.hdf5");
     gadget_file(&nan, 4, |g| {
         g.unlink("Masses").unwrap();
-        g.new_dataset_builder()
-            .with_data(&[1.0, f64::NAN, 1.0, 1.0])
-            .create("Masses")
-            .unwrap();
+        g.new_dataset_builder().with_data(&[1.0, f64::NAN, 1.0, 1.0]).create("Masses").unwrap();
     });
     expect_input_error(&nan, &out, &["nan.hdf5", "/PartType1/Masses", "NaN"]);
 
     let inf = d.join("inf.hdf5");
     gadget_file(&inf, 2, |g| {
         g.unlink("Coordinates").unwrap();
-        let a =
-            ndarray::Array2::from_shape_vec((2, 3), vec![0.0, 1.0, f64::INFINITY, 0.0, 0.0, 0.0])
-                .unwrap();
-        g.new_dataset_builder()
-            .with_data(&a)
-            .create("Coordinates")
-            .unwrap();
+        let a = ndarray::Array2::from_shape_vec((2, 3), vec![0.0, 1.0, f64::INFINITY, 0.0, 0.0, 0.0]).unwrap();
+        g.new_dataset_builder().with_data(&a).create("Coordinates").unwrap();
     });
     expect_input_error(&inf, &out, &["inf.hdf5", "/PartType1/Coordinates", "inf"]);
 
     let zero_mass = d.join("zeromass.hdf5");
     gadget_file(&zero_mass, 3, |g| {
         g.unlink("Masses").unwrap();
-        g.new_dataset_builder()
-            .with_data(&[1.0, 0.0, 1.0])
-            .create("Masses")
-            .unwrap();
+        g.new_dataset_builder().with_data(&[1.0, 0.0, 1.0]).create("Masses").unwrap();
     });
-    expect_input_error(
-        &zero_mass,
-        &out,
-        &["zeromass.hdf5", "/PartType1/Masses[1]", "positive"],
-    );
+    expect_input_error(&zero_mass, &out, &["zeromass.hdf5", "/PartType1/Masses[1]", "positive"]);
 
     let no_mass = d.join("nomass.hdf5");
     gadget_file(&no_mass, 3, |g| g.unlink("Masses").unwrap());
     expect_input_error(&no_mass, &out, &["nomass.hdf5", "Masses", "MassTable"]);
 
-    assert_eq!(
-        std::fs::read(&snap).unwrap(),
-        before,
-        "an earlier snapshot was changed"
-    );
-    assert_eq!(
-        std::fs::read(out.join("diagnostics.csv")).unwrap(),
-        diag_before,
-        "earlier diagnostics were changed"
-    );
+    assert_eq!(std::fs::read(&snap).unwrap(), before, "an earlier snapshot was changed");
+    assert_eq!(std::fs::read(out.join("diagnostics.csv")).unwrap(), diag_before, "earlier diagnostics were changed");
 }
 
 fn expect_config_error(text: &str, needles: &[&str]) {
@@ -206,14 +141,8 @@ fn bad_configs_name_file_and_key() {
     expect_config_error("[timing]\nt_end = 1\n", &["bad.toml", "timing"]);
     expect_config_error("[time]\nt_end = \"later\"\n", &["bad.toml", "time.t_end"]);
     expect_config_error("[time]\ndt_max = 0\n", &["bad.toml", "time.dt_max", "0"]);
-    expect_config_error(
-        "[external]\nkind = \"plummer\"\n",
-        &["bad.toml", "external.kind", "plummer"],
-    );
-    expect_config_error(
-        "[units]\nsystem = \"custom\"\nlength_cm = -1\n",
-        &["units.length_cm", "-1"],
-    );
+    expect_config_error("[external]\nkind = \"plummer\"\n", &["bad.toml", "external.kind", "plummer"]);
+    expect_config_error("[units]\nsystem = \"custom\"\nlength_cm = -1\n", &["units.length_cm", "-1"]);
 }
 
 #[test]

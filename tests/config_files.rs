@@ -8,20 +8,14 @@ use galforge::config::Config;
 fn example_toml_is_the_defaults() {
     let path = root().join("configs/example.toml");
     let cfg = Config::load(&path, &[]).unwrap();
-    assert_eq!(
-        cfg,
-        Config::default(),
-        "configs/example.toml drifted from the built-in defaults"
-    );
+    assert_eq!(cfg, Config::default(), "configs/example.toml drifted from the built-in defaults");
     // and it names every key: its table has exactly the keys of the serialised defaults
     let text = std::fs::read_to_string(&path).unwrap();
     let example: toml::Table = text.parse().unwrap();
     let defaults: toml::Table = Config::default().to_toml().parse().unwrap();
     for (section, keys) in &defaults {
-        let ex = example
-            .get(section)
-            .and_then(|v| v.as_table())
-            .unwrap_or_else(|| panic!("example.toml lacks [{section}]"));
+        let ex =
+            example.get(section).and_then(|v| v.as_table()).unwrap_or_else(|| panic!("example.toml lacks [{section}]"));
         for key in keys.as_table().unwrap().keys() {
             assert!(ex.contains_key(key), "example.toml lacks {section}.{key}");
         }
@@ -63,8 +57,5 @@ fn every_config_checks_and_smoke_runs() {
         assert_eq!(used.ics.file, ics);
         n += 1;
     }
-    assert!(
-        n >= 2,
-        "configs/ holds example.toml and kepler.toml at least"
-    );
+    assert!(n >= 2, "configs/ holds example.toml and kepler.toml at least");
 }

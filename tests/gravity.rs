@@ -19,14 +19,8 @@ fn bench(extra: &[&str]) -> serde_json::Value {
 fn default_and_tight_accuracy() {
     let d = bench(&[]);
     let p99 = d["rel_error_p99"].as_f64().unwrap();
-    println!(
-        "default: p99 {p99:.2e}, {} interactions per particle",
-        d["interactions_per_particle"]
-    );
-    assert!(
-        p99 <= 5e-3,
-        "default p99 relative force error {p99:.2e} > 5e-3"
-    );
+    println!("default: p99 {p99:.2e}, {} interactions per particle", d["interactions_per_particle"]);
+    assert!(p99 <= 5e-3, "default p99 relative force error {p99:.2e} > 5e-3");
     assert_eq!(d["n_checked"].as_u64().unwrap(), 1000);
     let t = bench(&["--error-tolerance", "1e-4"]);
     let p99t = t["rel_error_p99"].as_f64().unwrap();
@@ -42,10 +36,7 @@ fn error_falls_as_the_criterion_tightens() {
         let d = bench(&["--error-tolerance", a, "--check", "500"]);
         let p99 = d["rel_error_p99"].as_f64().unwrap();
         println!("alpha {a}: p99 {p99:.2e}");
-        assert!(
-            p99 < 0.8 * last,
-            "alpha {a}: p99 {p99:.2e} did not fall below {last:.2e}"
-        );
+        assert!(p99 < 0.8 * last, "alpha {a}: p99 {p99:.2e} did not fall below {last:.2e}");
         last = p99;
     }
     // and per-particle walks (no grouping) meet the default target too

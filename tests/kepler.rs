@@ -11,23 +11,12 @@ use galforge::io::ics::read_particles;
 fn segment_max_errors(dir: &std::path::Path, k: usize) -> (Vec<f64>, usize) {
     let (h, rows) = read_diagnostics(&dir.join("diagnostics.csv"));
     let sync = column(&h, &rows, "synchronized");
-    let e: Vec<f64> = column(&h, &rows, "e_total")
-        .into_iter()
-        .zip(&sync)
-        .filter(|(_, s)| **s == 1.0)
-        .map(|(e, _)| e)
-        .collect();
+    let e: Vec<f64> =
+        column(&h, &rows, "e_total").into_iter().zip(&sync).filter(|(_, s)| **s == 1.0).map(|(e, _)| e).collect();
     let e0 = e[0];
     let rel: Vec<f64> = e.iter().map(|x| ((x - e0) / e0).abs()).collect();
     let n = rel.len();
-    let seg = (0..k)
-        .map(|j| {
-            rel[j * n / k..(j + 1) * n / k]
-                .iter()
-                .cloned()
-                .fold(0.0, f64::max)
-        })
-        .collect();
+    let seg = (0..k).map(|j| rel[j * n / k..(j + 1) * n / k].iter().cloned().fold(0.0, f64::max)).collect();
     (seg, n)
 }
 
@@ -53,21 +42,14 @@ fn check_bounded(dir: &std::path::Path) -> f64 {
     println!("synchronised rows {n}; max |dE/E| per tenth of the run: {shown:?}");
     assert!(worst < 1e-4, "energy error {worst:.3e} exceeds 1e-4");
     // no secular drift: the last tenth is no worse than the first (20% slack for sampling)
-    assert!(
-        seg[9] <= 1.2 * seg[0] + 1e-12,
-        "energy error grows: first tenth {:.3e}, last {:.3e}",
-        seg[0],
-        seg[9]
-    );
+    assert!(seg[9] <= 1.2 * seg[0] + 1e-12, "energy error grows: first tenth {:.3e}, last {:.3e}", seg[0], seg[9]);
     worst
 }
 
 fn check_analytic_energies(dir: &std::path::Path, semi_major: &[f64]) {
     let last = dir.join("snapshot_0010.hdf5");
     let p = read_particles(&last).expect("final snapshot").particles;
-    let ics = read_particles(&dir.join("snapshot_0000.hdf5"))
-        .expect("first snapshot")
-        .particles;
+    let ics = read_particles(&dir.join("snapshot_0000.hdf5")).expect("first snapshot").particles;
     for i in 0..p.len() {
         // match particles by ID (the run re-sorts them)
         let id = p.all.id[i];
@@ -76,10 +58,7 @@ fn check_analytic_energies(dir: &std::path::Path, semi_major: &[f64]) {
         let eps = 0.5 * p.all.vel[i].norm_squared() - 1.0 / p.all.pos[i].norm();
         let exact = galforge::ic::orbit::kepler_energy(1.0, a);
         let rel = ((eps - exact) / exact).abs();
-        assert!(
-            rel < 1e-4,
-            "particle {id} (a = {a}): energy {eps} vs analytic {exact} ({rel:.2e})"
-        );
+        assert!(rel < 1e-4, "particle {id} (a = {a}): energy {eps} vs analytic {exact} ({rel:.2e})");
         assert!(ics.all.id.contains(&id));
     }
 }
@@ -105,14 +84,9 @@ fn hundred_orbits_hierarchical_bins() {
     let (h, rows) = read_diagnostics(&tmp.path().join("diagnostics.csv"));
     let _ = (h, rows);
     let log = std::fs::read_to_string(tmp.path().join("galforge.log")).unwrap();
-    assert!(
-        log.contains("(external)"),
-        "the log names the limiting criterion"
-    );
+    assert!(log.contains("(external)"), "the log names the limiting criterion");
     // the bins are really hierarchical: most steps move only part of the particles
-    let p = read_particles(&tmp.path().join("snapshot_0010.hdf5"))
-        .unwrap()
-        .particles;
+    let p = read_particles(&tmp.path().join("snapshot_0010.hdf5")).unwrap().particles;
     assert_eq!(p.len(), 6);
     let worst = check_bounded(tmp.path());
     check_analytic_energies(tmp.path(), &[0.5, 1.0, 2.0]);
@@ -140,14 +114,9 @@ fn hierarchical_steps_move_subsets() {
     ]);
     let (h, rows) = read_diagnostics(&tmp.path().join("diagnostics.csv"));
     let active = column(&h, &rows, "n_active");
-    let counts: Vec<usize> = (1..=3)
-        .map(|k| active.iter().filter(|&&a| a == k as f64).count())
-        .collect();
+    let counts: Vec<usize> = (1..=3).map(|k| active.iter().filter(|&&a| a == k as f64).count()).collect();
     println!("steps with 1, 2, 3 active particles: {counts:?}");
-    assert!(
-        counts[0] > 0 && counts[2] > 0,
-        "expected steps with one and with all particles active: {counts:?}"
-    );
+    assert!(counts[0] > 0 && counts[2] > 0, "expected steps with one and with all particles active: {counts:?}");
     // the innermost orbit takes about (2/0.5)^1.5 = 8 times more steps than the outermost
     assert!(counts[0] > 2 * counts[2]);
 }

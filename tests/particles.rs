@@ -9,11 +9,7 @@ fn particles(n_gas: usize, n_dm: usize) -> Particles {
     let n = n_gas + n_dm;
     let mut all = Common::with_len(n);
     for i in 0..n {
-        all.pos[i] = Vec3::new(
-            (i as f64 * 0.713).fract(),
-            (i as f64 * 0.377).fract(),
-            (i as f64 * 0.159).fract(),
-        );
+        all.pos[i] = Vec3::new((i as f64 * 0.713).fract(), (i as f64 * 0.377).fract(), (i as f64 * 0.159).fract());
     }
     let mut gas = Gas::with_len(n_gas);
     gas.density = vec![1.0; n_gas];
@@ -53,11 +49,7 @@ fn hilbert_order_is_spatially_coherent() {
     let p = particles(0, 4096);
     let perm = hilbert_permutation(&p.all.pos, 0);
     let step = |order: &[usize]| -> f64 {
-        order
-            .windows(2)
-            .map(|w| (p.all.pos[w[0]] - p.all.pos[w[1]]).norm())
-            .sum::<f64>()
-            / (order.len() - 1) as f64
+        order.windows(2).map(|w| (p.all.pos[w[0]] - p.all.pos[w[1]]).norm()).sum::<f64>() / (order.len() - 1) as f64
     };
     let identity: Vec<usize> = (0..4096).collect();
     let (sorted, raw) = (step(&perm), step(&identity));

@@ -6,8 +6,9 @@ mod common;
 use common::*;
 use std::path::Path;
 
-/// Settings shared by both runs: hierarchical bins, direct self-gravity between the orbiting
-/// particles (so the gravity stage's private state must survive), frequent re-sorts.
+/// Settings shared by both runs: hierarchical bins, tree self-gravity between the orbiting
+/// particles (so the tree structure, its rebuild counter and the gravity stage's a_old must
+/// survive), frequent re-sorts.
 fn args<'a>(ics: &'a str, dir: &'a str, t_end: &'a str) -> Vec<String> {
     [
         "run",
@@ -21,9 +22,13 @@ fn args<'a>(ics: &'a str, dir: &'a str, t_end: &'a str) -> Vec<String> {
         "--set",
         "output.interval=2.5",
         "--set",
-        "gravity.solver=direct",
+        "gravity.solver=tree",
         "--set",
         "gravity.softening_dm=0.01",
+        "--set",
+        "tree.leaf_size=4",
+        "--set",
+        "tree.rebuild_fraction=3",
         "--set",
         "run.reorder_every=16",
         "--set",
@@ -45,12 +50,8 @@ fn assert_same_files(a: &Path, b: &Path) -> usize {
     let mut n = 0;
     for name in output_names(a) {
         let x = std::fs::read(a.join(&name)).unwrap();
-        let y =
-            std::fs::read(b.join(&name)).unwrap_or_else(|_| panic!("{name} missing after restart"));
-        assert!(
-            x == y,
-            "{name} differs between the uninterrupted and the restarted run"
-        );
+        let y = std::fs::read(b.join(&name)).unwrap_or_else(|_| panic!("{name} missing after restart"));
+        assert!(x == y, "{name} differs between the uninterrupted and the restarted run");
         n += 1;
     }
     n
@@ -73,17 +74,11 @@ fn assert_same_content(a: &Path, b: &Path) -> usize {
     for name in output_names(a) {
         let (pa, pb) = (a.join(&name), b.join(&name));
         if name == "diagnostics.csv" {
-            assert!(
-                std::fs::read(&pa).unwrap() == std::fs::read(&pb).unwrap(),
-                "diagnostics.csv differs"
-            );
+            assert!(std::fs::read(&pa).unwrap() == std::fs::read(&pb).unwrap(), "diagnostics.csv differs");
             n += 1;
             continue;
         }
-        let (fa, fb) = (
-            galforge::io::ics::open_hdf5(&pa).unwrap(),
-            galforge::io::ics::open_hdf5(&pb).unwrap(),
-        );
+        let (fa, fb) = (galforge::io::ics::open_hdf5(&pa).unwrap(), galforge::io::ics::open_hdf5(&pb).unwrap());
         for g in ["PartType0", "PartType1"] {
             let (Ok(ga), Ok(gb)) = (fa.group(g), fb.group(g)) else {
                 continue;
@@ -91,8 +86,7 @@ fn assert_same_content(a: &Path, b: &Path) -> usize {
             for ds in ga.member_names().unwrap() {
                 let x: Vec<f64> = ga.dataset(&ds).unwrap().read_raw().unwrap();
                 let y: Vec<f64> = gb.dataset(&ds).unwrap().read_raw().unwrap();
-                let same =
-                    x.len() == y.len() && x.iter().zip(&y).all(|(p, q)| p.to_bits() == q.to_bits());
+                let same = x.len() == y.len() && x.iter().zip(&y).all(|(p, q)| p.to_bits() == q.to_bits());
                 assert!(same, "{name}: /{g}/{ds} differs");
             }
         }
@@ -104,10 +98,9 @@ fn assert_same_content(a: &Path, b: &Path) -> usize {
                 }
                 let (x, y) = (ga.attr(&at).unwrap(), gb.attr(&at).unwrap());
                 match (x.read_raw::<f64>(), y.read_raw::<f64>()) {
-                    (Ok(x), Ok(y)) => assert!(
-                        x.iter().zip(&y).all(|(p, q)| p.to_bits() == q.to_bits()),
-                        "{name}: {g}/{at} differs"
-                    ),
+                    (Ok(x), Ok(y)) => {
+                        assert!(x.iter().zip(&y).all(|(p, q)| p.to_bits() == q.to_bits()), "{name}: {g}/{at} differs")
+                    }
                     _ => {
                         let (x, y) = (
                             galforge::io::h5::read_attr_str(&ga, &at).unwrap(),
@@ -127,38 +120,17 @@ fn assert_same_content(a: &Path, b: &Path) -> usize {
 fn stop_and_restart_is_bit_identical() {
     let tmp = scratch();
     let ics = tmp.path().join("ics.hdf5");
-    orbit_ics(
-        &ics,
-        &[
-            "--n",
-            "6",
-            "--a",
-            "0.5,1.0,2.0",
-            "--e",
-            "0.5",
-            "--particle-mass",
-            "1e-3",
-        ],
-    );
+    orbit_ics(&ics, &["--n", "60", "--a", "0.5,1.0,2.0", "--e", "0.5", "--particle-mass", "1e-4"]);
     // both runs write to the same output.dir (the first is moved away), so even the recorded
     // configuration agrees
     let (dir, full) = (tmp.path().join("out"), tmp.path().join("full"));
     run(&args(s(&ics), s(&dir), "10.0"), &[]);
     std::fs::rename(&dir, &full).unwrap();
     // stop twice on the way, restarting each time
-    run(
-        &args(s(&ics), s(&dir), "10.0"),
-        &["--set", "run.stop_after_steps=1500"],
-    );
+    run(&args(s(&ics), s(&dir), "10.0"), &["--set", "run.stop_after_steps=1500"]);
     assert!(dir.join("restart.hdf5").exists());
-    assert!(
-        !dir.join("snapshot_0004.hdf5").exists(),
-        "the first leg must stop before t_end"
-    );
-    run(
-        &args(s(&ics), s(&dir), "10.0"),
-        &["--set", "run.stop_after_steps=2000", "--restart"],
-    );
+    assert!(!dir.join("snapshot_0004.hdf5").exists(), "the first leg must stop before t_end");
+    run(&args(s(&ics), s(&dir), "10.0"), &["--set", "run.stop_after_steps=2000", "--restart"]);
     run(&args(s(&ics), s(&dir), "10.0"), &["--restart"]);
     let n = assert_same_content(&full, &dir);
     assert_eq!(n, 6, "five snapshots and diagnostics.csv compared");
@@ -168,19 +140,7 @@ fn stop_and_restart_is_bit_identical() {
 fn sigterm_checkpoints_and_restart_matches() {
     let tmp = scratch();
     let ics = tmp.path().join("ics.hdf5");
-    orbit_ics(
-        &ics,
-        &[
-            "--n",
-            "6",
-            "--a",
-            "0.5,1.0,2.0",
-            "--e",
-            "0.5",
-            "--particle-mass",
-            "1e-3",
-        ],
-    );
+    orbit_ics(&ics, &["--n", "60", "--a", "0.5,1.0,2.0", "--e", "0.5", "--particle-mass", "1e-4"]);
     let (split, full) = (tmp.path().join("out"), tmp.path().join("full"));
     run(&args(s(&ics), s(&split), "60.0"), &[]);
     std::fs::rename(&split, &full).unwrap();
@@ -199,33 +159,14 @@ fn sigterm_checkpoints_and_restart_matches() {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     let pid = child.id().to_string();
-    assert!(std::process::Command::new("kill")
-        .args(["-TERM", &pid])
-        .status()
-        .unwrap()
-        .success());
+    assert!(std::process::Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
     let status = child.wait().unwrap();
-    assert!(
-        status.success(),
-        "a signalled run exits cleanly, got {status:?}"
-    );
-    assert!(
-        split.join("restart.hdf5").exists(),
-        "checkpoint written on SIGTERM"
-    );
+    assert!(status.success(), "a signalled run exits cleanly, got {status:?}");
+    assert!(split.join("restart.hdf5").exists(), "checkpoint written on SIGTERM");
     let log = std::fs::read_to_string(split.join("galforge.log")).unwrap();
-    assert!(
-        log.contains("stopped by signal"),
-        "the log says why it stopped"
-    );
-    assert!(
-        !split.join("snapshot_0024.hdf5").exists(),
-        "the signal arrived before the end"
-    );
+    assert!(log.contains("stopped by signal"), "the log says why it stopped");
+    assert!(!split.join("snapshot_0024.hdf5").exists(), "the signal arrived before the end");
     run(&a, &["--restart"]);
     let n = assert_same_files(&full, &split);
-    assert_eq!(
-        n, 26,
-        "25 snapshots and diagnostics.csv compared byte for byte"
-    );
+    assert_eq!(n, 26, "25 snapshots and diagnostics.csv compared byte for byte");
 }

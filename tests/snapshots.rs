@@ -53,61 +53,20 @@ fn write_read_round_trip_is_exact_up_to_shift() {
 fn foreign_file(path: &Path) {
     let f = hdf5::File::create(path).unwrap();
     let h = f.create_group("Header").unwrap();
-    h.new_attr::<i32>()
-        .shape(6)
-        .create("NumPart_ThisFile")
-        .unwrap()
-        .write(&[2i32, 3, 0, 0, 0, 0])
-        .unwrap();
-    h.new_attr::<f64>()
-        .shape(6)
-        .create("MassTable")
-        .unwrap()
-        .write(&[0.0, 2.5, 0.0, 0.0, 0.0, 0.0])
-        .unwrap();
-    h.new_attr::<f64>()
-        .create("Time")
-        .unwrap()
-        .write_scalar(&0.25)
-        .unwrap();
-    h.new_attr::<f64>()
-        .create("BoxSize")
-        .unwrap()
-        .write_scalar(&100.0)
-        .unwrap();
+    h.new_attr::<i32>().shape(6).create("NumPart_ThisFile").unwrap().write(&[2i32, 3, 0, 0, 0, 0]).unwrap();
+    h.new_attr::<f64>().shape(6).create("MassTable").unwrap().write(&[0.0, 2.5, 0.0, 0.0, 0.0, 0.0]).unwrap();
+    h.new_attr::<f64>().create("Time").unwrap().write_scalar(&0.25).unwrap();
+    h.new_attr::<f64>().create("BoxSize").unwrap().write_scalar(&100.0).unwrap();
     let g0 = f.create_group("PartType0").unwrap();
-    let pos0 =
-        ndarray::Array2::from_shape_vec((2, 3), vec![1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap();
-    g0.new_dataset_builder()
-        .with_data(&pos0)
-        .create("Coordinates")
-        .unwrap();
-    g0.new_dataset_builder()
-        .with_data(&ndarray::Array2::<f32>::zeros((2, 3)))
-        .create("Velocities")
-        .unwrap();
-    g0.new_dataset_builder()
-        .with_data(&[0.5f32, 0.25])
-        .create("Masses")
-        .unwrap();
-    g0.new_dataset_builder()
-        .with_data(&[10.0f32, 20.0])
-        .create("InternalEnergy")
-        .unwrap();
+    let pos0 = ndarray::Array2::from_shape_vec((2, 3), vec![1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap();
+    g0.new_dataset_builder().with_data(&pos0).create("Coordinates").unwrap();
+    g0.new_dataset_builder().with_data(&ndarray::Array2::<f32>::zeros((2, 3))).create("Velocities").unwrap();
+    g0.new_dataset_builder().with_data(&[0.5f32, 0.25]).create("Masses").unwrap();
+    g0.new_dataset_builder().with_data(&[10.0f32, 20.0]).create("InternalEnergy").unwrap();
     let g1 = f.create_group("PartType1").unwrap();
-    let pos1 = ndarray::Array2::from_shape_vec(
-        (3, 3),
-        vec![-1.0f32, 0.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0, 7.5],
-    )
-    .unwrap();
-    g1.new_dataset_builder()
-        .with_data(&pos1)
-        .create("Coordinates")
-        .unwrap();
-    g1.new_dataset_builder()
-        .with_data(&[7i32, 8, 9])
-        .create("ParticleIDs")
-        .unwrap();
+    let pos1 = ndarray::Array2::from_shape_vec((3, 3), vec![-1.0f32, 0.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0, 7.5]).unwrap();
+    g1.new_dataset_builder().with_data(&pos1).create("Coordinates").unwrap();
+    g1.new_dataset_builder().with_data(&[7i32, 8, 9]).create("ParticleIDs").unwrap();
 }
 
 #[test]
@@ -118,30 +77,14 @@ fn reads_initial_conditions_of_other_tools() {
     let l = read_particles(&path).unwrap();
     let p = &l.particles;
     assert_eq!((p.n_gas, p.n_dm()), (2, 3));
-    assert_eq!(
-        p.all.mass,
-        vec![0.5, 0.25, 2.5, 2.5, 2.5],
-        "gas masses from the dataset, dark matter from MassTable"
-    );
+    assert_eq!(p.all.mass, vec![0.5, 0.25, 2.5, 2.5, 2.5], "gas masses from the dataset, dark matter from MassTable");
     assert_eq!(&p.all.id[2..], &[7, 8, 9]);
     assert_eq!(&p.all.id[..2], &[1, 2], "missing gas IDs are numbered");
     assert_eq!(p.all.pos[4], Vec3::new(0.0, 0.0, 7.5));
     assert_eq!(p.gas.u, vec![10.0, 20.0]);
     assert_eq!(l.header.time, 0.25);
-    assert!(
-        l.notes
-            .iter()
-            .any(|n| n.contains("/PartType1/Velocities missing")),
-        "{:?}",
-        l.notes
-    );
-    assert!(
-        l.notes
-            .iter()
-            .any(|n| n.contains("/PartType0/ParticleIDs missing")),
-        "{:?}",
-        l.notes
-    );
+    assert!(l.notes.iter().any(|n| n.contains("/PartType1/Velocities missing")), "{:?}", l.notes);
+    assert!(l.notes.iter().any(|n| n.contains("/PartType0/ParticleIDs missing")), "{:?}", l.notes);
     // and a run starts from it, printing the notes in its log
     let out = tmp.path().join("out");
     let o = galforge_ok(&[
@@ -176,10 +119,7 @@ fn info_json_is_one_object_with_the_summary() {
     assert_eq!(v["thermal_energy"], 0.5 * 10.0 + 0.25 * 20.0);
     assert_eq!(v["bbox_min"][1], -2.0);
     assert_eq!(v["bbox_max"][2], 7.5);
-    assert!(
-        v["potential_energy"].is_null(),
-        "no Potential dataset, no potential energy"
-    );
+    assert!(v["potential_energy"].is_null(), "no Potential dataset, no potential energy");
     let o = galforge_ok(&["info", s(&path)]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("dark matter 3"));
 }
@@ -191,10 +131,7 @@ fn fields_are_written_only_once_computed() {
     orbit_ics(&ics, &["--n", "3"]);
     let f = galforge::io::ics::open_hdf5(&ics).unwrap();
     let g = f.group("PartType1").unwrap();
-    assert!(
-        g.dataset("Potential").is_err() && g.dataset("Acceleration").is_err(),
-        "ICs have no forces yet"
-    );
+    assert!(g.dataset("Potential").is_err() && g.dataset("Acceleration").is_err(), "ICs have no forces yet");
     let out = tmp.path().join("out");
     galforge_ok(&[
         "run",
@@ -210,22 +147,13 @@ fn fields_are_written_only_once_computed() {
     let g = f.group("PartType1").unwrap();
     let phi: Vec<f64> = g.dataset("Potential").unwrap().read_raw().unwrap();
     let pos: Vec<f64> = g.dataset("Coordinates").unwrap().read_raw().unwrap();
-    let shift: Vec<f64> = f
-        .group("Header")
-        .unwrap()
-        .attr("Shift")
-        .unwrap()
-        .read_raw()
-        .unwrap();
+    let shift: Vec<f64> = f.group("Header").unwrap().attr("Shift").unwrap().read_raw().unwrap();
     for k in 0..3 {
         let r = ((pos[3 * k] - shift[0]).powi(2)
             + (pos[3 * k + 1] - shift[1]).powi(2)
             + (pos[3 * k + 2] - shift[2]).powi(2))
         .sqrt();
-        assert!(
-            (phi[k] + 1.0 / r).abs() < 1e-12,
-            "Potential is -GM/r of the point mass"
-        );
+        assert!((phi[k] + 1.0 / r).abs() < 1e-12, "Potential is -GM/r of the point mass");
     }
     let ds = g.dataset("Coordinates").unwrap();
     let desc = galforge::io::h5::read_attr_str(&ds, "Description").unwrap();
@@ -243,53 +171,28 @@ fn python() -> String {
         return p;
     }
     let venv = root().join(".venv/bin/python");
-    assert!(venv.exists(), "no Python with yt and pynbody: run tools/test.sh (it creates .venv) or set GALFORGE_PYTHON");
+    assert!(
+        venv.exists(),
+        "no Python with yt and pynbody: run tools/test.sh (it creates .venv) or set GALFORGE_PYTHON"
+    );
     venv.to_str().unwrap().to_string()
 }
 
 fn check_readers(files: &[&Path]) {
-    let mut args = vec![root()
-        .join("tools/check_readers.py")
-        .to_str()
-        .unwrap()
-        .to_string()];
+    let mut args = vec![root().join("tools/check_readers.py").to_str().unwrap().to_string()];
     args.extend(files.iter().map(|f| f.to_str().unwrap().to_string()));
-    let o = std::process::Command::new(python())
-        .args(&args)
-        .output()
-        .expect("python");
+    let o = std::process::Command::new(python()).args(&args).output().expect("python");
     let out = String::from_utf8_lossy(&o.stdout);
     println!("{out}");
-    assert!(
-        o.status.success(),
-        "reader check failed:\n{out}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    assert_eq!(
-        out.lines().filter(|l| l.starts_with("ok ")).count(),
-        files.len()
-    );
+    assert!(o.status.success(), "reader check failed:\n{out}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(out.lines().filter(|l| l.starts_with("ok ")).count(), files.len());
 }
 
 #[test]
 fn yt_and_pynbody_load_isolated_snapshots() {
     let tmp = scratch();
     let ics = tmp.path().join("ics.hdf5");
-    orbit_ics(
-        &ics,
-        &[
-            "--n",
-            "50",
-            "--a",
-            "0.5,1.0,2.0",
-            "--e",
-            "0.9",
-            "--units",
-            "galactic",
-            "--central-mass",
-            "100",
-        ],
-    );
+    orbit_ics(&ics, &["--n", "50", "--a", "0.5,1.0,2.0", "--e", "0.9", "--units", "galactic", "--central-mass", "100"]);
     let out = tmp.path().join("out");
     // galactic units, a point mass of 1e12 Msun; eccentric orbits swing far from the centre
     galforge_ok(&[
@@ -312,11 +215,7 @@ fn yt_and_pynbody_load_isolated_snapshots() {
         "--set",
         "output.log_every=1000",
     ]);
-    check_readers(&[
-        &ics,
-        &out.join("snapshot_0000.hdf5"),
-        &out.join("snapshot_0002.hdf5"),
-    ]);
+    check_readers(&[&ics, &out.join("snapshot_0000.hdf5"), &out.join("snapshot_0002.hdf5")]);
 }
 
 #[test]
@@ -349,35 +248,15 @@ fn yt_and_pynbody_load_periodic_snapshots() {
     let last = read_particles(&out.join("snapshot_0002.hdf5")).unwrap();
     assert_eq!(last.header.box_size, 4.0);
     assert!(
-        last.particles
-            .all
-            .pos
-            .iter()
-            .all(|x| x.iter().all(|&c| (0.0..4.0).contains(&c))),
+        last.particles.all.pos.iter().all(|x| x.iter().all(|&c| (0.0..4.0).contains(&c))),
         "positions wrapped into the box"
     );
     // free streaming: x(t) = x0 + v t wrapped, exact up to rounding
     for i in 0..p.len() {
-        let j = last
-            .particles
-            .all
-            .id
-            .iter()
-            .position(|&id| id == p.all.id[i])
-            .unwrap();
+        let j = last.particles.all.id.iter().position(|&id| id == p.all.id[i]).unwrap();
         let expect = (p.all.pos[i] + p.all.vel[i] * 8.0).map(|c| c.rem_euclid(4.0));
         let d = (last.particles.all.pos[j] - expect).map(|c| c - 4.0 * (c / 4.0).round());
-        assert!(
-            d.norm() < 1e-9,
-            "particle {} at {:?}, expected {:?}",
-            p.all.id[i],
-            last.particles.all.pos[j],
-            expect
-        );
+        assert!(d.norm() < 1e-9, "particle {} at {:?}, expected {:?}", p.all.id[i], last.particles.all.pos[j], expect);
     }
-    check_readers(&[
-        &ics,
-        &out.join("snapshot_0001.hdf5"),
-        &out.join("snapshot_0002.hdf5"),
-    ]);
+    check_readers(&[&ics, &out.join("snapshot_0001.hdf5"), &out.join("snapshot_0002.hdf5")]);
 }

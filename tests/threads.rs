@@ -5,23 +5,21 @@ mod common;
 use common::*;
 
 #[test]
-fn one_and_two_threads_agree_bit_for_bit() {
+fn one_and_two_threads_agree_bit_for_bit_direct() {
+    agree("direct", "1500");
+}
+
+#[test]
+fn one_and_two_threads_agree_bit_for_bit_tree() {
+    agree("tree", "6000");
+}
+
+fn agree(solver: &str, n: &str) {
     let tmp = scratch();
     let ics = tmp.path().join("ics.hdf5");
     // enough particles that the parallel loops really split (PAR_MIN_LEN = 1024)
-    orbit_ics(
-        &ics,
-        &[
-            "--n",
-            "2500",
-            "--a",
-            "0.5,1.0,2.0",
-            "--e",
-            "0.5,0.2",
-            "--particle-mass",
-            "1e-4",
-        ],
-    );
+    orbit_ics(&ics, &["--n", n, "--a", "0.5,1.0,2.0", "--e", "0.5,0.2", "--particle-mass", "1e-4"]);
+    let solver = format!("gravity.solver={solver}");
     let mut dirs = vec![];
     let dir = tmp.path().join("out");
     for threads in ["1", "2"] {
@@ -39,7 +37,7 @@ fn one_and_two_threads_agree_bit_for_bit() {
             "--set",
             "output.interval=0.1",
             "--set",
-            "gravity.solver=direct",
+            &solver,
             "--set",
             "gravity.softening_dm=0.02",
             "--set",
@@ -50,11 +48,7 @@ fn one_and_two_threads_agree_bit_for_bit() {
         std::fs::rename(&dir, &kept).unwrap();
         dirs.push(kept);
     }
-    for name in [
-        "snapshot_0000.hdf5",
-        "snapshot_0003.hdf5",
-        "diagnostics.csv",
-    ] {
+    for name in ["snapshot_0000.hdf5", "snapshot_0003.hdf5", "diagnostics.csv"] {
         let a = std::fs::read(dirs[0].join(name)).unwrap();
         let b = std::fs::read(dirs[1].join(name)).unwrap();
         assert!(a == b, "{name} differs between 1 and 2 threads");

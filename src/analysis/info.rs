@@ -54,25 +54,15 @@ pub fn snapshot_info(path: &Path) -> Result<SnapshotInfo> {
     let unit = |names: &[&str]| -> f64 {
         for n in names {
             let (g, a) = n.split_once('/').unwrap_or(("Units", n));
-            if let Ok(v) = file
-                .group(g)
-                .and_then(|g| g.attr(a))
-                .and_then(|a| a.read_scalar::<f64>())
-            {
+            if let Ok(v) = file.group(g).and_then(|g| g.attr(a)).and_then(|a| a.read_scalar::<f64>()) {
                 return v;
             }
         }
         1.0
     };
-    let ul = unit(&[
-        "Units/Unit length in cgs (U_L)",
-        "Parameters/UnitLength_in_cm",
-    ]);
+    let ul = unit(&["Units/Unit length in cgs (U_L)", "Parameters/UnitLength_in_cm"]);
     let um = unit(&["Units/Unit mass in cgs (U_M)", "Parameters/UnitMass_in_g"]);
-    let uv = unit(&[
-        "Parameters/UnitVelocity_in_cm_per_s",
-        "Units/UnitVelocity_in_cm_per_s",
-    ]);
+    let uv = unit(&["Parameters/UnitVelocity_in_cm_per_s", "Units/UnitVelocity_in_cm_per_s"]);
     Ok(SnapshotInfo {
         file: path.display().to_string(),
         time: h.time,
@@ -96,12 +86,7 @@ pub fn snapshot_info(path: &Path) -> Result<SnapshotInfo> {
     })
 }
 
-fn potential_energy(
-    file: &hdf5::File,
-    path: &Path,
-    m: &[f64],
-    n_gas: usize,
-) -> Result<Option<f64>> {
+fn potential_energy(file: &hdf5::File, path: &Path, m: &[f64], n_gas: usize) -> Result<Option<f64>> {
     let read = |name: &str| -> Result<Option<Vec<f64>>> {
         let mut out = Vec::new();
         for (t, n) in [(0usize, n_gas), (1, m.len() - n_gas)] {
@@ -111,16 +96,11 @@ fn potential_energy(
             let Ok(ds) = file.dataset(&format!("PartType{t}/{name}")) else {
                 return Ok(None);
             };
-            let v: Vec<f64> = ds
-                .read_raw()
-                .map_err(|e| SimError::input(path, format!("/PartType{t}/{name}: {e}")))?;
+            let v: Vec<f64> = ds.read_raw().map_err(|e| SimError::input(path, format!("/PartType{t}/{name}: {e}")))?;
             if v.len() != n {
                 return Err(SimError::input(
                     path,
-                    format!(
-                        "/PartType{t}/{name}: expected {n} values, found {}",
-                        v.len()
-                    ),
+                    format!("/PartType{t}/{name}: expected {n} values, found {}", v.len()),
                 ));
             }
             out.extend(v);
@@ -131,9 +111,7 @@ fn potential_energy(
         return Ok(None);
     };
     let ext = read("ExternalPotential")?.unwrap_or_else(|| vec![0.0; m.len()]);
-    Ok(Some(ordered_sum(m.len(), |i| {
-        0.5 * m[i] * (phi[i] - ext[i]) + m[i] * ext[i]
-    })))
+    Ok(Some(ordered_sum(m.len(), |i| 0.5 * m[i] * (phi[i] - ext[i]) + m[i] * ext[i])))
 }
 
 fn header_attrs(file: &hdf5::File) -> Vec<(String, String)> {
@@ -143,10 +121,8 @@ fn header_attrs(file: &hdf5::File) -> Vec<(String, String)> {
     let mut out = Vec::new();
     for name in h.attr_names().unwrap_or_default() {
         let Ok(a) = h.attr(&name) else { continue };
-        let is_int = a
-            .dtype()
-            .map(|d| d.is::<i32>() || d.is::<i64>() || d.is::<u32>() || d.is::<u64>())
-            .unwrap_or(false);
+        let is_int =
+            a.dtype().map(|d| d.is::<i32>() || d.is::<i64>() || d.is::<u32>() || d.is::<u64>()).unwrap_or(false);
         let text = if let Some(v) = a.read_raw::<i64>().ok().filter(|_| is_int) {
             if v.len() == 1 {
                 format!("{}", v[0])
@@ -190,17 +166,10 @@ impl SnapshotInfo {
             "  energy          kinetic {:.9e}  thermal {:.9e}  potential {}\n",
             self.kinetic_energy,
             self.thermal_energy,
-            self.potential_energy
-                .map_or("n/a".to_string(), |v| format!("{v:.9e}"))
+            self.potential_energy.map_or("n/a".to_string(), |v| format!("{v:.9e}"))
         );
-        s += &format!(
-            "  box             BoxSize {}  Shift {:?}\n",
-            self.box_size, self.shift
-        );
-        s += &format!(
-            "  bounding box    {:?} .. {:?}\n",
-            self.bbox_min, self.bbox_max
-        );
+        s += &format!("  box             BoxSize {}  Shift {:?}\n", self.box_size, self.shift);
+        s += &format!("  bounding box    {:?} .. {:?}\n", self.bbox_min, self.bbox_max);
         s += "  header\n";
         for (k, v) in &self.header {
             s += &format!("    {k} = {v}\n");

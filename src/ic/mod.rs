@@ -29,22 +29,13 @@ pub fn random_unit_vector(r: &mut rgsl::Rng) -> crate::math::Vec3 {
 /// Write initial conditions: an isolated system is placed in an output frame (Header/Shift,
 /// BoxSize) that holds every particle, exactly as run snapshots are; a periodic one
 /// (`box_size` > 0 and `periodic`) uses its box.
-pub fn write_ics(
-    path: &Path,
-    p: &Particles,
-    units: Units,
-    box_size: f64,
-    periodic: bool,
-) -> Result<()> {
+pub fn write_ics(path: &Path, p: &Particles, units: Units, box_size: f64, periodic: bool) -> Result<()> {
     p.check_lengths().map_err(|m| SimError::output(path, m))?;
     if let Some(parent) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| SimError::output(parent, e))?;
     }
     let frame = if periodic {
-        OutputFrame {
-            box_size,
-            shift: crate::math::Vec3::zeros(),
-        }
+        OutputFrame { box_size, shift: crate::math::Vec3::zeros() }
     } else {
         OutputFrame::isolated(&p.all.pos, box_size)
     };

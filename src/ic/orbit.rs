@@ -34,21 +34,11 @@ impl OrbitParams {
         if self.n == 0 {
             return bad("--n must be at least 1".into());
         }
-        if self.semi_major.is_empty()
-            || self.semi_major.iter().any(|&a| !(a > 0.0 && a.is_finite()))
-        {
-            return bad(format!(
-                "--a {:?}: semi-major axes must be positive",
-                self.semi_major
-            ));
+        if self.semi_major.is_empty() || self.semi_major.iter().any(|&a| !(a > 0.0 && a.is_finite())) {
+            return bad(format!("--a {:?}: semi-major axes must be positive", self.semi_major));
         }
-        if self.eccentricity.is_empty()
-            || self.eccentricity.iter().any(|&e| !(0.0..1.0).contains(&e))
-        {
-            return bad(format!(
-                "--e {:?}: eccentricities must lie in [0, 1)",
-                self.eccentricity
-            ));
+        if self.eccentricity.is_empty() || self.eccentricity.iter().any(|&e| !(0.0..1.0).contains(&e)) {
+            return bad(format!("--e {:?}: eccentricities must lie in [0, 1)", self.eccentricity));
         }
         if !(self.central_mass > 0.0) || !(self.particle_mass > 0.0) {
             return bad("--central-mass and --particle-mass must be positive".into());
@@ -75,22 +65,14 @@ pub fn make(p: &OrbitParams) -> Result<Particles> {
         // a direction in the orbital plane: project a random vector
         let mut apo = random_unit_vector(&mut r);
         apo -= normal * normal.dot(&apo);
-        let apo = if apo.norm() > 1e-8 {
-            apo.normalize()
-        } else {
-            normal.cross(&Vec3::x()).normalize()
-        };
+        let apo = if apo.norm() > 1e-8 { apo.normalize() } else { normal.cross(&Vec3::x()).normalize() };
         let r_apo = a * (1.0 + e);
         let v_apo = (gm * (1.0 - e) / (a * (1.0 + e))).sqrt();
         all.pos[k] = apo * r_apo;
         all.vel[k] = normal.cross(&apo) * v_apo;
         all.mass[k] = p.particle_mass;
     }
-    Ok(Particles {
-        n_gas: 0,
-        all,
-        gas: Gas::with_len(0),
-    })
+    Ok(Particles { n_gas: 0, all, gas: Gas::with_len(0) })
 }
 
 #[cfg(test)]

@@ -15,21 +15,17 @@ pub fn drift_all(state: &mut State, dt: f64) {
     let periodic = state.boundary == Boundary::Periodic;
     let l = state.period;
     let all = &mut state.particles.all;
-    all.pos
-        .par_iter_mut()
-        .zip(all.vel.par_iter())
-        .with_min_len(crate::math::PAR_MIN_LEN)
-        .for_each(|(x, v)| {
-            *x += v * dt;
-            if periodic {
-                for k in 0..3 {
-                    x[k] = x[k].rem_euclid(l);
-                    if x[k] >= l {
-                        x[k] = 0.0;
-                    }
+    all.pos.par_iter_mut().zip(all.vel.par_iter()).with_min_len(crate::math::PAR_MIN_LEN).for_each(|(x, v)| {
+        *x += v * dt;
+        if periodic {
+            for k in 0..3 {
+                x[k] = x[k].rem_euclid(l);
+                if x[k] >= l {
+                    x[k] = 0.0;
                 }
             }
-        });
+        }
+    });
 }
 
 /// Half-kick of the active particles: v += a * (step of bin `bins[i]`) / 2.
@@ -52,12 +48,9 @@ pub fn half_kick(p: &mut Particles, mask: &[bool], tl: &Timeline) {
 pub fn predicted_velocities(p: &Particles, ti: u64, tl: &Timeline, out: &mut Vec<Vec3>) {
     let all = &p.all;
     out.resize(all.len(), Vec3::zeros());
-    out.par_iter_mut()
-        .enumerate()
-        .with_min_len(crate::math::PAR_MIN_LEN)
-        .for_each(|(i, v)| {
-            let half = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
-            let elapsed = (ti as f64 - all.ti_begin[i] as f64) - half;
-            *v = all.vel[i] + all.acc[i] * (elapsed * tl.tick);
-        });
+    out.par_iter_mut().enumerate().with_min_len(crate::math::PAR_MIN_LEN).for_each(|(i, v)| {
+        let half = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
+        let elapsed = (ti as f64 - all.ti_begin[i] as f64) - half;
+        *v = all.vel[i] + all.acc[i] * (elapsed * tl.tick);
+    });
 }

@@ -26,23 +26,11 @@ impl Timeline {
         let ti_end = 1u64 << TIMELINE_BITS;
         let tick = (t_end - t_begin) / ti_end as f64;
         if !(tick > 0.0) {
-            return Err(SimError::Usage(format!(
-                "time.t_end = {t_end} must exceed time.t_begin = {t_begin}"
-            )));
+            return Err(SimError::Usage(format!("time.t_end = {t_end} must exceed time.t_begin = {t_begin}")));
         }
         let ratio = dt_max / tick;
-        let max_bin = if ratio >= ti_end as f64 {
-            TIMELINE_BITS as u8
-        } else {
-            ratio.log2().floor().max(0.0) as u8
-        };
-        Ok(Self {
-            t_begin,
-            t_end,
-            tick,
-            ti_end,
-            max_bin,
-        })
+        let max_bin = if ratio >= ti_end as f64 { TIMELINE_BITS as u8 } else { ratio.log2().floor().max(0.0) as u8 };
+        Ok(Self { t_begin, t_end, tick, ti_end, max_bin })
     }
 
     /// Time of tick `ti` (exactly t_end at the last tick).

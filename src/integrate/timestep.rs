@@ -26,11 +26,7 @@ pub fn assign_bins(
     ti: u64,
     dt_min: f64,
 ) -> Result<BinReport> {
-    let mut rep = BinReport {
-        min_dt: f64::INFINITY,
-        min_reason: "dt_max",
-        by_reason: vec![],
-    };
+    let mut rep = BinReport { min_dt: f64::INFINITY, min_reason: "dt_max", by_reason: vec![] };
     for &i in active {
         let (dt, reason) = (votes.dt[i], votes.reason[i]);
         if dt < rep.min_dt {

@@ -10,10 +10,7 @@ pub type H5Result<T> = hdf5::Result<T>;
 
 /// Create a group without modification-time tracking.
 pub fn group(parent: &Group, name: &str) -> H5Result<Group> {
-    parent
-        .create_group_builder()
-        .obj_track_times(false)
-        .create(name)
+    parent.create_group_builder().obj_track_times(false).create(name)
 }
 
 /// Scalar f64 attribute.
@@ -44,9 +41,7 @@ pub fn attr_u64s(loc: &Location, name: &str, v: &[u64]) -> H5Result<()> {
 /// Variable-length UTF-8 string attribute.
 pub fn attr_str(loc: &Location, name: &str, s: &str) -> H5Result<()> {
     let v: VarLenUnicode = s.parse().map_err(|e| hdf5::Error::from(format!("{e:?}")))?;
-    loc.new_attr::<VarLenUnicode>()
-        .create(name)?
-        .write_scalar(&v)
+    loc.new_attr::<VarLenUnicode>().create(name)?.write_scalar(&v)
 }
 
 /// Read a string attribute.
@@ -58,16 +53,10 @@ pub fn read_attr_str(loc: &Location, name: &str) -> H5Result<String> {
 /// 1-D f64 dataset, optionally stored as f32.
 pub fn dataset_f64(g: &Group, name: &str, v: &[f64], double: bool) -> H5Result<hdf5::Dataset> {
     if double {
-        g.new_dataset_builder()
-            .obj_track_times(false)
-            .with_data(v)
-            .create(name)
+        g.new_dataset_builder().obj_track_times(false).with_data(v).create(name)
     } else {
         let f: Vec<f32> = v.iter().map(|&x| x as f32).collect();
-        g.new_dataset_builder()
-            .obj_track_times(false)
-            .with_data(&f)
-            .create(name)
+        g.new_dataset_builder().obj_track_times(false).with_data(&f).create(name)
     }
 }
 
@@ -76,27 +65,16 @@ pub fn dataset_vec3(g: &Group, name: &str, v: &[Vec3], double: bool) -> H5Result
     let flat: Vec<f64> = v.iter().flat_map(|x| [x[0], x[1], x[2]]).collect();
     let shape = (v.len(), 3);
     if double {
-        let a = ndarray::ArrayView2::from_shape(shape, &flat)
-            .map_err(|e| hdf5::Error::from(e.to_string()))?;
-        g.new_dataset_builder()
-            .obj_track_times(false)
-            .with_data(a)
-            .create(name)
+        let a = ndarray::ArrayView2::from_shape(shape, &flat).map_err(|e| hdf5::Error::from(e.to_string()))?;
+        g.new_dataset_builder().obj_track_times(false).with_data(a).create(name)
     } else {
         let f: Vec<f32> = flat.iter().map(|&x| x as f32).collect();
-        let a = ndarray::ArrayView2::from_shape(shape, &f)
-            .map_err(|e| hdf5::Error::from(e.to_string()))?;
-        g.new_dataset_builder()
-            .obj_track_times(false)
-            .with_data(a)
-            .create(name)
+        let a = ndarray::ArrayView2::from_shape(shape, &f).map_err(|e| hdf5::Error::from(e.to_string()))?;
+        g.new_dataset_builder().obj_track_times(false).with_data(a).create(name)
     }
 }
 
 /// 1-D u64 dataset.
 pub fn dataset_u64(g: &Group, name: &str, v: &[u64]) -> H5Result<hdf5::Dataset> {
-    g.new_dataset_builder()
-        .obj_track_times(false)
-        .with_data(v)
-        .create(name)
+    g.new_dataset_builder().obj_track_times(false).with_data(v).create(name)
 }

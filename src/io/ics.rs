@@ -38,16 +38,11 @@ const HDF5_SIGNATURE: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
 
 /// Open `path` as HDF5, with clear errors for a missing file or a file of another kind.
 pub fn open_hdf5(path: &Path) -> Result<File> {
-    let bytes =
-        std::fs::read(path).map_err(|e| SimError::input(path, format!("cannot read file: {e}")))?;
-    let has_sig = [0usize, 512, 1024, 2048, 4096]
-        .iter()
-        .any(|&o| bytes.len() >= o + 8 && &bytes[o..o + 8] == HDF5_SIGNATURE);
+    let bytes = std::fs::read(path).map_err(|e| SimError::input(path, format!("cannot read file: {e}")))?;
+    let has_sig =
+        [0usize, 512, 1024, 2048, 4096].iter().any(|&o| bytes.len() >= o + 8 && &bytes[o..o + 8] == HDF5_SIGNATURE);
     if !has_sig {
-        return Err(SimError::input(
-            path,
-            "not an HDF5 file (no HDF5 signature)",
-        ));
+        return Err(SimError::input(path, "not an HDF5 file (no HDF5 signature)"));
     }
     drop(bytes);
     // No file locking when reading: HDF5 opens files without close-on-exec, so a child process
@@ -82,29 +77,18 @@ pub fn read_particles(path: &Path) -> Result<Loaded> {
         *p -= header.shift;
     }
     check_unique_ids(path, &particles)?;
-    Ok(Loaded {
-        particles,
-        header,
-        notes,
-    })
+    Ok(Loaded { particles, header, notes })
 }
 
 /// Read and check `/Header`.
 pub fn read_header(file: &File, path: &Path) -> Result<InputHeader> {
-    let h = file.group("Header").map_err(|_| {
-        SimError::input(path, "no /Header group: not a GADGET/SWIFT-layout snapshot")
-    })?;
-    let counts = if h.attr("NumPart_ThisFile").is_ok() {
-        "NumPart_ThisFile"
-    } else {
-        "NumPart_Total"
-    };
+    let h = file
+        .group("Header")
+        .map_err(|_| SimError::input(path, "no /Header group: not a GADGET/SWIFT-layout snapshot"))?;
+    let counts = if h.attr("NumPart_ThisFile").is_ok() { "NumPart_ThisFile" } else { "NumPart_Total" };
     let n: Vec<u64> = read_attr_vec::<u64>(&h, path, counts)?;
     if n.len() < 2 {
-        return Err(SimError::input(
-            path,
-            format!("Header/{counts}: expected 6 entries, found {}", n.len()),
-        ));
+        return Err(SimError::input(path, format!("Header/{counts}: expected 6 entries, found {}", n.len())));
     }
     let mut n_per_type = [0u64; N_TYPES];
     for (k, v) in n.iter().take(N_TYPES).enumerate() {
@@ -118,11 +102,7 @@ pub fn read_header(file: &File, path: &Path) -> Result<InputHeader> {
     }
     let mut mass_table = [0.0; N_TYPES];
     if h.attr("MassTable").is_ok() {
-        for (k, v) in read_attr_vec::<f64>(&h, path, "MassTable")?
-            .iter()
-            .take(N_TYPES)
-            .enumerate()
-        {
+        for (k, v) in read_attr_vec::<f64>(&h, path, "MassTable")?.iter().take(N_TYPES).enumerate() {
             mass_table[k] = *v;
         }
     }
@@ -132,28 +112,16 @@ pub fn read_header(file: &File, path: &Path) -> Result<InputHeader> {
     if h.attr("Shift").is_ok() {
         let s = read_attr_vec::<f64>(&h, path, "Shift")?;
         if s.len() != 3 || s.iter().any(|x| !x.is_finite()) {
-            return Err(SimError::input(
-                path,
-                "Header/Shift: expected 3 finite numbers",
-            ));
+            return Err(SimError::input(path, "Header/Shift: expected 3 finite numbers"));
         }
         shift = Vec3::new(s[0], s[1], s[2]);
     }
     for (name, v) in [("Time", time), ("BoxSize", box_size)] {
         if !v.is_finite() {
-            return Err(SimError::input(
-                path,
-                format!("Header/{name} = {v}: must be finite"),
-            ));
+            return Err(SimError::input(path, format!("Header/{name} = {v}: must be finite")));
         }
     }
-    Ok(InputHeader {
-        n_per_type,
-        mass_table,
-        time,
-        box_size,
-        shift,
-    })
+    Ok(InputHeader { n_per_type, mass_table, time, box_size, shift })
 }
 
 fn read_attr_vec<T: hdf5::H5Type>(h: &Group, path: &Path, name: &str) -> Result<Vec<T>> {
@@ -164,56 +132,36 @@ fn read_attr_vec<T: hdf5::H5Type>(h: &Group, path: &Path, name: &str) -> Result<
 
 fn read_attr_scalar(h: &Group, path: &Path, name: &str) -> Result<Option<f64>> {
     let Ok(a) = h.attr(name) else { return Ok(None) };
-    let v = a.read_raw::<f64>().map_err(|e| {
-        SimError::input(path, format!("Header/{name}: cannot read as a number: {e}"))
-    })?;
+    let v = a
+        .read_raw::<f64>()
+        .map_err(|e| SimError::input(path, format!("Header/{name}: cannot read as a number: {e}")))?;
     Ok(v.first().copied())
 }
 
-fn read_type(
-    file: &File,
-    path: &Path,
-    hdr: &InputHeader,
-    t: usize,
-    notes: &mut Vec<String>,
-) -> Result<Particles> {
+fn read_type(file: &File, path: &Path, hdr: &InputHeader, t: usize, notes: &mut Vec<String>) -> Result<Particles> {
     let n = hdr.n_per_type[t] as usize;
     let is_gas = t == TYPE_GAS;
-    let empty = Particles {
-        n_gas: 0,
-        all: Common::with_len(0),
-        gas: Gas::with_len(0),
-    };
+    let empty = Particles { n_gas: 0, all: Common::with_len(0), gas: Gas::with_len(0) };
     if n == 0 {
         return Ok(empty);
     }
     let gname = format!("PartType{t}");
-    let g = file.group(&gname).map_err(|_| {
-        SimError::input(
-            path,
-            format!("/{gname}: group missing although Header says {n} particles"),
-        )
-    })?;
+    let g = file
+        .group(&gname)
+        .map_err(|_| SimError::input(path, format!("/{gname}: group missing although Header says {n} particles")))?;
     let mut all = Common::with_len(n);
     all.pos = read_vec3(&g, path, &gname, "Coordinates", n)?
         .ok_or_else(|| SimError::input(path, format!("/{gname}/Coordinates: dataset missing")))?;
     match read_vec3(&g, path, &gname, "Velocities", n)? {
         Some(v) => all.vel = v,
-        None => notes.push(format!(
-            "{}: /{gname}/Velocities missing; set to zero",
-            path.display()
-        )),
+        None => notes.push(format!("{}: /{gname}/Velocities missing; set to zero", path.display())),
     }
     match read_ids(&g, path, &gname, n)? {
         Some(ids) => all.id = ids,
         None => {
             let offset = if is_gas { 0 } else { hdr.n_per_type[TYPE_GAS] };
             all.id = (1..=n as u64).map(|k| k + offset).collect();
-            notes.push(format!(
-                "{}: /{gname}/ParticleIDs missing; numbered from {}",
-                path.display(),
-                offset + 1
-            ));
+            notes.push(format!("{}: /{gname}/ParticleIDs missing; numbered from {}", path.display(), offset + 1));
         }
     }
     all.mass = match read_scalar_field(&g, path, &gname, "Masses", n)? {
@@ -227,20 +175,13 @@ fn read_type(
         }
     };
     if let Some((k, m)) = all.mass.iter().enumerate().find(|(_, m)| **m <= 0.0) {
-        return Err(SimError::input(
-            path,
-            format!("/{gname}/Masses[{k}] = {m}: masses must be positive"),
-        ));
+        return Err(SimError::input(path, format!("/{gname}/Masses[{k}] = {m}: masses must be positive")));
     }
     let mut gas = Gas::with_len(if is_gas { n } else { 0 });
     if is_gas {
         read_gas_fields(&g, path, &gname, n, &mut gas, notes)?;
     }
-    Ok(Particles {
-        n_gas: if is_gas { n } else { 0 },
-        all,
-        gas,
-    })
+    Ok(Particles { n_gas: if is_gas { n } else { 0 }, all, gas })
 }
 
 fn read_gas_fields(
@@ -254,17 +195,11 @@ fn read_gas_fields(
     match read_scalar_field(g, path, gname, "InternalEnergy", n)? {
         Some(u) => {
             if let Some((k, v)) = u.iter().enumerate().find(|(_, v)| **v < 0.0) {
-                return Err(SimError::input(
-                    path,
-                    format!("/{gname}/InternalEnergy[{k}] = {v}: must not be negative"),
-                ));
+                return Err(SimError::input(path, format!("/{gname}/InternalEnergy[{k}] = {v}: must not be negative")));
             }
             gas.u = u;
         }
-        None => notes.push(format!(
-            "{}: /{gname}/InternalEnergy missing; set to zero",
-            path.display()
-        )),
+        None => notes.push(format!("{}: /{gname}/InternalEnergy missing; set to zero", path.display())),
     }
     if let Some(d) = read_scalar_field(g, path, gname, "Density", n)? {
         gas.density = d;
@@ -277,65 +212,43 @@ fn read_gas_fields(
 
 fn check_finite(path: &Path, gname: &str, name: &str, v: &[f64]) -> Result<()> {
     if let Some(k) = v.iter().position(|x| !x.is_finite()) {
-        return Err(SimError::input(
-            path,
-            format!(
-                "/{gname}/{name}: entry {k} is {} (values must be finite)",
-                v[k]
-            ),
-        ));
+        return Err(SimError::input(path, format!("/{gname}/{name}: entry {k} is {} (values must be finite)", v[k])));
     }
     Ok(())
 }
 
-fn read_vec3(
-    g: &Group,
-    path: &Path,
-    gname: &str,
-    name: &str,
-    n: usize,
-) -> Result<Option<Vec<Vec3>>> {
+fn read_vec3(g: &Group, path: &Path, gname: &str, name: &str, n: usize) -> Result<Option<Vec<Vec3>>> {
     let Ok(ds) = g.dataset(name) else {
         return Ok(None);
     };
     let shape = ds.shape();
     if shape != [n, 3] {
-        return Err(SimError::input(path, format!("/{gname}/{name}: expected shape ({n}, 3) from the header's particle count, found {shape:?}")));
-    }
-    let flat: Vec<f64> = ds.read_raw().map_err(|e| {
-        SimError::input(
+        return Err(SimError::input(
             path,
-            format!("/{gname}/{name}: cannot read as floating point: {e}"),
-        )
-    })?;
+            format!("/{gname}/{name}: expected shape ({n}, 3) from the header's particle count, found {shape:?}"),
+        ));
+    }
+    let flat: Vec<f64> = ds
+        .read_raw()
+        .map_err(|e| SimError::input(path, format!("/{gname}/{name}: cannot read as floating point: {e}")))?;
     check_finite(path, gname, name, &flat)?;
-    Ok(Some(
-        flat.chunks_exact(3)
-            .map(|c| Vec3::new(c[0], c[1], c[2]))
-            .collect(),
-    ))
+    Ok(Some(flat.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()))
 }
 
-fn read_scalar_field(
-    g: &Group,
-    path: &Path,
-    gname: &str,
-    name: &str,
-    n: usize,
-) -> Result<Option<Vec<f64>>> {
+fn read_scalar_field(g: &Group, path: &Path, gname: &str, name: &str, n: usize) -> Result<Option<Vec<f64>>> {
     let Ok(ds) = g.dataset(name) else {
         return Ok(None);
     };
     let shape = ds.shape();
     if shape != [n] {
-        return Err(SimError::input(path, format!("/{gname}/{name}: expected shape ({n},) from the header's particle count, found {shape:?}")));
-    }
-    let v: Vec<f64> = ds.read_raw().map_err(|e| {
-        SimError::input(
+        return Err(SimError::input(
             path,
-            format!("/{gname}/{name}: cannot read as floating point: {e}"),
-        )
-    })?;
+            format!("/{gname}/{name}: expected shape ({n},) from the header's particle count, found {shape:?}"),
+        ));
+    }
+    let v: Vec<f64> = ds
+        .read_raw()
+        .map_err(|e| SimError::input(path, format!("/{gname}/{name}: cannot read as floating point: {e}")))?;
     check_finite(path, gname, name, &v)?;
     Ok(Some(v))
 }
@@ -346,24 +259,14 @@ fn read_ids(g: &Group, path: &Path, gname: &str, n: usize) -> Result<Option<Vec<
     };
     let shape = ds.shape();
     if shape != [n] {
-        return Err(SimError::input(
-            path,
-            format!("/{gname}/ParticleIDs: expected shape ({n},), found {shape:?}"),
-        ));
+        return Err(SimError::input(path, format!("/{gname}/ParticleIDs: expected shape ({n},), found {shape:?}")));
     }
-    let bad = |e: hdf5::Error| {
-        SimError::input(
-            path,
-            format!("/{gname}/ParticleIDs: cannot read as integers: {e}"),
-        )
-    };
+    let bad = |e: hdf5::Error| SimError::input(path, format!("/{gname}/ParticleIDs: cannot read as integers: {e}"));
     let dt = ds.dtype().map_err(bad)?;
     if dt.is::<f32>() || dt.is::<f64>() {
         return Err(SimError::input(
             path,
-            format!(
-                "/{gname}/ParticleIDs: stored as floating point; expected 32- or 64-bit integers"
-            ),
+            format!("/{gname}/ParticleIDs: stored as floating point; expected 32- or 64-bit integers"),
         ));
     }
     if dt.is::<i32>() || dt.is::<i64>() {
@@ -371,10 +274,7 @@ fn read_ids(g: &Group, path: &Path, gname: &str, n: usize) -> Result<Option<Vec<
         if let Some(k) = v.iter().position(|&x| x < 0) {
             return Err(SimError::input(
                 path,
-                format!(
-                    "/{gname}/ParticleIDs[{k}] = {}: IDs must not be negative",
-                    v[k]
-                ),
+                format!("/{gname}/ParticleIDs[{k}] = {}: IDs must not be negative", v[k]),
             ));
         }
         return Ok(Some(v.into_iter().map(|x| x as u64).collect()));
@@ -386,10 +286,7 @@ fn check_unique_ids(path: &Path, p: &Particles) -> Result<()> {
     let mut ids = p.all.id.clone();
     ids.sort_unstable();
     if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
-        return Err(SimError::input(
-            path,
-            format!("ParticleIDs: ID {} appears more than once", w[0]),
-        ));
+        return Err(SimError::input(path, format!("ParticleIDs: ID {} appears more than once", w[0])));
     }
     Ok(())
 }

@@ -53,34 +53,17 @@ pub fn write(path: &Path, ck: &CheckpointRef) -> Result<()> {
 }
 
 fn write_file(tmp: &Path, ck: &CheckpointRef) -> hdf5::Result<()> {
-    let f = File::with_options()
-        .with_fcpl(|p| p.obj_track_times(false))
-        .create(tmp)?;
+    let f = File::with_options().with_fcpl(|p| p.obj_track_times(false)).create(tmp)?;
     let m = h5::group(&f, "Meta")?;
     h5::attr_str(&m, "config_toml", &ck.config.to_toml())?;
     h5::attr_u64s(
         &m,
         "clock",
-        &[
-            ck.clock.ti_current,
-            ck.clock.step,
-            ck.clock.next_output as u64,
-            ck.clock.forces_computed as u64,
-        ],
+        &[ck.clock.ti_current, ck.clock.step, ck.clock.next_output as u64, ck.clock.forces_computed as u64],
     )?;
     h5::attr_u64s(&m, "n_gas", &[ck.particles.n_gas as u64])?;
     h5::attr_u64s(&m, "diagnostics_len", &[ck.diagnostics_len])?;
-    h5::attr_f64s(
-        &m,
-        "frame",
-        &[
-            ck.frame.box_size,
-            ck.frame.shift.x,
-            ck.frame.shift.y,
-            ck.frame.shift.z,
-            ck.period,
-        ],
-    )?;
+    h5::attr_f64s(&m, "frame", &[ck.frame.box_size, ck.frame.shift.x, ck.frame.shift.y, ck.frame.shift.z, ck.period])?;
     let p = h5::group(&f, "Particles")?;
     let a = &ck.particles.all;
     h5::dataset_vec3(&p, "pos", &a.pos, true)?;
@@ -111,25 +94,14 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     let f = open_hdf5(path)?;
     let bad = |what: &str, e: hdf5::Error| SimError::input(path, format!("checkpoint {what}: {e}"));
     let m = f.group("Meta").map_err(|e| bad("/Meta", e))?;
-    let config_toml =
-        h5::read_attr_str(&m, "config_toml").map_err(|e| bad("Meta/config_toml", e))?;
-    let u64s = |name: &str| {
-        m.attr(name)
-            .and_then(|a| a.read_raw::<u64>())
-            .map_err(|e| bad(name, e))
-    };
+    let config_toml = h5::read_attr_str(&m, "config_toml").map_err(|e| bad("Meta/config_toml", e))?;
+    let u64s = |name: &str| m.attr(name).and_then(|a| a.read_raw::<u64>()).map_err(|e| bad(name, e));
     let clock = u64s("clock")?;
     let n_gas = u64s("n_gas")?;
     let dlen = u64s("diagnostics_len")?;
-    let frame: Vec<f64> = m
-        .attr("frame")
-        .and_then(|a| a.read_raw())
-        .map_err(|e| bad("frame", e))?;
+    let frame: Vec<f64> = m.attr("frame").and_then(|a| a.read_raw()).map_err(|e| bad("frame", e))?;
     if clock.len() != 4 || n_gas.len() != 1 || dlen.len() != 1 || frame.len() != 5 {
-        return Err(SimError::input(
-            path,
-            "checkpoint /Meta attributes have the wrong length",
-        ));
+        return Err(SimError::input(path, "checkpoint /Meta attributes have the wrong length"));
     }
     let p = f.group("Particles").map_err(|e| bad("/Particles", e))?;
     let particles = read_particles(&p, path, n_gas[0] as usize)?;
@@ -138,10 +110,7 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         config_toml,
         particles,
         period: frame[4],
-        frame: OutputFrame {
-            box_size: frame[0],
-            shift: Vec3::new(frame[1], frame[2], frame[3]),
-        },
+        frame: OutputFrame { box_size: frame[0], shift: Vec3::new(frame[1], frame[2], frame[3]) },
         clock: Clock {
             ti_current: clock[0],
             step: clock[1],
@@ -154,24 +123,11 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
 }
 
 fn read_particles(p: &Group, path: &Path, n_gas: usize) -> Result<Particles> {
-    let bad = |what: &str, e: hdf5::Error| {
-        SimError::input(path, format!("checkpoint /Particles/{what}: {e}"))
-    };
-    let f64s = |name: &str| {
-        p.dataset(name)
-            .and_then(|d| d.read_raw::<f64>())
-            .map_err(|e| bad(name, e))
-    };
-    let u64s = |name: &str| {
-        p.dataset(name)
-            .and_then(|d| d.read_raw::<u64>())
-            .map_err(|e| bad(name, e))
-    };
+    let bad = |what: &str, e: hdf5::Error| SimError::input(path, format!("checkpoint /Particles/{what}: {e}"));
+    let f64s = |name: &str| p.dataset(name).and_then(|d| d.read_raw::<f64>()).map_err(|e| bad(name, e));
+    let u64s = |name: &str| p.dataset(name).and_then(|d| d.read_raw::<u64>()).map_err(|e| bad(name, e));
     let vec3 = |name: &str| -> Result<Vec<Vec3>> {
-        Ok(f64s(name)?
-            .chunks_exact(3)
-            .map(|c| Vec3::new(c[0], c[1], c[2]))
-            .collect())
+        Ok(f64s(name)?.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect())
     };
     let all = Common {
         pos: vec3("pos")?,
@@ -183,15 +139,9 @@ fn read_particles(p: &Group, path: &Path, n_gas: usize) -> Result<Particles> {
         time_bin: u64s("time_bin")?.into_iter().map(|b| b as u8).collect(),
         ti_begin: u64s("ti_begin")?,
     };
-    let gas = Gas {
-        u: f64s("gas_u")?,
-        density: f64s("gas_density")?,
-        h: f64s("gas_h")?,
-    };
+    let gas = Gas { u: f64s("gas_u")?, density: f64s("gas_density")?, h: f64s("gas_h")? };
     let particles = Particles { n_gas, all, gas };
-    particles
-        .check_lengths()
-        .map_err(|m| SimError::input(path, format!("checkpoint arrays inconsistent: {m}")))?;
+    particles.check_lengths().map_err(|m| SimError::input(path, format!("checkpoint arrays inconsistent: {m}")))?;
     Ok(particles)
 }
 
@@ -215,12 +165,8 @@ impl Checkpoint {
     /// A restart must keep the timeline, outputs, boundaries and the pipeline of the run that
     /// wrote the checkpoint; everything else (threads, logging, checkpoint interval) may change.
     pub fn check_compatible(&self, cfg: &Config, path: &Path) -> Result<()> {
-        let old: Config = toml::from_str(&self.config_toml).map_err(|e| {
-            SimError::input(
-                path,
-                format!("checkpoint configuration unreadable: {}", e.message()),
-            )
-        })?;
+        let old: Config = toml::from_str(&self.config_toml)
+            .map_err(|e| SimError::input(path, format!("checkpoint configuration unreadable: {}", e.message())))?;
         let checks = [
             ("time", old.time == cfg.time),
             ("output.dir", old.output.dir == cfg.output.dir),

@@ -42,12 +42,7 @@ pub struct SnapshotMeta<'a> {
 /// The fields every snapshot has: Coordinates (shifted into the output frame), Velocities,
 /// Masses, ParticleIDs, gas InternalEnergy, and those computed so far (Potential and
 /// Acceleration when `forces_computed`, Density and SmoothingLength once a stage filled them).
-pub fn core_fields(
-    p: &Particles,
-    vel: &[Vec3],
-    shift: Vec3,
-    forces_computed: bool,
-) -> Vec<FieldData> {
+pub fn core_fields(p: &Particles, vel: &[Vec3], shift: Vec3, forces_computed: bool) -> Vec<FieldData> {
     let mut out = Vec::new();
     for t in [TYPE_GAS, TYPE_DM] {
         let r = p.type_range(t);
@@ -74,20 +69,15 @@ pub fn core_fields(
             "Velocity (peculiar; synchronised to the snapshot time)",
             Values::Vec3(vel[r.clone()].to_vec()),
         ));
-        out.push(f(
-            "Masses",
-            Dims::MASS,
-            "Particle mass",
-            Values::F64(p.all.mass[r.clone()].to_vec()),
-        ));
-        out.push(f(
-            "ParticleIDs",
-            Dims::NONE,
-            "Unique particle identifier",
-            Values::U64(p.all.id[r.clone()].to_vec()),
-        ));
+        out.push(f("Masses", Dims::MASS, "Particle mass", Values::F64(p.all.mass[r.clone()].to_vec())));
+        out.push(f("ParticleIDs", Dims::NONE, "Unique particle identifier", Values::U64(p.all.id[r.clone()].to_vec())));
         if forces_computed {
-            out.push(f("Potential", Dims::SPECIFIC_ENERGY, "Gravitational potential (self-gravity plus external) at the last force computation", Values::F64(p.all.pot[r.clone()].to_vec())));
+            out.push(f(
+                "Potential",
+                Dims::SPECIFIC_ENERGY,
+                "Gravitational potential (self-gravity plus external) at the last force computation",
+                Values::F64(p.all.pot[r.clone()].to_vec()),
+            ));
             out.push(f(
                 "Acceleration",
                 Dims::ACCELERATION,
@@ -103,12 +93,7 @@ pub fn core_fields(
                 Values::F64(p.gas.u.clone()),
             ));
             if !p.gas.density.is_empty() {
-                out.push(f(
-                    "Density",
-                    Dims::DENSITY,
-                    "SPH density",
-                    Values::F64(p.gas.density.clone()),
-                ));
+                out.push(f("Density", Dims::DENSITY, "SPH density", Values::F64(p.gas.density.clone())));
             }
             if !p.gas.h.is_empty() {
                 out.push(f(
@@ -146,15 +131,8 @@ pub fn write_snapshot(
     std::fs::rename(&tmp, path).map_err(|e| SimError::output(path, e))
 }
 
-fn write_file(
-    tmp: &Path,
-    n: [u64; N_TYPES],
-    fields: &[FieldData],
-    meta: &SnapshotMeta,
-) -> H5Result<()> {
-    let file = File::with_options()
-        .with_fcpl(|p| p.obj_track_times(false))
-        .create(tmp)?;
+fn write_file(tmp: &Path, n: [u64; N_TYPES], fields: &[FieldData], meta: &SnapshotMeta) -> H5Result<()> {
+    let file = File::with_options().with_fcpl(|p| p.obj_track_times(false)).create(tmp)?;
     write_header(&h5::group(&file, "Header")?, n, meta)?;
     write_units(&h5::group(&file, "Units")?, &meta.units)?;
     write_parameters(&h5::group(&file, "Parameters")?, meta)?;
@@ -184,17 +162,11 @@ fn write_header(h: &Group, n: [u64; N_TYPES], meta: &SnapshotMeta) -> H5Result<(
     h5::attr_f64(h, "Omega0", 0.0)?;
     h5::attr_f64(h, "OmegaLambda", 0.0)?;
     h5::attr_f64(h, "HubbleParam", 1.0)?;
-    let mut flags: Vec<(&str, i32)> = [
-        "Flag_Sfr",
-        "Flag_Cooling",
-        "Flag_Feedback",
-        "Flag_StellarAge",
-        "Flag_Metals",
-        "Flag_Entropy_ICs",
-    ]
-    .into_iter()
-    .map(|f| (f, 0))
-    .collect();
+    let mut flags: Vec<(&str, i32)> =
+        ["Flag_Sfr", "Flag_Cooling", "Flag_Feedback", "Flag_StellarAge", "Flag_Metals", "Flag_Entropy_ICs"]
+            .into_iter()
+            .map(|f| (f, 0))
+            .collect();
     for &(name, v) in &meta.flags {
         match flags.iter_mut().find(|f| f.0 == name) {
             Some(f) => f.1 = v,
@@ -233,9 +205,7 @@ fn write_parameters(g: &Group, meta: &SnapshotMeta) -> H5Result<()> {
     };
     let text = cfg.to_toml();
     h5::attr_str(g, "galforge_config_toml", &text)?;
-    let table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| hdf5::Error::from(e.to_string()))?;
+    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| hdf5::Error::from(e.to_string()))?;
     for (section, v) in &table {
         let Some(t) = v.as_table() else { continue };
         for (key, value) in t {
@@ -268,11 +238,7 @@ fn write_unit_attrs(loc: &Location, d: Dims, u: &Units) -> H5Result<()> {
     h5::attr_f64(loc, "mass_scaling", d.mass as f64)?;
     h5::attr_f64(loc, "velocity_scaling", d.velocity as f64)?;
     h5::attr_f64(loc, "to_cgs", cgs)?;
-    h5::attr_f64(
-        loc,
-        "Conversion factor to CGS (not including cosmological corrections)",
-        cgs,
-    )?;
+    h5::attr_f64(loc, "Conversion factor to CGS (not including cosmological corrections)", cgs)?;
     h5::attr_f64(loc, "U_L exponent", d.length_exponent_lmt() as f64)?;
     h5::attr_f64(loc, "U_M exponent", d.mass as f64)?;
     h5::attr_f64(loc, "U_t exponent", d.time_exponent() as f64)?;

@@ -63,9 +63,7 @@ impl Common {
         ];
         for (name, len) in lens {
             if len != n {
-                return Err(format!(
-                    "common array `{name}` has {len} entries, positions {n}"
-                ));
+                return Err(format!("common array `{name}` has {len} entries, positions {n}"));
             }
         }
         Ok(())

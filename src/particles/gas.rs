@@ -16,26 +16,17 @@ pub struct Gas {
 impl Gas {
     /// Gas arrays for `n` particles with zero internal energy and no density or h yet.
     pub fn with_len(n: usize) -> Self {
-        Self {
-            u: vec![0.0; n],
-            density: vec![],
-            h: vec![],
-        }
+        Self { u: vec![0.0; n], density: vec![], h: vec![] }
     }
 
     pub(crate) fn check_lengths(&self, n_gas: usize) -> Result<(), String> {
         if self.u.len() != n_gas {
-            return Err(format!(
-                "gas array `u` has {} entries, n_gas = {n_gas}",
-                self.u.len()
-            ));
+            return Err(format!("gas array `u` has {} entries, n_gas = {n_gas}", self.u.len()));
         }
         // density and h are either not yet computed (empty) or complete
         for (name, len) in [("density", self.density.len()), ("h", self.h.len())] {
             if len != 0 && len != n_gas {
-                return Err(format!(
-                    "gas array `{name}` has {len} entries, n_gas = {n_gas}"
-                ));
+                return Err(format!("gas array `{name}` has {len} entries, n_gas = {n_gas}"));
             }
         }
         Ok(())

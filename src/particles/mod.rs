@@ -67,11 +67,7 @@ impl Particles {
         self.all.check_lengths()?;
         self.gas.check_lengths(self.n_gas)?;
         if self.n_gas > self.len() {
-            return Err(format!(
-                "n_gas = {} exceeds the {} particles",
-                self.n_gas,
-                self.len()
-            ));
+            return Err(format!("n_gas = {} exceeds the {} particles", self.n_gas, self.len()));
         }
         Ok(())
     }
@@ -96,11 +92,7 @@ impl Particles {
         out.extend_from(&self.all, dm_a);
         out.extend_from(&other.all, dm_b);
         self.gas.extend(&other.gas);
-        Particles {
-            n_gas: self.n_gas + other.n_gas,
-            all: out,
-            gas: self.gas,
-        }
+        Particles { n_gas: self.n_gas + other.n_gas, all: out, gas: self.gas }
     }
 }
 

@@ -132,18 +132,15 @@ mod tests {
         // all keys distinct
         for w in cells.windows(2) {
             assert!(w[0].0 < w[1].0);
-            let d: i64 = (0..3)
-                .map(|a| (w[0].1[a] as i64 - w[1].1[a] as i64).abs())
-                .sum();
+            let d: i64 = (0..3).map(|a| (w[0].1[a] as i64 - w[1].1[a] as i64).abs()).sum();
             assert_eq!(d, 1, "cells {:?} and {:?} not adjacent", w[0].1, w[1].1);
         }
     }
 
     #[test]
     fn permutation_keeps_gas_first() {
-        let pos: Vec<Vec3> = (0..100)
-            .map(|i| Vec3::new((i * 37 % 101) as f64, (i * 11 % 13) as f64, i as f64))
-            .collect();
+        let pos: Vec<Vec3> =
+            (0..100).map(|i| Vec3::new((i * 37 % 101) as f64, (i * 11 % 13) as f64, i as f64)).collect();
         let perm = hilbert_permutation(&pos, 30);
         assert!(is_type_preserving(&perm, 30));
     }

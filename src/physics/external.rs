@@ -40,22 +40,12 @@ impl Profile {
     pub fn from_config(c: &ExternalConfig, g: f64) -> Option<Self> {
         Some(match c.kind {
             ExternalKind::None => return None,
-            ExternalKind::PointMass => Profile::PointMass {
-                gm: g * c.mass,
-                eps2: c.softening * c.softening,
-            },
-            ExternalKind::Isothermal => Profile::Isothermal {
-                vc2: c.v_circ * c.v_circ,
-                rc2: c.core_radius * c.core_radius,
-            },
-            ExternalKind::Hernquist => Profile::Hernquist {
-                gm: g * c.mass,
-                a: c.scale_radius,
-            },
-            ExternalKind::Nfw => Profile::Nfw {
-                gm_norm: g * c.mass / nfw_mu(c.concentration),
-                rs: c.scale_radius,
-            },
+            ExternalKind::PointMass => Profile::PointMass { gm: g * c.mass, eps2: c.softening * c.softening },
+            ExternalKind::Isothermal => {
+                Profile::Isothermal { vc2: c.v_circ * c.v_circ, rc2: c.core_radius * c.core_radius }
+            }
+            ExternalKind::Hernquist => Profile::Hernquist { gm: g * c.mass, a: c.scale_radius },
+            ExternalKind::Nfw => Profile::Nfw { gm_norm: g * c.mass / nfw_mu(c.concentration), rs: c.scale_radius },
         })
     }
 
@@ -121,11 +111,7 @@ impl Profile {
                 if r == 0.0 {
                     return (Vec3::zeros(), -gm_norm / rs);
                 }
-                let pot = if x < 1e-6 {
-                    -gm_norm / rs * (1.0 - 0.5 * x)
-                } else {
-                    -gm_norm * (1.0 + x).ln() / r
-                };
+                let pot = if x < 1e-6 { -gm_norm / rs * (1.0 - 0.5 * x) } else { -gm_norm * (1.0 + x).ln() / r };
                 (-d * (gm_norm * nfw_mu(x) / (r2 * r)), pot)
             }
         }
@@ -219,9 +205,7 @@ impl Stage for ExternalPotential {
                 // at vote time active particles are synchronised: vel is v(t)
                 ExternalCriterion::Orbital => {
                     let e = pot + 0.5 * vel[i].norm_squared();
-                    profile
-                        .circular_time_at_energy(e, r_scale)
-                        .unwrap_or_else(local)
+                    profile.circular_time_at_energy(e, r_scale).unwrap_or_else(local)
                 }
             };
             eta * t_dyn
@@ -242,8 +226,7 @@ impl Stage for ExternalPotential {
                 name: "ExternalPotential".into(),
                 ptype: t,
                 dims: Dims::SPECIFIC_ENERGY,
-                description: "Potential of the fixed external field alone (included in Potential)"
-                    .into(),
+                description: "Potential of the fixed external field alone (included in Potential)".into(),
                 values: Values::F64(self.pot_ext[state.particles.type_range(t)].to_vec()),
             })
             .filter(|f| !f.is_empty())
@@ -281,19 +264,10 @@ mod tests {
     #[test]
     fn acceleration_is_minus_grad_phi() {
         let profiles = [
-            Profile::PointMass {
-                gm: 2.0,
-                eps2: 0.01,
-            },
-            Profile::Isothermal {
-                vc2: 4.0,
-                rc2: 0.04,
-            },
+            Profile::PointMass { gm: 2.0, eps2: 0.01 },
+            Profile::Isothermal { vc2: 4.0, rc2: 0.04 },
             Profile::Hernquist { gm: 3.0, a: 0.7 },
-            Profile::Nfw {
-                gm_norm: 1.5,
-                rs: 0.8,
-            },
+            Profile::Nfw { gm_norm: 1.5, rs: 0.8 },
         ];
         for p in profiles {
             for k in 1..30 {
@@ -304,12 +278,7 @@ mod tests {
                     let mut e = Vec3::zeros();
                     e[ax] = h;
                     let g = (p.acc_pot(x + e).1 - p.acc_pot(x - e).1) / (2.0 * h);
-                    assert!(
-                        (a[ax] + g).abs() < 1e-6 * a.norm().max(1e-3),
-                        "{p:?} at {x:?}: {} vs {}",
-                        a[ax],
-                        -g
-                    );
+                    assert!((a[ax] + g).abs() < 1e-6 * a.norm().max(1e-3), "{p:?} at {x:?}: {} vs {}", a[ax], -g);
                 }
             }
         }
@@ -321,10 +290,7 @@ mod tests {
         let p = Profile::PointMass { gm: 2.0, eps2: 0.0 };
         for a in [0.1, 1.0, 7.0] {
             let t = p.circular_time_at_energy(-2.0 / (2.0 * a), 1.0).unwrap();
-            assert!(
-                (t - (a * a * a / 2.0f64).sqrt()).abs() < 1e-10 * t,
-                "a = {a}: {t}"
-            );
+            assert!((t - (a * a * a / 2.0f64).sqrt()).abs() < 1e-10 * t, "a = {a}: {t}");
         }
         assert!(p.circular_time_at_energy(0.1, 1.0).is_none());
     }
@@ -332,10 +298,7 @@ mod tests {
     #[test]
     fn nfw_encloses_virial_mass_at_r200() {
         let (g, m, rs, c) = (1.0, 5.0, 0.5, 12.0);
-        let p = Profile::Nfw {
-            gm_norm: g * m / nfw_mu(c),
-            rs,
-        };
+        let p = Profile::Nfw { gm_norm: g * m / nfw_mu(c), rs };
         let r = c * rs;
         let (a, _) = p.acc_pot(Vec3::new(r, 0.0, 0.0));
         let m_enc = a.norm() * r * r / g;

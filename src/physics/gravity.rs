@@ -17,13 +17,8 @@ use rayon::prelude::*;
 
 /// Spline support h = 2.8 epsilon of every particle, gas first [internal length].
 pub fn spline_support(p: &Particles, cfg: &GravityConfig) -> Vec<f64> {
-    let (hg, hd) = (
-        SPLINE_PER_PLUMMER * cfg.softening_gas,
-        SPLINE_PER_PLUMMER * cfg.softening_dm,
-    );
-    (0..p.len())
-        .map(|i| if i < p.n_gas { hg } else { hd })
-        .collect()
+    let (hg, hd) = (SPLINE_PER_PLUMMER * cfg.softening_gas, SPLINE_PER_PLUMMER * cfg.softening_dm);
+    (0..p.len()).map(|i| if i < p.n_gas { hg } else { hd }).collect()
 }
 
 /// Softened acceleration and potential at particle `i` from every other particle, by direct
@@ -80,12 +75,8 @@ impl Gravity {
     /// Opening criterion for a particle whose previous |a| is `a_old` (0 before the first).
     fn opening(&self, a_old: f64) -> Opening {
         match self.cfg.opening {
-            OpeningCriterion::Relative if a_old > 0.0 => Opening::Relative {
-                alpha: self.cfg.error_tolerance,
-            },
-            _ => Opening::Geometric {
-                theta: self.cfg.theta,
-            },
+            OpeningCriterion::Relative if a_old > 0.0 => Opening::Relative { alpha: self.cfg.error_tolerance },
+            _ => Opening::Geometric { theta: self.cfg.theta },
         }
     }
 
@@ -101,8 +92,7 @@ impl Gravity {
                 list.par_iter()
                     .map(|&i| {
                         let a_old = self.acc_norm.get(i).copied().unwrap_or(0.0);
-                        let r =
-                            tree.gravity_at(pos[i], i as u32, h[i], a_old, self.opening(a_old), g);
+                        let r = tree.gravity_at(pos[i], i as u32, h[i], a_old, self.opening(a_old), g);
                         (i, r.acc, r.pot, (r.nodes + r.particles) as u64)
                     })
                     .collect()
@@ -138,21 +128,12 @@ impl Gravity {
                 if slots.is_empty() {
                     return vec![];
                 }
-                let idx: Vec<usize> = slots
-                    .iter()
-                    .map(|&k| tree.order[k as usize] as usize)
-                    .collect();
+                let idx: Vec<usize> = slots.iter().map(|&k| tree.order[k as usize] as usize).collect();
                 let hs: Vec<f64> = idx.iter().map(|&i| h[i]).collect();
-                let ao: Vec<f64> = idx
-                    .iter()
-                    .map(|&i| self.acc_norm.get(i).copied().unwrap_or(0.0))
-                    .collect();
+                let ao: Vec<f64> = idx.iter().map(|&i| self.acc_norm.get(i).copied().unwrap_or(0.0)).collect();
                 let opening = self.opening(ao.iter().cloned().fold(f64::INFINITY, f64::min));
                 let res = tree.gravity_group(gr.node, &slots, &hs, &ao, opening, g, ilist);
-                idx.into_iter()
-                    .zip(res)
-                    .map(|(i, r)| (i, r.acc, r.pot, (r.nodes + r.particles) as u64))
-                    .collect()
+                idx.into_iter().zip(res).map(|(i, r)| (i, r.acc, r.pot, (r.nodes + r.particles) as u64)).collect()
             })
             .collect();
         per_group.into_iter().flatten().collect()
@@ -210,10 +191,7 @@ impl Stage for Gravity {
     }
 
     fn save(&self, _state: &State) -> StageArrays {
-        vec![
-            ("pot_self".into(), self.pot_self.clone()),
-            ("acc_norm".into(), self.acc_norm.clone()),
-        ]
+        vec![("pot_self".into(), self.pot_self.clone()), ("acc_norm".into(), self.acc_norm.clone())]
     }
 
     fn restore(&mut self, arrays: StageArrays, _state: &mut State) -> Result<()> {

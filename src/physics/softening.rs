@@ -22,8 +22,7 @@ pub fn pot_kernel(r: f64, h: f64) -> f64 {
     } else {
         // 1/(15u) + 32/3 u^2 - 16 u^3 + 48/5 u^4 - 32/15 u^5 - 16/5
         let u2 = u * u;
-        1.0 / (15.0 * u) + u2 * (32.0 / 3.0 + u * (-16.0 + u * (48.0 / 5.0 - u * 32.0 / 15.0)))
-            - 16.0 / 5.0
+        1.0 / (15.0 * u) + u2 * (32.0 / 3.0 + u * (-16.0 + u * (48.0 / 5.0 - u * 32.0 / 15.0))) - 16.0 / 5.0
     };
     w2 / h
 }
@@ -41,9 +40,7 @@ pub fn force_kernel(r: f64, h: f64) -> f64 {
         h3_inv * (32.0 / 3.0 + u * u * (-192.0 / 5.0 + 32.0 * u))
     } else {
         // 64/3 - 48 u + 192/5 u^2 - 32/3 u^3 - 1/(15 u^3)
-        h3_inv
-            * (64.0 / 3.0 + u * (-48.0 + u * (192.0 / 5.0 - u * 32.0 / 3.0))
-                - 1.0 / (15.0 * u * u * u))
+        h3_inv * (64.0 / 3.0 + u * (-48.0 + u * (192.0 / 5.0 - u * 32.0 / 3.0)) - 1.0 / (15.0 * u * u * u))
     }
 }
 
@@ -55,19 +52,11 @@ mod tests {
     fn newtonian_outside_and_plummer_depth() {
         let h = 2.8;
         assert_eq!(pot_kernel(3.0, h), -1.0 / 3.0);
-        assert!(
-            (pot_kernel(0.0, h) + 1.0).abs() < 1e-14,
-            "central potential is -1/eps"
-        );
+        assert!((pot_kernel(0.0, h) + 1.0).abs() < 1e-14, "central potential is -1/eps");
         // continuity at u = 1/2 and u = 1
         for &r in &[0.5 * h, h] {
-            assert!(
-                (pot_kernel(r * (1.0 - 1e-12), h) - pot_kernel(r * (1.0 + 1e-12), h)).abs() < 1e-9
-            );
-            assert!(
-                (force_kernel(r * (1.0 - 1e-12), h) - force_kernel(r * (1.0 + 1e-12), h)).abs()
-                    < 1e-8
-            );
+            assert!((pot_kernel(r * (1.0 - 1e-12), h) - pot_kernel(r * (1.0 + 1e-12), h)).abs() < 1e-9);
+            assert!((force_kernel(r * (1.0 - 1e-12), h) - force_kernel(r * (1.0 + 1e-12), h)).abs() < 1e-8);
         }
     }
 
@@ -79,10 +68,7 @@ mod tests {
             let d = 1e-6;
             let dphi = (pot_kernel(r + d, h) - pot_kernel(r - d, h)) / (2.0 * d);
             let g = force_kernel(r, h) * r; // |a| / (G m)
-            assert!(
-                (dphi - g).abs() < 1e-6 * g.abs().max(1.0),
-                "r = {r}: dphi/dr {dphi} vs {g}"
-            );
+            assert!((dphi - g).abs() < 1e-6 * g.abs().max(1.0), "r = {r}: dphi/dr {dphi} vs {g}");
         }
     }
 }

@@ -23,12 +23,7 @@ pub struct State {
 impl State {
     /// State of `particles` with no tree yet.
     pub fn new(particles: Particles, boundary: Boundary, period: f64) -> Self {
-        Self {
-            particles,
-            boundary,
-            period,
-            tree: Tree::default(),
-        }
+        Self { particles, boundary, period, tree: Tree::default() }
     }
 
     /// Re-sort the particles (new index k holds old particle `perm[k]`), keeping the tree's
@@ -63,10 +58,7 @@ pub struct ActiveSet {
 impl ActiveSet {
     /// Every one of `n` particles active.
     pub fn all(n: usize) -> Self {
-        Self {
-            list: (0..n).collect(),
-            mask: vec![true; n],
-        }
+        Self { list: (0..n).collect(), mask: vec![true; n] }
     }
 
     /// Number of active particles.
@@ -113,12 +105,7 @@ impl DtVotes {
     }
 
     /// Lower the vote of every active particle i to `f(i)` where that is smaller.
-    pub fn vote_each(
-        &mut self,
-        mask: &[bool],
-        reason: &'static str,
-        f: impl Fn(usize) -> f64 + Sync,
-    ) {
+    pub fn vote_each(&mut self, mask: &[bool], reason: &'static str, f: impl Fn(usize) -> f64 + Sync) {
         self.dt
             .par_iter_mut()
             .zip(self.reason.par_iter_mut())

@@ -62,17 +62,10 @@ impl Pipeline {
             stages.push(Box::new(TreeStage::new(&cfg.tree, &cfg.gravity)));
         }
         if cfg.gravity.solver != GravitySolver::None {
-            stages.push(Box::new(Gravity::new(
-                &cfg.gravity,
-                &cfg.tree,
-                &cfg.timestep,
-            )));
+            stages.push(Box::new(Gravity::new(&cfg.gravity, &cfg.tree, &cfg.timestep)));
         }
         if cfg.external.kind != ExternalKind::None {
-            stages.push(Box::new(ExternalPotential::new(
-                &cfg.external,
-                &cfg.timestep,
-            )));
+            stages.push(Box::new(ExternalPotential::new(&cfg.external, &cfg.timestep)));
         }
         Self { stages }
     }
@@ -108,10 +101,7 @@ impl Pipeline {
 
     /// Extra snapshot fields from every stage.
     pub fn output_fields(&self, state: &State) -> Vec<FieldData> {
-        self.stages
-            .iter()
-            .flat_map(|s| s.output_fields(state))
-            .collect()
+        self.stages.iter().flat_map(|s| s.output_fields(state)).collect()
     }
 
     /// Total potential energy over the stages.
@@ -121,18 +111,11 @@ impl Pipeline {
 
     /// Checkpoint data of every stage, keyed by stage name.
     pub fn save(&self, state: &State) -> Vec<(&'static str, StageArrays)> {
-        self.stages
-            .iter()
-            .map(|s| (s.name(), s.save(state)))
-            .collect()
+        self.stages.iter().map(|s| (s.name(), s.save(state))).collect()
     }
 
     /// Restore checkpoint data by stage name.
-    pub fn restore(
-        &mut self,
-        mut data: Vec<(String, StageArrays)>,
-        state: &mut State,
-    ) -> Result<()> {
+    pub fn restore(&mut self, mut data: Vec<(String, StageArrays)>, state: &mut State) -> Result<()> {
         for s in &mut self.stages {
             if let Some(k) = data.iter().position(|(n, _)| n == s.name()) {
                 let (_, arrays) = data.swap_remove(k);

@@ -36,12 +36,8 @@ impl Timers {
 
     /// "name=1.2ms ..." for the current step, then reset the step times.
     pub fn take_step_line(&mut self) -> String {
-        let s = self
-            .step
-            .iter()
-            .map(|(n, d)| format!("{n}={:.3}ms", d.as_secs_f64() * 1e3))
-            .collect::<Vec<_>>()
-            .join(" ");
+        let s =
+            self.step.iter().map(|(n, d)| format!("{n}={:.3}ms", d.as_secs_f64() * 1e3)).collect::<Vec<_>>().join(" ");
         self.step.clear();
         s
     }

@@ -18,13 +18,7 @@ impl Tree {
     /// Build the tree over `pos` with masses `mass`, softening supports `h_soft`, gas kernel
     /// radii `h_gas` (for particles `0..h_gas.len()`; may be empty), and at most `leaf_size`
     /// particles per leaf (more only where 21 levels run out).
-    pub fn build(
-        pos: &[Vec3],
-        mass: &[f64],
-        h_soft: &[f64],
-        h_gas: &[f64],
-        leaf_size: usize,
-    ) -> Tree {
+    pub fn build(pos: &[Vec3], mass: &[f64], h_soft: &[f64], h_gas: &[f64], leaf_size: usize) -> Tree {
         let n = pos.len();
         let (lo, side) = bounding_cube(pos);
         let keys = keys_in_cube(pos, lo, side);
@@ -32,20 +26,8 @@ impl Tree {
         order.par_sort_unstable_by_key(|&i| (keys[i as usize], i));
         let sorted_keys: Vec<u64> = order.iter().map(|&i| keys[i as usize]).collect();
         let leaf_size = leaf_size.max(1);
-        let nodes = if n == 0 {
-            vec![]
-        } else {
-            build_subtree(&sorted_keys, 0, n, 0, leaf_size)
-        };
-        let mut tree = Tree {
-            nodes,
-            order,
-            slot: vec![],
-            pos: vec![],
-            mass: vec![],
-            h_soft: vec![],
-            leaf_size,
-        };
+        let nodes = if n == 0 { vec![] } else { build_subtree(&sorted_keys, 0, n, 0, leaf_size) };
+        let mut tree = Tree { nodes, order, slot: vec![], pos: vec![], mass: vec![], h_soft: vec![], leaf_size };
         tree.set_slots();
         tree.refresh(pos, mass, h_soft, h_gas);
         tree
@@ -54,21 +36,9 @@ impl Tree {
 
 /// Nodes of the subtree holding sorted keys `start..end` at `level`, depth first, with
 /// `start`/`count`/`skip`/`leaf` set (moments come from `refresh`).
-fn build_subtree(
-    keys: &[u64],
-    start: usize,
-    end: usize,
-    level: u32,
-    leaf_size: usize,
-) -> Vec<Node> {
+fn build_subtree(keys: &[u64], start: usize, end: usize, level: u32, leaf_size: usize) -> Vec<Node> {
     let count = end - start;
-    let node = Node {
-        start: start as u32,
-        count: count as u32,
-        skip: 1,
-        leaf: true,
-        ..Node::default()
-    };
+    let node = Node { start: start as u32, count: count as u32, skip: 1, leaf: true, ..Node::default() };
     if count <= leaf_size || level >= BITS {
         return vec![node];
     }
@@ -78,23 +48,13 @@ fn build_subtree(
         return build_subtree(keys, start, end, level + 1, leaf_size);
     }
     let children: Vec<Vec<Node>> = if count > PAR_SUBTREE {
-        ranges
-            .par_iter()
-            .map(|&(a, b)| build_subtree(keys, a, b, level + 1, leaf_size))
-            .collect()
+        ranges.par_iter().map(|&(a, b)| build_subtree(keys, a, b, level + 1, leaf_size)).collect()
     } else {
-        ranges
-            .iter()
-            .map(|&(a, b)| build_subtree(keys, a, b, level + 1, leaf_size))
-            .collect()
+        ranges.iter().map(|&(a, b)| build_subtree(keys, a, b, level + 1, leaf_size)).collect()
     };
     let total: usize = 1 + children.iter().map(|c| c.len()).sum::<usize>();
     let mut out = Vec::with_capacity(total);
-    out.push(Node {
-        skip: total as u32,
-        leaf: false,
-        ..node
-    });
+    out.push(Node { skip: total as u32, leaf: false, ..node });
     for c in children {
         out.extend(c);
     }

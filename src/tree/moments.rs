@@ -50,10 +50,7 @@ impl Tree {
             .par_iter_mut()
             .map(|node| {
                 if !node.leaf {
-                    return Bounds {
-                        lo: Vec3::zeros(),
-                        hi: Vec3::zeros(),
-                    };
+                    return Bounds { lo: Vec3::zeros(), hi: Vec3::zeros() };
                 }
                 let r = node.start as usize..(node.start + node.count) as usize;
                 leaf_moments(
@@ -77,10 +74,7 @@ impl Tree {
     fn merge_children(&mut self, i: usize, bounds: &[Bounds]) -> Bounds {
         let end = i + self.nodes[i].skip as usize;
         let (mut mass, mut mx) = (0.0, Vec3::zeros());
-        let mut b = Bounds {
-            lo: Vec3::repeat(f64::INFINITY),
-            hi: Vec3::repeat(f64::NEG_INFINITY),
-        };
+        let mut b = Bounds { lo: Vec3::repeat(f64::INFINITY), hi: Vec3::repeat(f64::NEG_INFINITY) };
         let (mut hs, mut hg) = (0.0f64, 0.0f64);
         let mut c = i + 1;
         while c < end {
@@ -93,11 +87,7 @@ impl Tree {
             hg = hg.max(ch.h_gas_max);
             c += ch.skip as usize;
         }
-        let com = if mass > 0.0 {
-            mx / mass
-        } else {
-            (b.lo + b.hi) * 0.5
-        };
+        let com = if mass > 0.0 { mx / mass } else { (b.lo + b.hi) * 0.5 };
         let mut quad = [0.0; 6];
         let mut c = i + 1;
         while c < end {
@@ -119,10 +109,7 @@ impl Tree {
 }
 
 fn leaf_moments(node: &mut Node, pos: &[Vec3], mass: &[f64], h_soft: &[f64], h_gas: f64) -> Bounds {
-    let mut b = Bounds {
-        lo: Vec3::repeat(f64::INFINITY),
-        hi: Vec3::repeat(f64::NEG_INFINITY),
-    };
+    let mut b = Bounds { lo: Vec3::repeat(f64::INFINITY), hi: Vec3::repeat(f64::NEG_INFINITY) };
     let (mut m, mut mx) = (0.0, Vec3::zeros());
     for (x, &mi) in pos.iter().zip(mass) {
         m += mi;

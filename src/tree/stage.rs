@@ -21,13 +21,7 @@ pub struct TreeStage {
 impl TreeStage {
     /// Stage with leaf size and rebuild policy from `cfg`, softenings from `gravity`.
     pub fn new(cfg: &TreeConfig, gravity: &GravityConfig) -> Self {
-        Self {
-            cfg: cfg.clone(),
-            gravity: gravity.clone(),
-            active_since_build: 0,
-            rebuilds: 0,
-            refreshes: 0,
-        }
+        Self { cfg: cfg.clone(), gravity: gravity.clone(), active_since_build: 0, rebuilds: 0, refreshes: 0 }
     }
 }
 
@@ -40,22 +34,13 @@ impl Stage for TreeStage {
         let p = &state.particles;
         let n = p.len();
         let h_soft = spline_support(p, &self.gravity);
-        let stale = state.tree.len() != n
-            || self.active_since_build as f64 > self.cfg.rebuild_fraction * n as f64;
+        let stale = state.tree.len() != n || self.active_since_build as f64 > self.cfg.rebuild_fraction * n as f64;
         if stale {
-            state.tree = Tree::build(
-                &p.all.pos,
-                &p.all.mass,
-                &h_soft,
-                &p.gas.h,
-                self.cfg.leaf_size,
-            );
+            state.tree = Tree::build(&p.all.pos, &p.all.mass, &h_soft, &p.gas.h, self.cfg.leaf_size);
             self.active_since_build = 0;
             self.rebuilds += 1;
         } else {
-            state
-                .tree
-                .refresh(&p.all.pos, &p.all.mass, &h_soft, &p.gas.h);
+            state.tree.refresh(&p.all.pos, &p.all.mass, &h_soft, &p.gas.h);
             self.refreshes += 1;
         }
         self.active_since_build += ctx.active.len() as u64;
@@ -75,36 +60,21 @@ impl Stage for TreeStage {
         vec![
             ("order".into(), t.order.iter().map(|&i| i as f64).collect()),
             ("nodes".into(), nodes),
-            (
-                "meta".into(),
-                vec![self.active_since_build as f64, t.leaf_size as f64],
-            ),
+            ("meta".into(), vec![self.active_since_build as f64, t.leaf_size as f64]),
         ]
     }
 
     fn restore(&mut self, arrays: StageArrays, state: &mut State) -> Result<()> {
-        let bad = || SimError::Physics {
-            stage: "tree",
-            msg: "checkpoint tree data is inconsistent".into(),
-        };
-        let get = |name: &str| {
-            arrays
-                .iter()
-                .find(|(n, _)| n == name)
-                .map(|(_, v)| v)
-                .ok_or_else(bad)
-        };
+        let bad = || SimError::Physics { stage: "tree", msg: "checkpoint tree data is inconsistent".into() };
+        let get = |name: &str| arrays.iter().find(|(n, _)| n == name).map(|(_, v)| v).ok_or_else(bad);
         let order = get("order")?;
         let nodes = get("nodes")?;
         let meta = get("meta")?;
         if nodes.len() % 4 != 0 || meta.len() != 2 {
             return Err(bad());
         }
-        let mut t = Tree {
-            order: order.iter().map(|&x| x as u32).collect(),
-            leaf_size: meta[1] as usize,
-            ..Tree::default()
-        };
+        let mut t =
+            Tree { order: order.iter().map(|&x| x as u32).collect(), leaf_size: meta[1] as usize, ..Tree::default() };
         t.nodes = nodes
             .chunks_exact(4)
             .map(|c| super::Node {
@@ -121,12 +91,7 @@ impl Stage for TreeStage {
         if t.order.len() != p.len() {
             return Err(bad());
         }
-        t.refresh(
-            &p.all.pos,
-            &p.all.mass,
-            &spline_support(p, &self.gravity),
-            &p.gas.h,
-        );
+        t.refresh(&p.all.pos, &p.all.mass, &spline_support(p, &self.gravity), &p.gas.h);
         state.tree = t;
         Ok(())
     }

@@ -54,15 +54,7 @@ pub fn multipole(n: &Node, d: Vec3) -> (Vec3, f64) {
 impl Tree {
     /// Gravity at position `x` of particle `self_idx` (skipped) with softening support `h_i`,
     /// previous acceleration magnitude `a_old`, gravitational constant `g`.
-    pub fn gravity_at(
-        &self,
-        x: Vec3,
-        self_idx: u32,
-        h_i: f64,
-        a_old: f64,
-        opening: Opening,
-        g: f64,
-    ) -> GravityAt {
+    pub fn gravity_at(&self, x: Vec3, self_idx: u32, h_i: f64, a_old: f64, opening: Opening, g: f64) -> GravityAt {
         let mut out = GravityAt::default();
         let mut i = 0usize;
         let n_nodes = self.nodes.len();
@@ -96,16 +88,7 @@ impl Tree {
 
     #[inline]
     #[allow(clippy::too_many_arguments)]
-    fn accept(
-        &self,
-        node: &Node,
-        x: Vec3,
-        d: Vec3,
-        r2: f64,
-        h_i: f64,
-        theta2: f64,
-        crit: f64,
-    ) -> bool {
+    fn accept(&self, node: &Node, x: Vec3, d: Vec3, r2: f64, h_i: f64, theta2: f64, crit: f64) -> bool {
         if node.leaf && node.count <= 1 {
             return false; // a single particle is cheaper and exact as a particle
         }
@@ -151,11 +134,7 @@ mod tests {
     /// The multipole field of a node equals minus the gradient of its potential.
     #[test]
     fn multipole_acceleration_is_minus_grad_phi() {
-        let n = Node {
-            mass: 2.0,
-            quad: [0.3, -0.1, -0.2, 0.05, -0.07, 0.11],
-            ..Node::default()
-        };
+        let n = Node { mass: 2.0, quad: [0.3, -0.1, -0.2, 0.05, -0.07, 0.11], ..Node::default() };
         let x = Vec3::new(1.3, -0.7, 2.1);
         let (a, _) = multipole(&n, x);
         let h = 1e-6;
@@ -172,34 +151,18 @@ mod tests {
     #[test]
     fn quadrupole_improves_far_field() {
         let pos: Vec<Vec3> = (0..20)
-            .map(|k| {
-                Vec3::new(
-                    (k as f64 * 0.37).sin(),
-                    (k as f64 * 0.91).cos(),
-                    (k as f64 * 0.13).sin(),
-                ) * 0.5
-            })
+            .map(|k| Vec3::new((k as f64 * 0.37).sin(), (k as f64 * 0.91).cos(), (k as f64 * 0.13).sin()) * 0.5)
             .collect();
         let mass: Vec<f64> = (0..20).map(|k| 1.0 + 0.1 * k as f64).collect();
         let h = vec![1e-3; 20];
         let tree = Tree::build(&pos, &mass, &h, &[], 32);
         let root = tree.nodes[0];
         let x = Vec3::new(6.0, 2.0, -3.0);
-        let exact: Vec3 = pos
-            .iter()
-            .zip(&mass)
-            .map(|(p, m)| -(x - p) * (m / (x - p).norm().powi(3)))
-            .sum();
+        let exact: Vec3 = pos.iter().zip(&mass).map(|(p, m)| -(x - p) * (m / (x - p).norm().powi(3))).sum();
         let (quad, _) = multipole(&root, x - root.com);
         let mono = -(x - root.com) * (root.mass / (x - root.com).norm().powi(3));
-        let (eq, em) = (
-            (quad - exact).norm() / exact.norm(),
-            (mono - exact).norm() / exact.norm(),
-        );
-        assert!(
-            eq < 0.05 * em,
-            "quadrupole error {eq:.2e}, monopole {em:.2e}"
-        );
+        let (eq, em) = ((quad - exact).norm() / exact.norm(), (mono - exact).norm() / exact.norm());
+        assert!(eq < 0.05 * em, "quadrupole error {eq:.2e}, monopole {em:.2e}");
     }
 }
 
@@ -232,28 +195,19 @@ mod accuracy {
         let mass = vec![1.0 / n as f64; n];
         let h = vec![2.8 * 0.01; n];
         let tree = Tree::build(&pos, &mass, &h, &[], 8);
-        let exact: Vec<(Vec3, f64)> = (0..n)
-            .map(|i| direct_acc_pot(&pos, &mass, &h, 1.0, i))
-            .collect();
+        let exact: Vec<(Vec3, f64)> = (0..n).map(|i| direct_acc_pot(&pos, &mass, &h, 1.0, i)).collect();
         let p99 = |opening: &dyn Fn(usize) -> Opening| {
             let mut e: Vec<f64> = (0..n)
                 .map(|i| {
-                    let r =
-                        tree.gravity_at(pos[i], i as u32, h[i], exact[i].0.norm(), opening(i), 1.0);
+                    let r = tree.gravity_at(pos[i], i as u32, h[i], exact[i].0.norm(), opening(i), 1.0);
                     (r.acc - exact[i].0).norm() / exact[i].0.norm()
                 })
                 .collect();
             e.sort_by(f64::total_cmp);
             e[(0.99 * n as f64) as usize]
         };
-        let geo: Vec<f64> = [0.8, 0.5, 0.3]
-            .iter()
-            .map(|&t| p99(&|_| Opening::Geometric { theta: t }))
-            .collect();
-        let rel: Vec<f64> = [0.01, 0.001, 0.0001]
-            .iter()
-            .map(|&a| p99(&|_| Opening::Relative { alpha: a }))
-            .collect();
+        let geo: Vec<f64> = [0.8, 0.5, 0.3].iter().map(|&t| p99(&|_| Opening::Geometric { theta: t })).collect();
+        let rel: Vec<f64> = [0.01, 0.001, 0.0001].iter().map(|&a| p99(&|_| Opening::Relative { alpha: a })).collect();
         println!("p99 error geometric {geo:?}, relative {rel:?}");
         assert!(geo[0] > geo[1] && geo[1] > geo[2] && geo[2] < 1e-3);
         assert!(rel[0] > rel[1] && rel[1] > rel[2] && rel[2] < 2e-4);
@@ -335,9 +289,7 @@ impl Tree {
         let a_min = a_old.iter().cloned().fold(f64::INFINITY, f64::min);
         let (theta2, crit) = match opening {
             Opening::Geometric { theta } => (theta * theta, 0.0),
-            Opening::Relative { alpha } if a_min > 0.0 && a_min.is_finite() => {
-                (0.0, alpha * a_min / g)
-            }
+            Opening::Relative { alpha } if a_min > 0.0 && a_min.is_finite() => (0.0, alpha * a_min / g),
             Opening::Relative { .. } => (0.25, 0.0),
         };
         list.clear();
@@ -384,15 +336,7 @@ impl Tree {
     }
 
     #[inline]
-    fn accept_for_box(
-        &self,
-        node: &Node,
-        glo: Vec3,
-        ghi: Vec3,
-        h_max: f64,
-        theta2: f64,
-        crit: f64,
-    ) -> bool {
+    fn accept_for_box(&self, node: &Node, glo: Vec3, ghi: Vec3, h_max: f64, theta2: f64, crit: f64) -> bool {
         if node.leaf && node.count <= 1 {
             return false;
         }
@@ -405,10 +349,7 @@ impl Tree {
         }
         // the group box must not reach into the node's box widened by 20% per side
         let lim = 0.6 * node.side;
-        let (nlo, nhi) = (
-            node.centre - Vec3::repeat(lim),
-            node.centre + Vec3::repeat(lim),
-        );
+        let (nlo, nhi) = (node.centre - Vec3::repeat(lim), node.centre + Vec3::repeat(lim));
         let overlap = (0..3).all(|k| ghi[k] > nlo[k] && glo[k] < nhi[k]);
         if overlap {
             return false;
@@ -424,10 +365,7 @@ impl Tree {
     /// Sum an interaction list at tree slot `slot` (G = 1).
     fn evaluate(&self, list: &InteractionList, slot: u32, h_i: f64) -> GravityAt {
         let x = self.pos[slot as usize];
-        let mut out = GravityAt {
-            nodes: list.mass.len() as u32,
-            ..GravityAt::default()
-        };
+        let mut out = GravityAt { nodes: list.mass.len() as u32, ..GravityAt::default() };
         let (mut ax, mut ay, mut az, mut pot) = (0.0, 0.0, 0.0, 0.0);
         let [cx, cy, cz] = &list.com;
         let [qxx, qyy, qzz, qxy, qxz, qyz] = &list.quad;

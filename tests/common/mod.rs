@@ -16,19 +16,12 @@ pub fn root() -> PathBuf {
 
 /// A fresh scratch folder (removed when dropped).
 pub fn scratch() -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix("galforge-test-")
-        .tempdir()
-        .expect("temp dir")
+    tempfile::Builder::new().prefix("galforge-test-").tempdir().expect("temp dir")
 }
 
 /// Run galforge with `args`; returns the output.
 pub fn galforge(args: &[&str]) -> Output {
-    Command::new(bin())
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("run galforge")
+    Command::new(bin()).args(args).current_dir(root()).output().expect("run galforge")
 }
 
 /// Run galforge and insist on success.
@@ -53,28 +46,14 @@ pub fn s(p: &Path) -> &str {
 pub fn read_diagnostics(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).expect("diagnostics.csv");
     let mut lines = text.lines();
-    let header: Vec<String> = lines
-        .next()
-        .expect("header")
-        .split(',')
-        .map(String::from)
-        .collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|x| x.parse::<f64>().expect("number"))
-                .collect()
-        })
-        .collect();
+    let header: Vec<String> = lines.next().expect("header").split(',').map(String::from).collect();
+    let rows = lines.map(|l| l.split(',').map(|x| x.parse::<f64>().expect("number")).collect()).collect();
     (header, rows)
 }
 
 /// Column `name` of diagnostics rows.
 pub fn column(header: &[String], rows: &[Vec<f64>], name: &str) -> Vec<f64> {
-    let k = header
-        .iter()
-        .position(|h| h == name)
-        .unwrap_or_else(|| panic!("no column {name}"));
+    let k = header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"));
     rows.iter().map(|r| r[k]).collect()
 }
 
