@@ -59,18 +59,6 @@ pub struct GravityBench {
     pub tree_bytes: usize,
 }
 
-/// Peak resident set size of this process [bytes] (VmHWM), 0 where /proc is missing.
-pub fn peak_rss_bytes() -> u64 {
-    let Ok(s) = std::fs::read_to_string("/proc/self/status") else {
-        return 0;
-    };
-    s.lines()
-        .find(|l| l.starts_with("VmHWM:"))
-        .and_then(|l| l.split_whitespace().nth(1))
-        .and_then(|kb| kb.parse::<u64>().ok())
-        .map_or(0, |kb| kb * 1024)
-}
-
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
@@ -132,7 +120,7 @@ pub fn gravity(p: &GravityBenchParams) -> Result<GravityBench> {
     let threads = rayon::current_num_threads();
     let nodes: f64 = second.iter().map(|r| r.1 as f64).sum::<f64>() / p.n as f64;
     let parts: f64 = second.iter().map(|r| r.2 as f64).sum::<f64>() / p.n as f64;
-    let peak = peak_rss_bytes();
+    let peak = crate::diagnostics::peak_rss_bytes();
     Ok(GravityBench {
         n: p.n,
         threads,

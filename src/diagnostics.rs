@@ -34,14 +34,15 @@ impl Conserved {
     }
 }
 
-/// Mass, kinetic and thermal energy, momentum and angular momentum of `p` with velocities
-/// `vel` (summed in a thread-independent order).
-pub fn measure(p: &Particles, vel: &[Vec3]) -> Conserved {
+/// Mass, kinetic and thermal energy, momentum and angular momentum of `p` with velocity
+/// `vel(i)` of particle i (summed in a thread-independent order).
+pub fn measure(p: &Particles, vel: impl Fn(usize) -> Vec3 + Sync) -> Conserved {
     let (pos, m) = (&p.all.pos, &p.all.mass);
     let s = det_sums::<9>(p.len(), |i| {
-        let mv = vel[i] * m[i];
+        let v = vel(i);
+        let mv = v * m[i];
         let l = pos[i].cross(&mv);
-        [m[i], 0.5 * m[i] * vel[i].norm_squared(), mv.x, mv.y, mv.z, l.x, l.y, l.z, 0.0]
+        [m[i], 0.5 * m[i] * v.norm_squared(), mv.x, mv.y, mv.z, l.x, l.y, l.z, 0.0]
     });
     let u = &p.gas.u;
     let th = det_sums::<1>(p.n_gas, |i| [m[i] * u[i]]);
@@ -54,6 +55,18 @@ pub fn measure(p: &Particles, vel: &[Vec3]) -> Conserved {
         momentum: Vec3::new(s[2], s[3], s[4]),
         ang_mom: Vec3::new(s[5], s[6], s[7]),
     }
+}
+
+/// Peak resident set size of this process [bytes] (VmHWM), 0 where /proc is missing.
+pub fn peak_rss_bytes() -> u64 {
+    let Ok(s) = std::fs::read_to_string("/proc/self/status") else {
+        return 0;
+    };
+    s.lines()
+        .find(|l| l.starts_with("VmHWM:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|kb| kb.parse::<u64>().ok())
+        .map_or(0, |kb| kb * 1024)
 }
 
 /// Header of diagnostics.csv.

@@ -9,7 +9,7 @@
 use crate::config::{Boundary, Config};
 use crate::diagnostics::{self, DiagnosticsFile, Logger};
 use crate::error::{Result, SimError};
-use crate::integrate::kick_drift::{drift_all, half_kick, predicted_velocities};
+use crate::integrate::kick_drift::{drift_all, half_kick, predicted_velocities, predicted_velocity};
 use crate::integrate::timeline::Timeline;
 use crate::integrate::timestep::{assign_bins, BinReport};
 use crate::io::ics::read_particles;
@@ -112,7 +112,6 @@ pub struct Simulation {
     output_ticks: Vec<u64>,
     active: ActiveSet,
     votes: DtVotes,
-    vel_pred: Vec<Vec3>,
     pub timers: Timers,
     diag: Option<DiagnosticsFile>,
     log: Option<Logger>,
@@ -170,7 +169,6 @@ impl Simulation {
             output_ticks,
             active: ActiveSet::all(n),
             votes: DtVotes::default(),
-            vel_pred: vec![],
             timers: Timers::default(),
             diag: None,
             log: None,
@@ -248,6 +246,9 @@ impl Simulation {
         let outcome = self.step_loop();
         let summary = self.timers.summary();
         self.log_info(&summary);
+        let peak = diagnostics::peak_rss_bytes();
+        let per = peak as f64 / self.state.particles.len() as f64;
+        self.log_info(&format!("peak memory {:.1} MiB ({per:.0} bytes per particle)", peak as f64 / 1048576.0));
         if let Some(l) = &mut self.log {
             l.finish();
         }
@@ -402,8 +403,8 @@ impl Simulation {
     fn after_step(&mut self, dt: f64) -> Result<()> {
         let t0 = Instant::now();
         let ti = self.clock.ti_current;
-        predicted_velocities(&self.state.particles, ti, &self.timeline, &mut self.vel_pred);
-        let mut c = diagnostics::measure(&self.state.particles, &self.vel_pred);
+        let (p, tl) = (&self.state.particles, &self.timeline);
+        let mut c = diagnostics::measure(p, |i| predicted_velocity(p, i, ti, tl));
         c.e_pot = self.pipeline.potential_energy(&self.state);
         let n_active = self.active.len();
         let synced = n_active == self.state.particles.len();
@@ -429,7 +430,7 @@ impl Simulation {
             l.step_line(step, ti, line);
         }
         while self.clock.next_output < self.output_ticks.len() && self.output_ticks[self.clock.next_output] == ti {
-            self.write_snapshot(true)?;
+            self.write_snapshot()?;
         }
         self.maybe_reorder();
         Ok(())
@@ -442,23 +443,22 @@ impl Simulation {
             let from = self.clock.ti_current;
             drift_all(&mut self.state, self.timeline.span(ti_out - from));
             self.clock.ti_current = ti_out;
-            predicted_velocities(&self.state.particles, ti_out, &self.timeline, &mut self.vel_pred);
-            self.write_snapshot(false)?;
+            self.write_snapshot()?;
         }
         Ok(())
     }
 
-    /// Write the next snapshot with the predicted velocities in `vel_pred`.
-    fn write_snapshot(&mut self, _at_sync: bool) -> Result<()> {
+    /// Write the next snapshot, velocities predicted to the current tick.
+    fn write_snapshot(&mut self) -> Result<()> {
         let t0 = Instant::now();
+        let vel = predicted_velocities(&self.state.particles, self.clock.ti_current, &self.timeline);
         let k = self.clock.next_output;
         let path = snapshot_path(&self.config.output.dir, k);
         if self.state.boundary == Boundary::Vacuum && self.frame.fit(&self.state.particles.all.pos) {
             let msg = format!("note: particles left the output frame; BoxSize grown to {}", self.frame.box_size);
             self.log_info(&msg);
         }
-        let mut fields =
-            core_fields(&self.state.particles, &self.vel_pred, self.frame.shift, self.clock.forces_computed);
+        let mut fields = core_fields(&self.state.particles, &vel, self.frame.shift, self.clock.forces_computed);
         fields.extend(self.pipeline.output_fields(&self.state));
         let meta = SnapshotMeta {
             time: self.time(),

@@ -188,8 +188,19 @@ fn check_readers(files: &[&Path]) {
     assert_eq!(out.lines().filter(|l| l.starts_with("ok ")).count(), files.len());
 }
 
+/// Both layouts in one test, so only one Python process runs at a time (yt and matplotlib
+/// create their caches on first use).
 #[test]
-fn yt_and_pynbody_load_isolated_snapshots() {
+fn yt_and_pynbody_load_isolated_and_periodic_snapshots() {
+    let (tmp_a, mut files) = isolated_snapshots();
+    let (tmp_b, more) = periodic_snapshots();
+    files.extend(more);
+    let refs: Vec<&Path> = files.iter().map(|p| p.as_path()).collect();
+    check_readers(&refs);
+    drop((tmp_a, tmp_b));
+}
+
+fn isolated_snapshots() -> (tempfile::TempDir, Vec<std::path::PathBuf>) {
     let tmp = scratch();
     let ics = tmp.path().join("ics.hdf5");
     orbit_ics(&ics, &["--n", "50", "--a", "0.5,1.0,2.0", "--e", "0.9", "--units", "galactic", "--central-mass", "100"]);
@@ -215,11 +226,11 @@ fn yt_and_pynbody_load_isolated_snapshots() {
         "--set",
         "output.log_every=1000",
     ]);
-    check_readers(&[&ics, &out.join("snapshot_0000.hdf5"), &out.join("snapshot_0002.hdf5")]);
+    let files = vec![ics, out.join("snapshot_0000.hdf5"), out.join("snapshot_0002.hdf5")];
+    (tmp, files)
 }
 
-#[test]
-fn yt_and_pynbody_load_periodic_snapshots() {
+fn periodic_snapshots() -> (tempfile::TempDir, Vec<std::path::PathBuf>) {
     let tmp = scratch();
     let ics = tmp.path().join("ics.hdf5");
     // gas and dark matter streaming through a periodic box of side 4
@@ -258,5 +269,6 @@ fn yt_and_pynbody_load_periodic_snapshots() {
         let d = (last.particles.all.pos[j] - expect).map(|c| c - 4.0 * (c / 4.0).round());
         assert!(d.norm() < 1e-9, "particle {} at {:?}, expected {:?}", p.all.id[i], last.particles.all.pos[j], expect);
     }
-    check_readers(&[&ics, &out.join("snapshot_0001.hdf5"), &out.join("snapshot_0002.hdf5")]);
+    let files = vec![ics, out.join("snapshot_0001.hdf5"), out.join("snapshot_0002.hdf5")];
+    (tmp, files)
 }

@@ -8,7 +8,12 @@ particle must lie inside yt's domain [domain_left_edge, domain_right_edge); pynb
 give a GADGET HDF5 snapshot with the same particle count and positions equal to h5py's.
 Prints one line per file and exits non-zero on the first failure.
 """
+import os
 import sys
+import tempfile
+
+# private caches, so concurrent or first runs do not race on ~/.config and ~/.cache
+os.environ.setdefault("MPLCONFIGDIR", tempfile.mkdtemp(prefix="galforge-mpl-"))
 
 import h5py
 import numpy as np

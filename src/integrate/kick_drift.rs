@@ -43,14 +43,21 @@ pub fn half_kick(p: &mut Particles, mask: &[bool], tl: &Timeline) {
         });
 }
 
-/// Velocities of every particle predicted to tick `ti`, from the half-step velocity stored
-/// after its first half-kick at `ti_begin`: v(t) = v_half + a (t - t_begin - dt / 2).
-pub fn predicted_velocities(p: &Particles, ti: u64, tl: &Timeline, out: &mut Vec<Vec3>) {
+/// Velocity of particle `i` predicted to tick `ti` from the half-step velocity stored after
+/// its first half-kick at `ti_begin`: v(t) = v_half + a (t - t_begin - dt / 2).
+#[inline]
+pub fn predicted_velocity(p: &Particles, i: usize, ti: u64, tl: &Timeline) -> Vec3 {
     let all = &p.all;
-    out.resize(all.len(), Vec3::zeros());
-    out.par_iter_mut().enumerate().with_min_len(crate::math::PAR_MIN_LEN).for_each(|(i, v)| {
-        let half = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
-        let elapsed = (ti as f64 - all.ti_begin[i] as f64) - half;
-        *v = all.vel[i] + all.acc[i] * (elapsed * tl.tick);
-    });
+    let half = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
+    let elapsed = (ti as f64 - all.ti_begin[i] as f64) - half;
+    all.vel[i] + all.acc[i] * (elapsed * tl.tick)
+}
+
+/// Velocities of every particle predicted to tick `ti` (see `predicted_velocity`).
+pub fn predicted_velocities(p: &Particles, ti: u64, tl: &Timeline) -> Vec<Vec3> {
+    (0..p.len())
+        .into_par_iter()
+        .with_min_len(crate::math::PAR_MIN_LEN)
+        .map(|i| predicted_velocity(p, i, ti, tl))
+        .collect()
 }
