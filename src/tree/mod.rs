@@ -15,6 +15,7 @@
 
 pub mod build;
 pub mod moments;
+pub mod neighbours;
 pub mod stage;
 pub mod walk;
 

@@ -1,0 +1,137 @@
+//! Neighbour search on the shared tree, for SPH: all particles within a radius of a point
+//! (gather), or within the larger of that radius and each particle's own kernel radius
+//! (gather-scatter, pruned with the nodes' largest gas kernel radius). Periodic boxes use the
+//! nearest image. `brute_force_ball` is the exact twin the tests compare with.
+
+use super::Tree;
+use crate::math::Vec3;
+
+/// Nearest-image separation a - b in a periodic cube of side `period` (None: no wrapping).
+#[inline]
+pub fn separation(a: Vec3, b: Vec3, period: Option<f64>) -> Vec3 {
+    let mut d = a - b;
+    if let Some(l) = period {
+        for k in 0..3 {
+            d[k] -= l * (d[k] / l).round();
+        }
+    }
+    d
+}
+
+impl Tree {
+    /// Smallest distance from `x` to the box of node `i` (0 inside), nearest image if periodic.
+    #[inline]
+    fn distance_to_node(&self, i: usize, x: Vec3, period: Option<f64>) -> f64 {
+        let n = &self.nodes[i];
+        let d = separation(x, n.centre, period);
+        let half = 0.5 * n.side;
+        let out = d.map(|c| (c.abs() - half).max(0.0));
+        out.norm()
+    }
+
+    /// Particles j (as particle indices, pushed to `out` after clearing it) with
+    /// |x - x_j| < radius, or < max(radius, h_j) when `scatter` is true, where `h_j` comes from
+    /// `h_of(j)`; `keep(j)` filters (e.g. gas only).
+    pub fn ball(
+        &self,
+        x: Vec3,
+        radius: f64,
+        scatter: Option<&dyn Fn(u32) -> f64>,
+        keep: &dyn Fn(u32) -> bool,
+        period: Option<f64>,
+        out: &mut Vec<u32>,
+    ) {
+        out.clear();
+        let mut i = 0;
+        while i < self.nodes.len() {
+            let n = &self.nodes[i];
+            let reach = if scatter.is_some() { radius.max(n.h_gas_max) } else { radius };
+            if self.distance_to_node(i, x, period) >= reach {
+                i += n.skip as usize;
+                continue;
+            }
+            if !n.leaf {
+                i += 1;
+                continue;
+            }
+            for k in n.start as usize..(n.start + n.count) as usize {
+                let j = self.order[k];
+                if !keep(j) {
+                    continue;
+                }
+                let r = separation(x, self.pos[k], period).norm();
+                let lim = match scatter {
+                    Some(h) => radius.max(h(j)),
+                    None => radius,
+                };
+                if r < lim {
+                    out.push(j);
+                }
+            }
+            i += 1;
+        }
+        out.sort_unstable();
+    }
+}
+
+/// The exact twin of `Tree::ball`: test every particle.
+pub fn brute_force_ball(
+    pos: &[Vec3],
+    x: Vec3,
+    radius: f64,
+    scatter: Option<&dyn Fn(u32) -> f64>,
+    keep: &dyn Fn(u32) -> bool,
+    period: Option<f64>,
+) -> Vec<u32> {
+    (0..pos.len() as u32)
+        .filter(|&j| keep(j))
+        .filter(|&j| {
+            let r = separation(x, pos[j as usize], period).norm();
+            r < scatter.map_or(radius, |h| radius.max(h(j)))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cloud(n: usize) -> Vec<Vec3> {
+        (0..n)
+            .map(|k| {
+                let f = |s: f64| ((k as f64 + 0.5) * s).fract();
+                // clustered: denser towards the middle
+                Vec3::new(f(0.618_033_988_7), f(0.754_877_666_2), f(0.569_840_291))
+                    .map(|c| 0.5 + (c - 0.5).powi(3) * 4.0)
+            })
+            .collect()
+    }
+
+    /// Every neighbour list equals the brute-force one, isolated and periodic, gather and
+    /// gather-scatter, with a filter.
+    #[test]
+    fn neighbour_lists_match_brute_force() {
+        let pos = cloud(3000);
+        let n_gas = 2000;
+        let h_gas: Vec<f64> = (0..n_gas).map(|k| 0.02 + 0.05 * ((k * 7919) % 97) as f64 / 97.0).collect();
+        let mass = vec![1.0; pos.len()];
+        let hs = vec![0.01; pos.len()];
+        let tree = Tree::build(&pos, &mass, &hs, &h_gas, 8);
+        let keep = |j: u32| (j as usize) < n_gas;
+        let h_of = |j: u32| h_gas[j as usize];
+        let mut out = Vec::new();
+        let mut total = 0;
+        for period in [None, Some(1.0)] {
+            for (i, x) in pos.iter().enumerate().step_by(7) {
+                let radius = 0.03 + 0.04 * (i % 5) as f64;
+                for scatter in [None, Some(&h_of as &dyn Fn(u32) -> f64)] {
+                    tree.ball(*x, radius, scatter, &keep, period, &mut out);
+                    let exact = brute_force_ball(&pos, *x, radius, scatter, &keep, period);
+                    assert_eq!(out, exact, "particle {i}, radius {radius}, period {period:?}");
+                    total += exact.len();
+                }
+            }
+        }
+        assert!(total > 10_000, "the test should find many neighbours, found {total}");
+    }
+}
