@@ -20,6 +20,8 @@ pub struct GravityBenchParams {
     pub error_tolerance: f64,
     /// theta of the first (geometric) pass.
     pub theta: f64,
+    /// Geometric limit applied with the relative criterion.
+    pub theta_max: f64,
     /// Leaf size.
     pub leaf_size: usize,
     /// Targets per shared interaction list (0 = one walk per particle).
@@ -37,6 +39,7 @@ pub struct GravityBench {
     pub threads: usize,
     pub error_tolerance: f64,
     pub theta_first: f64,
+    pub theta_max: f64,
     pub leaf_size: usize,
     pub group_size: usize,
     pub softening: f64,
@@ -54,6 +57,8 @@ pub struct GravityBench {
     pub rel_error_p99: f64,
     pub rel_error_max: f64,
     pub first_walk_rel_error_p99: f64,
+    /// |sum m a| / sum m |a| of the relative-criterion forces (0 for exactly symmetric forces).
+    pub net_force_fraction: f64,
     pub peak_rss_bytes: u64,
     pub bytes_per_particle: f64,
     pub tree_bytes: usize,
@@ -115,17 +120,20 @@ pub fn gravity(p: &GravityBenchParams) -> Result<GravityBench> {
     let zeros = vec![0.0; p.n];
     let (first, first_walk_seconds) = walk(&zeros, Opening::Geometric { theta: p.theta });
     let a_old: Vec<f64> = first.iter().map(|r| r.0.norm()).collect();
-    let (second, walk_seconds) = walk(&a_old, Opening::Relative { alpha: p.error_tolerance });
+    let (second, walk_seconds) = walk(&a_old, Opening::Relative { alpha: p.error_tolerance, theta_max: p.theta_max });
     let check = check_subset(p, pos, mass, &h, &[&first, &second]);
     let threads = rayon::current_num_threads();
     let nodes: f64 = second.iter().map(|r| r.1 as f64).sum::<f64>() / p.n as f64;
     let parts: f64 = second.iter().map(|r| r.2 as f64).sum::<f64>() / p.n as f64;
     let peak = crate::diagnostics::peak_rss_bytes();
+    let net: Vec3 = second.iter().zip(mass).map(|(r, &m)| r.0 * m).sum();
+    let scale: f64 = second.iter().zip(mass).map(|(r, &m)| r.0.norm() * m).sum();
     Ok(GravityBench {
         n: p.n,
         threads,
         error_tolerance: p.error_tolerance,
         theta_first: p.theta,
+        theta_max: p.theta_max,
         leaf_size: p.leaf_size,
         group_size: p.group_size,
         softening: p.softening,
@@ -141,6 +149,7 @@ pub fn gravity(p: &GravityBenchParams) -> Result<GravityBench> {
         rel_error_p99: percentile(&check[1], 0.99),
         rel_error_max: check[1].last().copied().unwrap_or(f64::NAN),
         first_walk_rel_error_p99: percentile(&check[0], 0.99),
+        net_force_fraction: net.norm() / scale,
         peak_rss_bytes: peak,
         bytes_per_particle: peak as f64 / p.n as f64,
         tree_bytes: tree.bytes(),
@@ -200,14 +209,16 @@ impl GravityBench {
     /// Human-readable lines.
     pub fn text(&self) -> String {
         format!(
-            "gravity bench: N = {}, {} threads, alpha = {}, theta(first) = {}, leaf {}, group {}, eps = {}\n\
+            "gravity bench: N = {}, {} threads, alpha = {}, theta_max = {}, theta(first) = {}, leaf {}, group {}, eps = {}\n\
              build {:.3} s, refresh {:.3} s, walk {:.3} s (first, geometric {:.3} s)\n\
              interactions per particle {:.1} ({:.1} nodes), {:.3e} forces / s / core\n\
              relative force error vs direct ({} particles): p50 {:.2e}, p99 {:.2e}, max {:.2e} (first walk p99 {:.2e})\n\
+             net force |sum m a| / sum m |a| = {:.2e}\n\
              peak memory {:.1} MiB = {:.0} bytes per particle (tree {:.1} MiB)",
             self.n,
             self.threads,
             self.error_tolerance,
+            self.theta_max,
             self.theta_first,
             self.leaf_size,
             self.group_size,
@@ -224,6 +235,7 @@ impl GravityBench {
             self.rel_error_p99,
             self.rel_error_max,
             self.first_walk_rel_error_p99,
+            self.net_force_fraction,
             self.peak_rss_bytes as f64 / (1024.0 * 1024.0),
             self.bytes_per_particle,
             self.tree_bytes as f64 / (1024.0 * 1024.0)

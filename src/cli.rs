@@ -65,9 +65,57 @@ pub enum IcUnits {
     Galactic,
 }
 
+/// Options shared by the equilibrium-halo generators.
+#[derive(Debug, Clone, clap::Args)]
+pub struct HaloArgs {
+    /// Output file.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Number of particles.
+    #[arg(long, default_value_t = 10_000)]
+    pub n: usize,
+    /// Seed of the random draws.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Total mass (Plummer, Hernquist) or mass inside r_vir = c a (NFW) [internal mass].
+    #[arg(long, default_value_t = 1.0)]
+    pub mass: f64,
+    /// Scale radius a [internal length].
+    #[arg(long, default_value_t = 1.0)]
+    pub scale_radius: f64,
+    /// Largest radius sampled [internal length] (default 100 a; NFW: the end of its tables).
+    #[arg(long)]
+    pub r_max: Option<f64>,
+    /// Unit system (sets G).
+    #[arg(long, value_enum, default_value_t = IcUnits::Dimensionless)]
+    pub units: IcUnits,
+}
+
 /// Initial-condition problems.
 #[derive(Debug, Subcommand)]
 pub enum IcProblem {
+    /// Plummer (1911) sphere sampled from its isotropic distribution function.
+    Plummer {
+        #[command(flatten)]
+        halo: HaloArgs,
+    },
+    /// Hernquist (1990) sphere sampled from its isotropic distribution function.
+    Hernquist {
+        #[command(flatten)]
+        halo: HaloArgs,
+    },
+    /// NFW halo truncated smoothly beyond r_vir (Kazantzidis et al. 2004), sampled from its
+    /// isotropic distribution function by Eddington inversion.
+    Nfw {
+        #[command(flatten)]
+        halo: HaloArgs,
+        /// Concentration c = r_vir / a.
+        #[arg(long, default_value_t = 10.0)]
+        concentration: f64,
+        /// Decay length of the exponential cut-off beyond r_vir [a] (default 0.1 c, i.e. 0.1 r_vir).
+        #[arg(long)]
+        r_decay: Option<f64>,
+    },
     /// Test particles on Kepler orbits around a central point mass at the origin.
     Orbit {
         /// Output file.
@@ -115,6 +163,9 @@ pub enum BenchKind {
         /// theta of the first, geometric force computation.
         #[arg(long, default_value_t = 0.5)]
         theta: f64,
+        /// Geometric limit applied with the relative criterion.
+        #[arg(long, default_value_t = 1.0)]
+        theta_max: f64,
         /// Largest particles per leaf.
         #[arg(long, default_value_t = 8)]
         leaf_size: usize,

@@ -258,6 +258,10 @@ pub struct GravityConfig {
     pub error_tolerance: f64,
     /// theta of the geometric criterion, also used for the first force computation. Default 0.5.
     pub theta: f64,
+    /// Geometric limit side / r < theta_max applied together with the relative criterion; it
+    /// bounds the momentum error of the tree (0.5 keeps |sum m a| below ~2e-5 sum m |a| on a
+    /// Hernquist sphere). Default 1.0.
+    pub theta_max: f64,
     /// Plummer-equivalent softening of dark matter [internal length] (spline kernel of
     /// support 2.8 epsilon, GADGET-2 eq. 4). Default 0.1.
     pub softening_dm: f64,
@@ -272,6 +276,7 @@ impl Default for GravityConfig {
             opening: OpeningCriterion::Relative,
             error_tolerance: 0.005,
             theta: 0.5,
+            theta_max: 1.0,
             softening_dm: 0.1,
             softening_gas: 0.1,
         }
@@ -441,6 +446,7 @@ impl Config {
         positive("gravity.softening_gas", self.gravity.softening_gas)?;
         positive("gravity.error_tolerance", self.gravity.error_tolerance)?;
         positive("gravity.theta", self.gravity.theta)?;
+        positive("gravity.theta_max", self.gravity.theta_max)?;
         if self.tree.leaf_size == 0 || self.tree.leaf_size > 4096 {
             return Err(format!("key `tree.leaf_size` = {}: must be between 1 and 4096", self.tree.leaf_size));
         }

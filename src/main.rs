@@ -1,7 +1,7 @@
 //! Thin binary: parse the command line, dispatch, map errors to exit codes.
 
 use clap::Parser;
-use galforge::cli::{BenchKind, Cli, Command, IcProblem, IcUnits};
+use galforge::cli::{BenchKind, Cli, Command, HaloArgs, IcProblem, IcUnits};
 use galforge::config::Config;
 use galforge::error::{Result, SimError};
 use galforge::simulation::Simulation;
@@ -71,13 +71,52 @@ fn run(config: &Path, set: &[String], restart: Option<Option<PathBuf>>, threads:
     Ok(())
 }
 
+fn units_of(u: IcUnits) -> Units {
+    match u {
+        IcUnits::Dimensionless => Units::dimensionless(),
+        IcUnits::Galactic => Units::galactic(),
+    }
+}
+
+fn halo_ic(args: HaloArgs, profile: galforge::ic::spherical::Profile, name: &str) -> Result<()> {
+    let units = units_of(args.units);
+    let params = galforge::ic::spherical::SphericalParams {
+        profile,
+        n: args.n,
+        mass: args.mass,
+        scale_radius: args.scale_radius,
+        g: units.g_internal,
+        r_max: args.r_max,
+        seed: args.seed,
+    };
+    let (p, stats) = galforge::ic::spherical::sample_with_stats(&params)?;
+    galforge::ic::write_ics(&args.out, &p, units, 0.0, false)?;
+    println!(
+        "{}: {name} sphere of {} particles, mass {:.6e} inside r_max = {:.4e}, particle mass {:.4e}; centre-of-mass offset {:.2e} removed",
+        args.out.display(),
+        p.len(),
+        stats.sampled_mass,
+        stats.r_max,
+        stats.particle_mass,
+        stats.com_pos.norm()
+    );
+    Ok(())
+}
+
 fn ic(problem: IcProblem) -> Result<()> {
+    use galforge::ic::spherical::Profile;
     match problem {
-        IcProblem::Orbit { out, n, a, e, central_mass, particle_mass, seed, units } => {
-            let units = match units {
-                IcUnits::Dimensionless => Units::dimensionless(),
-                IcUnits::Galactic => Units::galactic(),
+        IcProblem::Plummer { halo } => halo_ic(halo, Profile::Plummer, "Plummer"),
+        IcProblem::Hernquist { halo } => halo_ic(halo, Profile::Hernquist, "Hernquist"),
+        IcProblem::Nfw { halo, concentration, r_decay } => {
+            let profile = match r_decay {
+                Some(d) => Profile::Nfw { concentration, r_decay_over_rs: d },
+                None => Profile::nfw(concentration),
             };
+            halo_ic(halo, profile, "NFW")
+        }
+        IcProblem::Orbit { out, n, a, e, central_mass, particle_mass, seed, units } => {
+            let units = units_of(units);
             let params = galforge::ic::orbit::OrbitParams {
                 n,
                 semi_major: a,
@@ -102,6 +141,7 @@ fn bench(kind: BenchKind) -> Result<()> {
             softening,
             error_tolerance,
             theta,
+            theta_max,
             leaf_size,
             group_size,
             check,
@@ -114,6 +154,7 @@ fn bench(kind: BenchKind) -> Result<()> {
                 softening,
                 error_tolerance,
                 theta,
+                theta_max,
                 leaf_size,
                 group_size,
                 n_check: check,

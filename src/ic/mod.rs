@@ -2,6 +2,7 @@
 //! units and writes them in the snapshot layout with `write_ics`.
 
 pub mod orbit;
+pub mod spherical;
 
 use crate::error::{Result, SimError};
 use crate::io::snapshot::{core_fields, counts, write_snapshot, SnapshotMeta};

@@ -75,7 +75,9 @@ impl Gravity {
     /// Opening criterion for a particle whose previous |a| is `a_old` (0 before the first).
     fn opening(&self, a_old: f64) -> Opening {
         match self.cfg.opening {
-            OpeningCriterion::Relative if a_old > 0.0 => Opening::Relative { alpha: self.cfg.error_tolerance },
+            OpeningCriterion::Relative if a_old > 0.0 => {
+                Opening::Relative { alpha: self.cfg.error_tolerance, theta_max: self.cfg.theta_max }
+            }
             _ => Opening::Geometric { theta: self.cfg.theta },
         }
     }

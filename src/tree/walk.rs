@@ -15,8 +15,10 @@ use crate::physics::softening::{force_kernel, pot_kernel};
 pub enum Opening {
     /// Accept when side / r < theta.
     Geometric { theta: f64 },
-    /// Accept when G M side^2 / r^4 <= alpha |a_old| (needs the previous acceleration).
-    Relative { alpha: f64 },
+    /// Accept when G M side^2 / r^4 <= alpha |a_old| (needs the previous acceleration) and
+    /// side / r < theta_max (a geometric limit that keeps large, nearby nodes from being
+    /// accepted by particles with large |a_old|, which is what spoils momentum conservation).
+    Relative { alpha: f64, theta_max: f64 },
 }
 
 /// Acceleration, potential and interaction counts at one target.
@@ -61,7 +63,7 @@ impl Tree {
         // relative criterion in the form M side^2 > (alpha |a_old| / G) r^4
         let (theta2, crit) = match opening {
             Opening::Geometric { theta } => (theta * theta, 0.0),
-            Opening::Relative { alpha } => (0.0, alpha * a_old / g),
+            Opening::Relative { alpha, theta_max } => (theta_max * theta_max, alpha * a_old / g),
         };
         while i < n_nodes {
             let node = &self.nodes[i];
@@ -101,13 +103,9 @@ impl Tree {
         if c.x.abs() < lim && c.y.abs() < lim && c.z.abs() < lim {
             return false;
         }
+        let _ = d;
         let s2 = node.side * node.side;
-        if crit > 0.0 {
-            node.mass * s2 <= crit * r2 * r2
-        } else {
-            let _ = d;
-            s2 < theta2 * r2
-        }
+        s2 < theta2 * r2 && (crit == 0.0 || node.mass * s2 <= crit * r2 * r2)
     }
 
     #[inline]
@@ -207,7 +205,8 @@ mod accuracy {
             e[(0.99 * n as f64) as usize]
         };
         let geo: Vec<f64> = [0.8, 0.5, 0.3].iter().map(|&t| p99(&|_| Opening::Geometric { theta: t })).collect();
-        let rel: Vec<f64> = [0.01, 0.001, 0.0001].iter().map(|&a| p99(&|_| Opening::Relative { alpha: a })).collect();
+        let rel: Vec<f64> =
+            [0.01, 0.001, 0.0001].iter().map(|&a| p99(&|_| Opening::Relative { alpha: a, theta_max: 10.0 })).collect();
         println!("p99 error geometric {geo:?}, relative {rel:?}");
         assert!(geo[0] > geo[1] && geo[1] > geo[2] && geo[2] < 1e-3);
         assert!(rel[0] > rel[1] && rel[1] > rel[2] && rel[2] < 2e-4);
@@ -289,8 +288,11 @@ impl Tree {
         let a_min = a_old.iter().cloned().fold(f64::INFINITY, f64::min);
         let (theta2, crit) = match opening {
             Opening::Geometric { theta } => (theta * theta, 0.0),
-            Opening::Relative { alpha } if a_min > 0.0 && a_min.is_finite() => (0.0, alpha * a_min / g),
-            Opening::Relative { .. } => (0.25, 0.0),
+            Opening::Relative { alpha, theta_max } if a_min > 0.0 && a_min.is_finite() => {
+                (theta_max * theta_max, alpha * a_min / g)
+            }
+            // no a_old yet: the geometric criterion of the first force computation
+            Opening::Relative { theta_max, .. } => ((theta_max * theta_max).min(0.25), 0.0),
         };
         list.clear();
         let mut i = 0usize;
@@ -355,11 +357,7 @@ impl Tree {
             return false;
         }
         let s2 = node.side * node.side;
-        if crit > 0.0 {
-            node.mass * s2 <= crit * r2 * r2
-        } else {
-            s2 < theta2 * r2
-        }
+        s2 < theta2 * r2 && (crit == 0.0 || node.mass * s2 <= crit * r2 * r2)
     }
 
     /// Sum an interaction list at tree slot `slot` (G = 1).
