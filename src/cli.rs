@@ -167,7 +167,7 @@ pub enum BenchKind {
         #[arg(long, default_value_t = 1.0)]
         theta_max: f64,
         /// Largest particles per leaf.
-        #[arg(long, default_value_t = 8)]
+        #[arg(long, default_value_t = 16)]
         leaf_size: usize,
         /// Targets sharing one interaction list (0 = one walk per particle).
         #[arg(long, default_value_t = 32)]

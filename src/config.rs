@@ -287,7 +287,7 @@ impl Default for GravityConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TreeConfig {
-    /// Largest number of particles in a leaf. Default 8.
+    /// Largest number of particles in a leaf. Default 16.
     pub leaf_size: usize,
     /// Gravity targets sharing one interaction list: the walk runs once per tree node of at
     /// most this many particles, accepting a node only if the criterion holds for the whole
@@ -300,7 +300,7 @@ pub struct TreeConfig {
 
 impl Default for TreeConfig {
     fn default() -> Self {
-        Self { leaf_size: 8, group_size: 32, rebuild_fraction: 0.1 }
+        Self { leaf_size: 16, group_size: 32, rebuild_fraction: 0.1 }
     }
 }
 

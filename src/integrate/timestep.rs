@@ -28,7 +28,7 @@ pub fn assign_bins(
 ) -> Result<BinReport> {
     let mut rep = BinReport { min_dt: f64::INFINITY, min_reason: "dt_max", by_reason: vec![] };
     for &i in active {
-        let (dt, reason) = (votes.dt[i], votes.reason[i]);
+        let (dt, reason) = (votes.dt[i], votes.reason_of(i));
         if dt < rep.min_dt {
             rep.min_dt = dt;
             rep.min_reason = reason;

@@ -3,19 +3,22 @@
 
 use crate::math::Vec3;
 use crate::units::Dims;
+use std::borrow::Cow;
 
-/// Values of one field for the particles of one type.
+/// Values of one field for the particles of one type, borrowed from the particle arrays where
+/// they are written as stored (so a snapshot does not copy the whole state) or owned where
+/// they are computed for output.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Values {
+pub enum Values<'a> {
     /// One float per particle.
-    F64(Vec<f64>),
+    F64(Cow<'a, [f64]>),
     /// Three floats per particle (written as an (N, 3) dataset).
-    Vec3(Vec<Vec3>),
+    Vec3(Cow<'a, [Vec3]>),
     /// One unsigned integer per particle.
-    U64(Vec<u64>),
+    U64(Cow<'a, [u64]>),
 }
 
-impl Values {
+impl Values<'_> {
     /// Number of particles.
     pub fn len(&self) -> usize {
         match self {
@@ -33,7 +36,7 @@ impl Values {
 
 /// One dataset of a snapshot.
 #[derive(Debug, Clone, PartialEq)]
-pub struct FieldData {
+pub struct FieldData<'a> {
     /// Dataset name inside /PartTypeN (GADGET names where they exist).
     pub name: String,
     /// GADGET particle type (0 gas, 1 dark matter).
@@ -43,10 +46,10 @@ pub struct FieldData {
     /// What the field is, written as the dataset's Description attribute.
     pub description: String,
     /// The values.
-    pub values: Values,
+    pub values: Values<'a>,
 }
 
-impl FieldData {
+impl FieldData<'_> {
     /// Number of particles.
     pub fn len(&self) -> usize {
         self.values.len()

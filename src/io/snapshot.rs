@@ -42,7 +42,7 @@ pub struct SnapshotMeta<'a> {
 /// The fields every snapshot has: Coordinates (shifted into the output frame), Velocities,
 /// Masses, ParticleIDs, gas InternalEnergy, and those computed so far (Potential and
 /// Acceleration when `forces_computed`, Density and SmoothingLength once a stage filled them).
-pub fn core_fields(p: &Particles, vel: &[Vec3], shift: Vec3, forces_computed: bool) -> Vec<FieldData> {
+pub fn core_fields<'a>(p: &'a Particles, vel: &'a [Vec3], shift: Vec3, forces_computed: bool) -> Vec<FieldData<'a>> {
     let mut out = Vec::new();
     for t in [TYPE_GAS, TYPE_DM] {
         let r = p.type_range(t);
@@ -61,28 +61,28 @@ pub fn core_fields(p: &Particles, vel: &[Vec3], shift: Vec3, forces_computed: bo
             "Coordinates",
             Dims::LENGTH,
             "Position (internal coordinates plus Header/Shift)",
-            Values::Vec3(pos),
+            Values::Vec3(pos.into()),
         ));
         out.push(f(
             "Velocities",
             Dims::VELOCITY,
             "Velocity (peculiar; synchronised to the snapshot time)",
-            Values::Vec3(vel[r.clone()].to_vec()),
+            Values::Vec3(vel[r.clone()].into()),
         ));
-        out.push(f("Masses", Dims::MASS, "Particle mass", Values::F64(p.all.mass[r.clone()].to_vec())));
-        out.push(f("ParticleIDs", Dims::NONE, "Unique particle identifier", Values::U64(p.all.id[r.clone()].to_vec())));
+        out.push(f("Masses", Dims::MASS, "Particle mass", Values::F64(p.all.mass[r.clone()].into())));
+        out.push(f("ParticleIDs", Dims::NONE, "Unique particle identifier", Values::U64(p.all.id[r.clone()].into())));
         if forces_computed {
             out.push(f(
                 "Potential",
                 Dims::SPECIFIC_ENERGY,
                 "Gravitational potential (self-gravity plus external) at the last force computation",
-                Values::F64(p.all.pot[r.clone()].to_vec()),
+                Values::F64(p.all.pot[r.clone()].into()),
             ));
             out.push(f(
                 "Acceleration",
                 Dims::ACCELERATION,
                 "Total acceleration at the last force computation",
-                Values::Vec3(p.all.acc[r.clone()].to_vec()),
+                Values::Vec3(p.all.acc[r.clone()].into()),
             ));
         }
         if t == TYPE_GAS {
@@ -90,17 +90,17 @@ pub fn core_fields(p: &Particles, vel: &[Vec3], shift: Vec3, forces_computed: bo
                 "InternalEnergy",
                 Dims::SPECIFIC_ENERGY,
                 "Specific internal energy u",
-                Values::F64(p.gas.u.clone()),
+                Values::F64(p.gas.u[..].into()),
             ));
             if !p.gas.density.is_empty() {
-                out.push(f("Density", Dims::DENSITY, "SPH density", Values::F64(p.gas.density.clone())));
+                out.push(f("Density", Dims::DENSITY, "SPH density", Values::F64(p.gas.density[..].into())));
             }
             if !p.gas.h.is_empty() {
                 out.push(f(
                     "SmoothingLength",
                     Dims::LENGTH,
                     "SPH smoothing length (kernel support radius)",
-                    Values::F64(p.gas.h.clone()),
+                    Values::F64(p.gas.h[..].into()),
                 ));
             }
         }

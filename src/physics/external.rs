@@ -216,7 +216,7 @@ impl Stage for ExternalPotential {
         permute_vec(&mut self.pot_ext, perm);
     }
 
-    fn output_fields(&self, state: &State) -> Vec<FieldData> {
+    fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {
         if self.pot_ext.len() != state.particles.len() {
             return vec![];
         }
@@ -227,7 +227,7 @@ impl Stage for ExternalPotential {
                 ptype: t,
                 dims: Dims::SPECIFIC_ENERGY,
                 description: "Potential of the fixed external field alone (included in Potential)".into(),
-                values: Values::F64(self.pot_ext[state.particles.type_range(t)].to_vec()),
+                values: Values::F64(self.pot_ext[state.particles.type_range(t)].to_vec().into()),
             })
             .filter(|f| !f.is_empty())
             .collect()

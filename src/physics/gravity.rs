@@ -115,26 +115,30 @@ impl Gravity {
     /// the listed (active) particles of each group are evaluated.
     fn grouped_forces(&self, state: &State, list: &[usize], h: &[f64], g: f64) -> ForceList {
         let tree = &state.tree;
-        let mut wanted = vec![false; state.particles.len()];
-        for &i in list {
-            wanted[i] = true;
+        // active tree slots, sorted; groups are disjoint subtrees in depth-first order, so
+        // their slot ranges increase and one pass hands each group its targets
+        let mut slots: Vec<u32> = list.iter().map(|&i| tree.slot[i]).collect();
+        slots.par_sort_unstable();
+        let mut work: Vec<(u32, &[u32])> = Vec::new();
+        let mut rest: &[u32] = &slots;
+        for gr in tree.groups(self.group_size) {
+            let node = &tree.nodes[gr.node as usize];
+            let skip = rest.partition_point(|&k| k < node.start);
+            rest = &rest[skip..];
+            let take = rest.partition_point(|&k| k < node.start + node.count);
+            if take > 0 {
+                work.push((gr.node, &rest[..take]));
+                rest = &rest[take..];
+            }
         }
-        let groups = tree.groups(self.group_size);
-        let per_group: Vec<ForceList> = groups
+        let per_group: Vec<ForceList> = work
             .par_iter()
-            .map_init(InteractionList::default, |ilist, gr| {
-                let node = &tree.nodes[gr.node as usize];
-                let slots: Vec<u32> = (node.start..node.start + node.count)
-                    .filter(|&k| wanted[tree.order[k as usize] as usize])
-                    .collect();
-                if slots.is_empty() {
-                    return vec![];
-                }
-                let idx: Vec<usize> = slots.iter().map(|&k| tree.order[k as usize] as usize).collect();
+            .map_init(InteractionList::default, |ilist, &(node, targets)| {
+                let idx: Vec<usize> = targets.iter().map(|&k| tree.order[k as usize] as usize).collect();
                 let hs: Vec<f64> = idx.iter().map(|&i| h[i]).collect();
                 let ao: Vec<f64> = idx.iter().map(|&i| self.acc_norm.get(i).copied().unwrap_or(0.0)).collect();
                 let opening = self.opening(ao.iter().cloned().fold(f64::INFINITY, f64::min));
-                let res = tree.gravity_group(gr.node, &slots, &hs, &ao, opening, g, ilist);
+                let res = tree.gravity_group(node, targets, &hs, &ao, opening, g, ilist);
                 idx.into_iter().zip(res).map(|(i, r)| (i, r.acc, r.pot, (r.nodes + r.particles) as u64)).collect()
             })
             .collect();

@@ -91,8 +91,10 @@ pub struct StepCtx<'a> {
 pub struct DtVotes {
     /// Smallest requested timestep [internal time].
     pub dt: Vec<f64>,
-    /// Name of the criterion that set `dt`.
-    pub reason: Vec<&'static str>,
+    /// Index into `names` of the criterion that set `dt` (one byte per particle).
+    pub reason: Vec<u8>,
+    /// Names of the criteria that voted; entry 0 is "dt_max".
+    pub names: Vec<&'static str>,
 }
 
 impl DtVotes {
@@ -101,11 +103,25 @@ impl DtVotes {
         self.dt.clear();
         self.dt.resize(n, dt_max);
         self.reason.clear();
-        self.reason.resize(n, "dt_max");
+        self.reason.resize(n, 0);
+        self.names.clear();
+        self.names.push("dt_max");
+    }
+
+    /// Name of the criterion that set particle i's vote.
+    pub fn reason_of(&self, i: usize) -> &'static str {
+        self.names[self.reason[i] as usize]
     }
 
     /// Lower the vote of every active particle i to `f(i)` where that is smaller.
     pub fn vote_each(&mut self, mask: &[bool], reason: &'static str, f: impl Fn(usize) -> f64 + Sync) {
+        let code = match self.names.iter().position(|&n| n == reason) {
+            Some(k) => k as u8,
+            None => {
+                self.names.push(reason);
+                (self.names.len() - 1) as u8
+            }
+        };
         self.dt
             .par_iter_mut()
             .zip(self.reason.par_iter_mut())
@@ -116,7 +132,7 @@ impl DtVotes {
                 let v = f(i);
                 if v < *dt {
                     *dt = v;
-                    *r = reason;
+                    *r = code;
                 }
             });
     }

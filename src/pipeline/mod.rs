@@ -31,7 +31,7 @@ pub trait Stage: Send {
     /// Reorder private per-particle state: new index k holds old `perm[k]`.
     fn permute(&mut self, _perm: &[usize]) {}
     /// Extra snapshot fields this stage computed.
-    fn output_fields(&self, _state: &State) -> Vec<FieldData> {
+    fn output_fields(&self, _state: &State) -> Vec<FieldData<'static>> {
         vec![]
     }
     /// This stage's contribution to the potential energy [internal energy].
@@ -100,7 +100,7 @@ impl Pipeline {
     }
 
     /// Extra snapshot fields from every stage.
-    pub fn output_fields(&self, state: &State) -> Vec<FieldData> {
+    pub fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {
         self.stages.iter().flat_map(|s| s.output_fields(state)).collect()
     }
 
