@@ -9,26 +9,35 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
-/// Settings of `galforge bench gravity`.
-#[derive(Debug, Clone)]
+/// Settings of `galforge bench gravity` (also its command-line options).
+#[derive(Debug, Clone, clap::Args)]
 pub struct GravityBenchParams {
     /// Particles in the Hernquist sphere (M = a = G = 1).
+    #[arg(long, default_value_t = 100_000)]
     pub n: usize,
     /// Plummer-equivalent softening [a].
+    #[arg(long, default_value_t = 0.01)]
     pub softening: f64,
-    /// alpha of the relative criterion.
+    /// alpha of the relative opening criterion (gravity.error_tolerance's default).
+    #[arg(long, default_value_t = 0.005)]
     pub error_tolerance: f64,
-    /// theta of the first (geometric) pass.
+    /// theta of the first, geometric force computation.
+    #[arg(long, default_value_t = 0.5)]
     pub theta: f64,
-    /// Geometric limit applied with the relative criterion.
+    /// Geometric limit applied with the relative criterion (gravity.theta_max's default).
+    #[arg(long, default_value_t = 1.0)]
     pub theta_max: f64,
-    /// Leaf size.
+    /// Largest particles per leaf.
+    #[arg(long, default_value_t = 16)]
     pub leaf_size: usize,
-    /// Targets per shared interaction list (0 = one walk per particle).
+    /// Targets sharing one interaction list (0 = one walk per particle).
+    #[arg(long, default_value_t = 32)]
     pub group_size: usize,
     /// Particles compared with direct summation.
+    #[arg(long = "check", default_value_t = 1000)]
     pub n_check: usize,
-    /// Seed of the sphere and the checked subset.
+    /// Seed of the sphere and of the checked subset.
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
 }
 

@@ -151,33 +151,8 @@ pub enum BenchKind {
     /// Tree build and force computation on a Hernquist sphere (M = a = G = 1), checked against
     /// direct summation on a random subset.
     Gravity {
-        /// Number of particles.
-        #[arg(long, default_value_t = 100_000)]
-        n: usize,
-        /// Plummer-equivalent softening [a].
-        #[arg(long, default_value_t = 0.01)]
-        softening: f64,
-        /// alpha of the relative opening criterion (default: gravity.error_tolerance's default).
-        #[arg(long, default_value_t = 0.005)]
-        error_tolerance: f64,
-        /// theta of the first, geometric force computation.
-        #[arg(long, default_value_t = 0.5)]
-        theta: f64,
-        /// Geometric limit applied with the relative criterion.
-        #[arg(long, default_value_t = 1.0)]
-        theta_max: f64,
-        /// Largest particles per leaf.
-        #[arg(long, default_value_t = 16)]
-        leaf_size: usize,
-        /// Targets sharing one interaction list (0 = one walk per particle).
-        #[arg(long, default_value_t = 32)]
-        group_size: usize,
-        /// Particles compared with direct summation.
-        #[arg(long, default_value_t = 1000)]
-        check: usize,
-        /// Seed.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        params: crate::bench::GravityBenchParams,
         /// Worker threads (0 = one per core).
         #[arg(long, default_value_t = 0)]
         threads: usize,

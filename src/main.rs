@@ -136,30 +136,7 @@ fn ic(problem: IcProblem) -> Result<()> {
 
 fn bench(kind: BenchKind) -> Result<()> {
     match kind {
-        BenchKind::Gravity {
-            n,
-            softening,
-            error_tolerance,
-            theta,
-            theta_max,
-            leaf_size,
-            group_size,
-            check,
-            seed,
-            threads,
-            json,
-        } => {
-            let params = galforge::bench::GravityBenchParams {
-                n,
-                softening,
-                error_tolerance,
-                theta,
-                theta_max,
-                leaf_size,
-                group_size,
-                n_check: check,
-                seed,
-            };
+        BenchKind::Gravity { params, threads, json } => {
             let r = thread_pool(threads)?.install(|| galforge::bench::gravity(&params))?;
             if json {
                 println!("{}", serde_json::to_string(&r).map_err(|e| SimError::Usage(e.to_string()))?);

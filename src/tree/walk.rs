@@ -58,6 +58,7 @@ impl Tree {
     /// previous acceleration magnitude `a_old`, gravitational constant `g`.
     pub fn gravity_at(&self, x: Vec3, self_idx: u32, h_i: f64, a_old: f64, opening: Opening, g: f64) -> GravityAt {
         let mut out = GravityAt::default();
+        let self_slot = self.slot.get(self_idx as usize).map_or(usize::MAX, |&k| k as usize);
         let mut i = 0usize;
         let n_nodes = self.nodes.len();
         // relative criterion in the form M side^2 > (alpha |a_old| / G) r^4
@@ -77,7 +78,8 @@ impl Tree {
                 out.nodes += 1;
                 i += node.skip as usize;
             } else if node.leaf {
-                self.leaf_direct(node, x, self_idx, h_i, &mut out);
+                let range = node.start as usize..(node.start + node.count) as usize;
+                self.add_particles(range, x, self_slot, h_i, &mut out);
                 i += 1;
             } else {
                 i += 1;
@@ -108,11 +110,11 @@ impl Tree {
         s2 < theta2 * r2 && (crit == 0.0 || node.mass * s2 <= crit * r2 * r2)
     }
 
+    /// Softened particle-particle sum over tree slots `range` at `x`, skipping slot `skip`.
     #[inline]
-    fn leaf_direct(&self, node: &Node, x: Vec3, self_idx: u32, h_i: f64, out: &mut GravityAt) {
-        let r = node.start as usize..(node.start + node.count) as usize;
-        for k in r {
-            if self.order[k] == self_idx {
+    fn add_particles(&self, range: std::ops::Range<usize>, x: Vec3, skip: usize, h_i: f64, out: &mut GravityAt) {
+        for k in range {
+            if k == skip {
                 continue;
             }
             let d = x - self.pos[k];
@@ -387,17 +389,7 @@ impl Tree {
         out.acc = Vec3::new(ax, ay, az);
         out.pot = pot;
         for &(a, b) in &list.ranges {
-            for k in a as usize..b as usize {
-                if k == slot as usize {
-                    continue;
-                }
-                let d = x - self.pos[k];
-                let dist = d.norm();
-                let h = h_i.max(self.h_soft[k]);
-                out.acc -= d * (self.mass[k] * force_kernel(dist, h));
-                out.pot += self.mass[k] * pot_kernel(dist, h);
-                out.particles += 1;
-            }
+            self.add_particles(a as usize..b as usize, x, slot as usize, h_i, &mut out);
         }
         out
     }
