@@ -39,6 +39,7 @@ pub mod error;
 pub mod ic;
 pub mod integrate;
 pub mod io;
+pub mod kernel;
 pub mod math;
 pub mod particles;
 pub mod physics;
