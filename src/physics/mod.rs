@@ -1,5 +1,6 @@
 //! Physics modules, one file per swappable module, each an `impl Stage`.
 
+pub mod density;
 pub mod external;
 pub mod gravity;
 pub mod softening;

@@ -1,0 +1,282 @@
+//! SPH density, smoothing lengths and velocity derivatives (Springel & Hernquist 2002,
+//! MNRAS 333, 649, sec. 2): rho_i = sum_j m_j W(r_ij, h_i) including i itself, with h_i fixed
+//! by the constraint (4 pi / 3) h_i^3 rho_i = M_sph = N_ngb * (mean gas mass) (SH02 eq. 6,
+//! in its fixed-mass form), solved by Newton-Raphson with a bisection safeguard. Also
+//! d rho / d h, the grad-h factor f_i = [1 + h_i / (3 rho_i) d rho_i / d h_i]^-1 (SH02 eq. 8),
+//! and div v, curl v from the standard SPH estimates with the kernel of h_i.
+//!
+//! The neighbour search uses the shared tree; `density_brute_force` is the exact twin.
+//! (Groundwork for the SPH issue: not yet a pipeline stage.)
+
+use crate::error::{Result, SimError};
+use crate::kernel::Kernel;
+use crate::math::Vec3;
+use crate::tree::neighbours::separation;
+use crate::tree::Tree;
+use rayon::prelude::*;
+use std::f64::consts::PI;
+
+/// Settings of the smoothing-length solve.
+#[derive(Debug, Clone, Copy)]
+pub struct DensityParams {
+    /// Neighbour number N_ngb inside the kernel support.
+    pub neighbours: f64,
+    /// Relative tolerance on h.
+    pub tolerance: f64,
+    /// Iteration limit (an error beyond it).
+    pub max_iterations: usize,
+    /// Period of a periodic box (None: isolated).
+    pub period: Option<f64>,
+}
+
+/// Results for one gas particle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DensityAt {
+    /// Density [mass / length^3].
+    pub rho: f64,
+    /// Smoothing length (kernel support) [length].
+    pub h: f64,
+    /// d rho / d h at fixed positions.
+    pub drho_dh: f64,
+    /// Grad-h factor f = [1 + h / (3 rho) d rho / d h]^-1.
+    pub f_gradh: f64,
+    /// Velocity divergence [velocity / length].
+    pub div_v: f64,
+    /// Velocity curl [velocity / length].
+    pub curl_v: Vec3,
+    /// Neighbours inside h (including the particle itself).
+    pub n_ngb: u32,
+}
+
+/// Kernel sums at particle i for support h over the neighbour list `ngb`: (rho, d rho/dh,
+/// count inside h).
+fn sums<K: Kernel>(pos: &[Vec3], mass: &[f64], i: usize, h: f64, ngb: &[u32], period: Option<f64>) -> (f64, f64, u32) {
+    let (mut rho, mut drho, mut n) = (0.0, 0.0, 0);
+    for &j in ngb {
+        let r = separation(pos[i], pos[j as usize], period).norm();
+        if r < h {
+            let m = mass[j as usize];
+            rho += m * K::value(r, h);
+            drho += m * K::dw_dh(r, h);
+            n += 1;
+        }
+    }
+    (rho, drho, n)
+}
+
+/// Velocity divergence and curl at i with support h:
+/// div v_i = (1 / rho_i) sum_j m_j (v_j - v_i) . grad_i W_ij,
+/// curl v_i = -(1 / rho_i) sum_j m_j (v_j - v_i) x grad_i W_ij.
+#[allow(clippy::too_many_arguments)]
+fn velocity_derivatives<K: Kernel>(
+    pos: &[Vec3],
+    vel: &[Vec3],
+    mass: &[f64],
+    i: usize,
+    h: f64,
+    rho: f64,
+    ngb: &[u32],
+    period: Option<f64>,
+) -> (f64, Vec3) {
+    let (mut div, mut curl) = (0.0, Vec3::zeros());
+    for &j in ngb {
+        let j = j as usize;
+        if j == i {
+            continue;
+        }
+        let d = separation(pos[i], pos[j], period);
+        let r = d.norm();
+        if r >= h || r == 0.0 {
+            continue;
+        }
+        let grad = d * (K::dw_dr(r, h) / r);
+        let dv = vel[j] - vel[i];
+        div += mass[j] * dv.dot(&grad);
+        curl -= dv.cross(&grad) * mass[j];
+    }
+    (div / rho, curl / rho)
+}
+
+/// Solve h and compute the density quantities of gas particles `targets` (indices below
+/// `n_gas`), starting from `h_guess` (positive). Neighbours are the gas particles in `tree`.
+#[allow(clippy::too_many_arguments)]
+pub fn solve_density<K: Kernel>(
+    pos: &[Vec3],
+    vel: &[Vec3],
+    mass: &[f64],
+    n_gas: usize,
+    h_guess: &[f64],
+    tree: &Tree,
+    targets: &[usize],
+    params: &DensityParams,
+) -> Result<Vec<DensityAt>> {
+    let m_mean = mass[..n_gas].iter().sum::<f64>() / n_gas.max(1) as f64;
+    let m_sph = params.neighbours * m_mean;
+    targets
+        .par_iter()
+        .map_init(Vec::new, |ngb, &i| {
+            let keep = |j: u32| (j as usize) < n_gas;
+            let gather = |h: f64, ngb: &mut Vec<u32>| tree.ball(pos[i], h, None, &keep, params.period, ngb);
+            let h = solve_h::<K>(pos, mass, i, h_guess[i], m_sph, params, ngb, &gather)?;
+            gather(h, ngb);
+            let (rho, drho_dh, n_ngb) = sums::<K>(pos, mass, i, h, ngb, params.period);
+            let f_gradh = 1.0 / (1.0 + h / (3.0 * rho) * drho_dh);
+            let (div_v, curl_v) = velocity_derivatives::<K>(pos, vel, mass, i, h, rho, ngb, params.period);
+            Ok(DensityAt { rho, h, drho_dh, f_gradh, div_v, curl_v, n_ngb })
+        })
+        .collect()
+}
+
+/// Newton-Raphson on g(h) = (4 pi / 3) h^3 rho(h) - M_sph with a bisection safeguard.
+#[allow(clippy::too_many_arguments)]
+fn solve_h<K: Kernel>(
+    pos: &[Vec3],
+    mass: &[f64],
+    i: usize,
+    h0: f64,
+    m_sph: f64,
+    params: &DensityParams,
+    ngb: &mut Vec<u32>,
+    gather: &dyn Fn(f64, &mut Vec<u32>),
+) -> Result<f64> {
+    let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
+    let mut h = h0;
+    // gather a little wider than h so that small Newton steps reuse the list
+    let mut reach = 0.0;
+    for _ in 0..params.max_iterations {
+        if h > reach || h < 0.6 * reach {
+            reach = 1.25 * h;
+            gather(reach, ngb);
+        }
+        let (rho, drho, _) = sums::<K>(pos, mass, i, h, ngb, params.period);
+        let g = 4.0 * PI / 3.0 * h * h * h * rho - m_sph;
+        let dg = 4.0 * PI * h * h * rho + 4.0 * PI / 3.0 * h * h * h * drho;
+        if g < 0.0 {
+            lo = lo.max(h);
+        } else {
+            hi = hi.min(h);
+        }
+        // Newton, limited to a factor of two per step
+        let newton = (h - g / dg).clamp(0.5 * h, 2.0 * h);
+        let next = if dg > 0.0 && newton > lo && newton < hi {
+            newton
+        } else if hi.is_finite() {
+            0.5 * (lo + hi)
+        } else {
+            1.26 * h.max(lo)
+        };
+        if (next - h).abs() < params.tolerance * h {
+            return Ok(next);
+        }
+        h = next;
+    }
+    Err(SimError::Physics {
+        stage: "density",
+        msg: format!(
+            "smoothing length of gas particle {i} did not converge in {} iterations (h = {h:.4e})",
+            params.max_iterations
+        ),
+    })
+}
+
+/// Exact twin: density and d rho/dh of particle i at support h, summing over every gas particle.
+pub fn density_brute_force<K: Kernel>(
+    pos: &[Vec3],
+    mass: &[f64],
+    n_gas: usize,
+    i: usize,
+    h: f64,
+    period: Option<f64>,
+) -> (f64, f64) {
+    let all: Vec<u32> = (0..n_gas as u32).collect();
+    let (rho, drho, _) = sums::<K>(pos, mass, i, h, &all, period);
+    (rho, drho)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::{CubicSpline, WendlandC2};
+
+    /// A cubic lattice of side 1 with k^3 particles, slightly perturbed deterministically.
+    fn lattice(k: usize, jitter: f64) -> Vec<Vec3> {
+        let dx = 1.0 / k as f64;
+        let mut out = Vec::new();
+        for a in 0..k {
+            for b in 0..k {
+                for c in 0..k {
+                    let n = (a * k + b) * k + c;
+                    let f = |s: f64| ((n as f64 + 0.5) * s).fract() - 0.5;
+                    let x = Vec3::new(a as f64 + 0.5, b as f64 + 0.5, c as f64 + 0.5) * dx;
+                    out.push(x + Vec3::new(f(0.618), f(0.755), f(0.570)) * (jitter * dx));
+                }
+            }
+        }
+        out
+    }
+
+    fn solve<K: Kernel>(pos: &[Vec3], vel: &[Vec3], neighbours: f64) -> (Vec<DensityAt>, Vec<f64>) {
+        let n = pos.len();
+        let mass = vec![1.0 / n as f64; n];
+        let tree = Tree::build(pos, &mass, &vec![0.0; n], &[], 16);
+        let params = DensityParams { neighbours, tolerance: 1e-6, max_iterations: 100, period: Some(1.0) };
+        let h0 = vec![0.05; n];
+        let targets: Vec<usize> = (0..n).collect();
+        (solve_density::<K>(pos, vel, &mass, n, &h0, &tree, &targets, &params).unwrap(), mass)
+    }
+
+    /// Uniform periodic lattice: rho = 1 to the kernel's discretisation error, the constraint
+    /// holds, and the density equals the brute-force sum.
+    #[test]
+    fn uniform_density_and_constraint() {
+        let pos = lattice(16, 0.1);
+        let vel = vec![Vec3::zeros(); pos.len()];
+        for (name, res) in
+            [("cubic", solve::<CubicSpline>(&pos, &vel, 64.0)), ("wendland-c2", solve::<WendlandC2>(&pos, &vel, 100.0))]
+        {
+            let (d, mass) = res;
+            let worst = d.iter().map(|x| (x.rho - 1.0).abs()).fold(0.0, f64::max);
+            let mean = d.iter().map(|x| x.rho).sum::<f64>() / d.len() as f64;
+            println!("{name}: mean density {mean:.5}, worst particle off by {worst:.4}");
+            // the kernel estimate is biased high by the self term and scatters with the jitter
+            assert!(worst < 0.05 && (mean - 1.0).abs() < 0.03, "{name}: density error {worst}, mean {mean}");
+            for (i, x) in d.iter().enumerate().step_by(97) {
+                let m_sph = 4.0 * PI / 3.0 * x.h.powi(3) * x.rho;
+                let want = if name == "cubic" { 64.0 } else { 100.0 } / pos.len() as f64;
+                assert!((m_sph / want - 1.0).abs() < 1e-5, "{name}: constraint off at {i}");
+                let (rho_b, drho_b) = if name == "cubic" {
+                    density_brute_force::<CubicSpline>(&pos, &mass, pos.len(), i, x.h, Some(1.0))
+                } else {
+                    density_brute_force::<WendlandC2>(&pos, &mass, pos.len(), i, x.h, Some(1.0))
+                };
+                assert!(
+                    (rho_b - x.rho).abs() < 1e-12 && (drho_b - x.drho_dh).abs() < 1e-9,
+                    "{name}: tree vs brute force at {i}"
+                );
+                assert!(x.f_gradh > 0.5 && x.f_gradh < 2.0);
+            }
+        }
+    }
+
+    /// A linear velocity field v = A x (inside the box, away from the wrap): div v = tr A and
+    /// curl v = the axial vector of A's antisymmetric part, to the discretisation error.
+    #[test]
+    fn velocity_derivatives_of_linear_fields() {
+        let pos = lattice(20, 0.05);
+        let a = nalgebra::Matrix3::new(0.3, -0.7, 0.1, 0.7, -0.2, 0.05, 0.0, 0.2, 0.4);
+        let vel: Vec<Vec3> = pos.iter().map(|x| a * x).collect();
+        let (d, _) = solve::<WendlandC2>(&pos, &vel, 100.0);
+        let curl_exact = Vec3::new(a[(2, 1)] - a[(1, 2)], a[(0, 2)] - a[(2, 0)], a[(1, 0)] - a[(0, 1)]);
+        let mut checked = 0;
+        for (x, r) in pos.iter().zip(&d) {
+            if x.iter().any(|&c| !(0.25..0.75).contains(&c)) {
+                continue; // the field is not periodic: stay away from the wrap
+            }
+            assert!((r.div_v - a.trace()).abs() < 0.02, "div v = {} vs {}", r.div_v, a.trace());
+            let tol = 0.05 * curl_exact.norm();
+            assert!((r.curl_v - curl_exact).norm() < tol, "curl v = {:?} vs {:?}", r.curl_v, curl_exact);
+            checked += 1;
+        }
+        assert!(checked > 500);
+    }
+}
