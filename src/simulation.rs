@@ -212,6 +212,16 @@ impl Simulation {
         Ok(())
     }
 
+    /// Log the peak resident memory so far, per particle.
+    fn log_memory(&mut self, after: &str) {
+        let peak = diagnostics::peak_rss_bytes();
+        let per = peak as f64 / self.state.particles.len() as f64;
+        self.log_info(&format!(
+            "memory: peak {:.1} MiB ({per:.0} bytes per particle) after {after}",
+            peak as f64 / 1048576.0
+        ));
+    }
+
     fn log_info(&mut self, msg: &str) {
         match &mut self.log {
             Some(l) => l.info(msg),
@@ -241,14 +251,14 @@ impl Simulation {
                 self.output_ticks.len()
             );
             self.log_info(&msg);
+            self.log_memory("initial conditions read");
             self.start()?;
+            self.log_memory("first force computation and snapshot");
         }
         let outcome = self.step_loop();
         let summary = self.timers.summary();
         self.log_info(&summary);
-        let peak = diagnostics::peak_rss_bytes();
-        let per = peak as f64 / self.state.particles.len() as f64;
-        self.log_info(&format!("peak memory {:.1} MiB ({per:.0} bytes per particle)", peak as f64 / 1048576.0));
+        self.log_memory("the run");
         if let Some(l) = &mut self.log {
             l.finish();
         }

@@ -82,6 +82,13 @@ impl Particles {
 
     /// Append particles of `other` (gas merged before dark matter).
     pub fn concat(mut self, other: Particles) -> Particles {
+        // no copy when one side is empty (the common dark-matter-only or gas-only input)
+        if other.is_empty() {
+            return self;
+        }
+        if self.is_empty() {
+            return other;
+        }
         let gas_a = self.type_range(TYPE_GAS);
         let gas_b = other.type_range(TYPE_GAS);
         let dm_a = self.type_range(TYPE_DM);

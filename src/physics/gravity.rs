@@ -41,8 +41,8 @@ pub fn direct_acc_pot(pos: &[Vec3], mass: &[f64], h: &[f64], g: f64, i: usize) -
 }
 
 /// Forces of one computation for the listed particles: (index, acceleration, potential,
-/// interactions).
-pub type ForceList = Vec<(usize, Vec3, f64, u64)>;
+/// interactions), in chunks (one per walk group) so that no second copy is made to join them.
+pub type ForceList = Vec<Vec<(u32, Vec3, f64, u32)>>;
 
 /// The self-gravity stage.
 pub struct Gravity {
@@ -91,21 +91,22 @@ impl Gravity {
             GravitySolver::Tree if self.group_size > 0 => self.grouped_forces(state, list, &h, g),
             GravitySolver::Tree => {
                 let tree = &state.tree;
-                list.par_iter()
+                vec![list
+                    .par_iter()
                     .map(|&i| {
                         let a_old = self.acc_norm.get(i).copied().unwrap_or(0.0);
                         let r = tree.gravity_at(pos[i], i as u32, h[i], a_old, self.opening(a_old), g);
-                        (i, r.acc, r.pot, (r.nodes + r.particles) as u64)
+                        (i as u32, r.acc, r.pot, r.nodes + r.particles)
                     })
-                    .collect()
+                    .collect()]
             }
-            _ => list
+            _ => vec![list
                 .par_iter()
                 .map(|&i| {
                     let (a, phi) = direct_acc_pot(pos, mass, &h, g, i);
-                    (i, a, phi, pos.len() as u64 - 1)
+                    (i as u32, a, phi, pos.len() as u32 - 1)
                 })
-                .collect(),
+                .collect()],
         }
     }
 }
@@ -131,18 +132,16 @@ impl Gravity {
                 rest = &rest[take..];
             }
         }
-        let per_group: Vec<ForceList> = work
-            .par_iter()
+        work.par_iter()
             .map_init(InteractionList::default, |ilist, &(node, targets)| {
                 let idx: Vec<usize> = targets.iter().map(|&k| tree.order[k as usize] as usize).collect();
                 let hs: Vec<f64> = idx.iter().map(|&i| h[i]).collect();
                 let ao: Vec<f64> = idx.iter().map(|&i| self.acc_norm.get(i).copied().unwrap_or(0.0)).collect();
                 let opening = self.opening(ao.iter().cloned().fold(f64::INFINITY, f64::min));
                 let res = tree.gravity_group(node, targets, &hs, &ao, opening, g, ilist);
-                idx.into_iter().zip(res).map(|(i, r)| (i, r.acc, r.pot, (r.nodes + r.particles) as u64)).collect()
+                idx.into_iter().zip(res).map(|(i, r)| (i as u32, r.acc, r.pot, r.nodes + r.particles)).collect()
             })
-            .collect();
-        per_group.into_iter().flatten().collect()
+            .collect()
     }
 }
 
@@ -158,12 +157,13 @@ impl Stage for Gravity {
         let results = self.forces(state, &ctx.active.list, ctx.units.g_internal);
         let all = &mut state.particles.all;
         self.last_interactions = 0;
-        for (i, a, phi, k) in results {
+        for (i, a, phi, k) in results.into_iter().flatten() {
+            let i = i as usize;
             all.acc[i] += a;
             all.pot[i] += phi;
             self.pot_self[i] = phi;
             self.acc_norm[i] = a.norm();
-            self.last_interactions += k;
+            self.last_interactions += k as u64;
         }
         Ok(())
     }

@@ -25,6 +25,7 @@ impl Tree {
         let mut order: Vec<u32> = (0..n as u32).collect();
         order.par_sort_unstable_by_key(|&i| (keys[i as usize], i));
         let sorted_keys: Vec<u64> = order.iter().map(|&i| keys[i as usize]).collect();
+        drop(keys);
         let leaf_size = leaf_size.max(1);
         let nodes = if n == 0 { vec![] } else { build_subtree(&sorted_keys, 0, n, 0, leaf_size) };
         let mut tree = Tree { nodes, order, slot: vec![], pos: vec![], mass: vec![], h_soft: vec![], leaf_size };

@@ -36,6 +36,7 @@ impl Stage for TreeStage {
         let h_soft = spline_support(p, &self.gravity);
         let stale = state.tree.len() != n || self.active_since_build as f64 > self.cfg.rebuild_fraction * n as f64;
         if stale {
+            state.tree = Tree::default(); // free the old tree before building the new one
             state.tree = Tree::build(&p.all.pos, &p.all.mass, &h_soft, &p.gas.h, self.cfg.leaf_size);
             self.active_since_build = 0;
             self.rebuilds += 1;
