@@ -1,3 +1,4 @@
 //! Analysis of snapshots: summaries now; profiles and analytic solutions as the physics lands.
 
 pub mod info;
+pub mod riemann;
