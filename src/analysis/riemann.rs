@@ -81,7 +81,15 @@ impl Riemann {
                 s.rho * (p / s.p).powf(1.0 / gamma) // rarefaction, eq. 4.53
             }
         };
-        Ok(Self { left, right, gamma, p_star: p, u_star, rho_star_left: rho_star(&left), rho_star_right: rho_star(&right) })
+        Ok(Self {
+            left,
+            right,
+            gamma,
+            p_star: p,
+            u_star,
+            rho_star_left: rho_star(&left),
+            rho_star_right: rho_star(&right),
+        })
     }
 
     /// Speed of the left shock or of the left rarefaction's head and tail (head, tail).
@@ -204,7 +212,10 @@ mod tests {
             }
             if s.p_star > l.p {
                 let v = s.left_wave_speeds().0;
-                assert!((l.rho * (l.u - v) - s.rho_star_left * (s.u_star - v)).abs() < 1e-9 * (l.rho * (l.u - v)).abs().max(1.0));
+                assert!(
+                    (l.rho * (l.u - v) - s.rho_star_left * (s.u_star - v)).abs()
+                        < 1e-9 * (l.rho * (l.u - v)).abs().max(1.0)
+                );
             }
         }
         // Toro test 2: p* = 0.00189 (table 4.3)
