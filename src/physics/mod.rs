@@ -3,4 +3,5 @@
 pub mod density;
 pub mod external;
 pub mod gravity;
+pub mod hydro_force;
 pub mod softening;
