@@ -8,8 +8,16 @@
 //! A_i is constant and the total energy sum m (v^2/2 + u) is conserved exactly by the
 //! time-continuous equations (tested below). Each particle gathers the pairs within
 //! max(h_i, h_j) and writes only its own rates, so the sums are thread-independent.
-//! (Groundwork for the SPH issue: viscosity, conduction and the two other formulations join
-//! it there, and a pipeline stage drives it.)
+//!
+//! Artificial viscosity in the signal-velocity form of Monaghan (1997) as in the lecture notes:
+//! Pi_ij = -(alpha / 2) (c_i + c_j - 3 w_ij) w_ij / rho_ij for approaching pairs
+//! (w_ij = v_ij . r_ij / |r_ij| < 0, rho_ij = (rho_i + rho_j) / 2), with alpha the mean of the
+//! pair's alphas, each times its Balsara (1995) factor F = |div v| / (|div v| + |curl v| +
+//! 1e-4 c / h); the viscous acceleration -sum_j m_j Pi_ij grad_i Wbar_ij with
+//! Wbar = [W(h_i) + W(h_j)] / 2 and the heating du_i/dt = 1/2 sum_j m_j Pi_ij v_ij . grad_i
+//! Wbar_ij, which together conserve energy.
+//! (Groundwork for the SPH issue: conduction and the two other formulations join it there,
+//! and a pipeline stage drives it.)
 
 use crate::kernel::Kernel;
 use crate::math::Vec3;
@@ -26,16 +34,29 @@ pub struct GasState<'a> {
     pub h: &'a [f64],
     pub pressure: &'a [f64],
     pub f_gradh: &'a [f64],
+    /// Sound speed.
+    pub sound_speed: &'a [f64],
+    /// Viscosity coefficient alpha times the Balsara factor of each particle.
+    pub visc_alpha: &'a [f64],
     pub period: Option<f64>,
+}
+
+/// Balsara (1995) shear limiter F = |div v| / (|div v| + |curl v| + 1e-4 c / h).
+pub fn balsara(div_v: f64, curl_v: Vec3, c: f64, h: f64) -> f64 {
+    div_v.abs() / (div_v.abs() + curl_v.norm() + 1e-4 * c / h)
 }
 
 /// Rates of one particle.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct HydroRates {
-    /// Acceleration.
+    /// Acceleration (pressure and viscosity).
     pub acc: Vec3,
     /// d rho / dt from the grad-h continuity equation.
     pub drho_dt: f64,
+    /// Viscous heating du/dt (>= 0).
+    pub du_visc: f64,
+    /// Largest signal velocity with a neighbour, max_j (c_i + c_j - 3 min(w_ij, 0)).
+    pub v_sig: f64,
 }
 
 /// Pressure-force accelerations and density rates of `targets` (SH02 eq. 7), with neighbours
@@ -56,7 +77,7 @@ pub fn entropy_conservative_rates<K: Kernel>(s: &GasState, tree: &Tree, targets:
 /// The sums over the pairs of particle i with the neighbours `ngb`.
 pub fn pair_sums<K: Kernel>(s: &GasState, i: usize, ngb: &[u32]) -> HydroRates {
     let (hi, pi_term) = (s.h[i], s.f_gradh[i] * s.pressure[i] / (s.rho[i] * s.rho[i]));
-    let mut out = HydroRates::default();
+    let mut out = HydroRates { v_sig: 2.0 * s.sound_speed[i], ..HydroRates::default() };
     for &j in ngb {
         let j = j as usize;
         if j == i {
@@ -72,7 +93,18 @@ pub fn pair_sums<K: Kernel>(s: &GasState, i: usize, ngb: &[u32]) -> HydroRates {
         let grad_j = e * K::dw_dr(r, s.h[j]);
         let pj_term = s.f_gradh[j] * s.pressure[j] / (s.rho[j] * s.rho[j]);
         out.acc -= (grad_i * pi_term + grad_j * pj_term) * s.mass[j];
-        out.drho_dt += s.mass[j] * (s.vel[i] - s.vel[j]).dot(&grad_i);
+        let v_ij = s.vel[i] - s.vel[j];
+        out.drho_dt += s.mass[j] * v_ij.dot(&grad_i);
+        let w = v_ij.dot(&e);
+        let v_sig = s.sound_speed[i] + s.sound_speed[j] - 3.0 * w.min(0.0);
+        out.v_sig = out.v_sig.max(v_sig);
+        if w < 0.0 {
+            let alpha = 0.5 * (s.visc_alpha[i] + s.visc_alpha[j]);
+            let pi_ij = -0.5 * alpha * v_sig * w / (0.5 * (s.rho[i] + s.rho[j]));
+            let grad_bar = (grad_i + grad_j) * 0.5;
+            out.acc -= grad_bar * (s.mass[j] * pi_ij);
+            out.du_visc += 0.5 * s.mass[j] * pi_ij * v_ij.dot(&grad_bar);
+        }
     }
     out.drho_dt *= s.f_gradh[i];
     out
@@ -98,7 +130,7 @@ mod tests {
 
     /// Total momentum rate vanishes to round-off, and the time-continuous total energy
     /// dK/dt + dU/dt, with dU/dt = sum m P / rho^2 d rho/dt, vanishes to round-off.
-    fn check_conservation<K: Kernel>(neighbours: f64) {
+    fn check_conservation<K: Kernel>(neighbours: f64, alpha: f64) {
         let n = 3000;
         let (pos, vel, mass, entropy) = cloud(n);
         let tree0 = Tree::build(&pos, &mass, &vec![0.0; n], &[], 16);
@@ -111,6 +143,8 @@ mod tests {
         let gamma: f64 = 5.0 / 3.0;
         let pressure: Vec<f64> = (0..n).map(|i| entropy[i] * rho[i].powf(gamma)).collect();
         let tree = Tree::build(&pos, &mass, &vec![0.0; n], &h, 16);
+        let c: Vec<f64> = (0..n).map(|i| (gamma * pressure[i] / rho[i]).sqrt()).collect();
+        let visc: Vec<f64> = (0..n).map(|i| alpha * balsara(d[i].div_v, d[i].curl_v, c[i], h[i])).collect();
         let s = GasState {
             pos: &pos,
             vel: &vel,
@@ -119,6 +153,8 @@ mod tests {
             h: &h,
             pressure: &pressure,
             f_gradh: &f,
+            sound_speed: &c,
+            visc_alpha: &visc,
             period: None,
         };
         let rates = entropy_conservative_rates::<K>(&s, &tree, &all);
@@ -126,7 +162,12 @@ mod tests {
         let p_scale: f64 = (0..n).map(|i| rates[i].acc.norm() * mass[i]).sum();
         assert!(p_total.norm() < 1e-12 * p_scale, "{}: momentum rate {:.3e} of {p_scale:.3e}", K::NAME, p_total.norm());
         let dk: f64 = (0..n).map(|i| mass[i] * vel[i].dot(&rates[i].acc)).sum();
-        let du: f64 = (0..n).map(|i| mass[i] * pressure[i] / (rho[i] * rho[i]) * rates[i].drho_dt).sum();
+        let du: f64 =
+            (0..n).map(|i| mass[i] * (pressure[i] / (rho[i] * rho[i]) * rates[i].drho_dt + rates[i].du_visc)).sum();
+        assert!(rates.iter().all(|r| r.du_visc >= 0.0 && r.v_sig > 0.0), "viscosity only heats");
+        if alpha > 0.0 {
+            assert!(rates.iter().any(|r| r.du_visc > 0.0), "the random velocities must trigger viscosity");
+        }
         let scale: f64 = (0..n).map(|i| (mass[i] * vel[i].dot(&rates[i].acc)).abs()).sum();
         assert!((dk + du).abs() < 1e-10 * scale, "{}: dK/dt {dk:.6e} + dU/dt {du:.6e} != 0", K::NAME);
         // the density rate equals the centred finite-difference rate of the h-solved density
@@ -150,11 +191,13 @@ mod tests {
 
     #[test]
     fn cubic_spline_conserves_momentum_and_energy() {
-        check_conservation::<CubicSpline>(64.0);
+        check_conservation::<CubicSpline>(64.0, 0.0);
+        check_conservation::<CubicSpline>(64.0, 1.0);
     }
 
     #[test]
     fn wendland_conserves_momentum_and_energy() {
-        check_conservation::<WendlandC2>(100.0);
+        check_conservation::<WendlandC2>(100.0, 0.0);
+        check_conservation::<WendlandC2>(100.0, 1.0);
     }
 }
