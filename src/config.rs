@@ -294,7 +294,9 @@ pub struct TreeConfig {
     /// group (0 = one walk per particle). Default 32.
     pub group_size: usize,
     /// Rebuild the tree once the force computations since the last build exceed this fraction
-    /// of the particle number; otherwise refresh its moments after each drift. Default 0.1.
+    /// of the particle number, on the next step that moves at least 5% of the particles (or
+    /// regardless past four times the fraction); otherwise refresh its moments after each
+    /// drift. Default 0.1.
     pub rebuild_fraction: f64,
 }
 

@@ -34,7 +34,14 @@ impl Stage for TreeStage {
         let p = &state.particles;
         let n = p.len();
         let h_soft = spline_support(p, &self.gravity);
-        let stale = state.tree.len() != n || self.active_since_build as f64 > self.cfg.rebuild_fraction * n as f64;
+        // Rebuild once enough force computations have accumulated, but prefer a step that moves
+        // many particles (at least 5%): a rebuild costs several refreshes, and on a step with a
+        // handful of active particles it would dominate the step. Past four times the
+        // threshold the tree is rebuilt regardless.
+        let due = self.active_since_build as f64 > self.cfg.rebuild_fraction * n as f64;
+        let overdue = self.active_since_build as f64 > 4.0 * self.cfg.rebuild_fraction * n as f64;
+        let busy_step = 20 * ctx.active.len() >= n;
+        let stale = state.tree.len() != n || (due && (busy_step || overdue));
         if stale {
             state.tree = Tree::default(); // free the old tree before building the new one
             state.tree = Tree::build(&p.all.pos, &p.all.mass, &h_soft, &p.gas.h, self.cfg.leaf_size);
