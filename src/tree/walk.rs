@@ -362,14 +362,48 @@ impl Tree {
         s2 < theta2 * r2 && (crit == 0.0 || node.mass * s2 <= crit * r2 * r2)
     }
 
-    /// Sum an interaction list at tree slot `slot` (G = 1).
+    /// Sum an interaction list at tree slot `slot` (G = 1). The multipole part runs four nodes
+    /// at a time in SIMD lanes (`wide::f64x4`); the lanes are added in a fixed order, so the
+    /// result does not depend on threads.
     fn evaluate(&self, list: &InteractionList, slot: u32, h_i: f64) -> GravityAt {
+        use wide::f64x4;
         let x = self.pos[slot as usize];
         let mut out = GravityAt { nodes: list.mass.len() as u32, ..GravityAt::default() };
-        let (mut ax, mut ay, mut az, mut pot) = (0.0, 0.0, 0.0, 0.0);
         let [cx, cy, cz] = &list.com;
         let [qxx, qyy, qzz, qxy, qxz, qyz] = &list.quad;
-        for j in 0..list.mass.len() {
+        let m = &list.mass;
+        let n = m.len();
+        let full = n - n % 4;
+        let load = |v: &[f64], c: usize| f64x4::from([v[c], v[c + 1], v[c + 2], v[c + 3]]);
+        let (px, py, pz) = (f64x4::splat(x.x), f64x4::splat(x.y), f64x4::splat(x.z));
+        let (mut vx, mut vy, mut vz, mut vp) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
+        let (half, two_half) = (f64x4::splat(0.5), f64x4::splat(2.5));
+        for c in (0..full).step_by(4) {
+            let (dx, dy, dz) = (px - load(cx, c), py - load(cy, c), pz - load(cz, c));
+            let r2 = dx * dx + dy * dy + dz * dz;
+            let r_inv = f64x4::ONE / r2.sqrt();
+            let r2_inv = r_inv * r_inv;
+            let r3_inv = r_inv * r2_inv;
+            let r5_inv = r3_inv * r2_inv;
+            let (a, b, cc) = (load(qxx, c), load(qyy, c), load(qzz, c));
+            let (d, e, f) = (load(qxy, c), load(qxz, c), load(qyz, c));
+            let qdx = a * dx + d * dy + e * dz;
+            let qdy = d * dx + b * dy + f * dz;
+            let qdz = e * dx + f * dy + cc * dz;
+            let dqd = dx * qdx + dy * qdy + dz * qdz;
+            let mj = load(m, c);
+            let radial = -(mj * r3_inv) - two_half * dqd * r5_inv * r2_inv;
+            vx += dx * radial + qdx * r5_inv;
+            vy += dy * radial + qdy * r5_inv;
+            vz += dz * radial + qdz * r5_inv;
+            vp += -(mj * r_inv) - half * dqd * r5_inv;
+        }
+        let sum = |v: f64x4| {
+            let a = v.to_array();
+            (a[0] + a[1]) + (a[2] + a[3])
+        };
+        let (mut ax, mut ay, mut az, mut pot) = (sum(vx), sum(vy), sum(vz), sum(vp));
+        for j in full..n {
             let (dx, dy, dz) = (x.x - cx[j], x.y - cy[j], x.z - cz[j]);
             let r2 = dx * dx + dy * dy + dz * dz;
             let r_inv = 1.0 / r2.sqrt();
@@ -380,11 +414,11 @@ impl Tree {
             let qdy = qxy[j] * dx + qyy[j] * dy + qyz[j] * dz;
             let qdz = qxz[j] * dx + qyz[j] * dy + qzz[j] * dz;
             let dqd = dx * qdx + dy * qdy + dz * qdz;
-            let radial = -list.mass[j] * r3_inv - 2.5 * dqd * r5_inv * r2_inv;
+            let radial = -m[j] * r3_inv - 2.5 * dqd * r5_inv * r2_inv;
             ax += dx * radial + qdx * r5_inv;
             ay += dy * radial + qdy * r5_inv;
             az += dz * radial + qdz * r5_inv;
-            pot += -list.mass[j] * r_inv - 0.5 * dqd * r5_inv;
+            pot += -m[j] * r_inv - 0.5 * dqd * r5_inv;
         }
         out.acc = Vec3::new(ax, ay, az);
         out.pot = pot;
