@@ -170,3 +170,18 @@ fn sigterm_checkpoints_and_restart_matches() {
     let n = assert_same_files(&full, &split);
     assert_eq!(n, 26, "25 snapshots and diagnostics.csv compared byte for byte");
 }
+
+#[test]
+fn wall_clock_checkpoints_are_written() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ics.hdf5");
+    orbit_ics(&ics, &["--n", "6", "--a", "0.5,1.0,2.0", "--e", "0.5"]);
+    let dir = tmp.path().join("out");
+    // a checkpoint every 6 milliseconds of wall clock
+    run(&args(s(&ics), s(&dir), "20.0"), &["--set", "output.checkpoint_minutes=0.0001"]);
+    let log = std::fs::read_to_string(dir.join("galforge.log")).unwrap();
+    let n = log.lines().filter(|l| l.starts_with("checkpoint ") && l.contains("written at step")).count();
+    assert!(n >= 2, "expected periodic checkpoints in the log, found {n}");
+    assert!(dir.join("restart.hdf5").exists());
+    assert!(!dir.join("restart.hdf5.tmp").exists(), "no temporary file is left behind");
+}

@@ -131,3 +131,60 @@ fn leaf_moments(node: &mut Node, pos: &[Vec3], mass: &[f64], h_soft: &[f64], h_g
     node.h_gas_max = h_gas;
     b
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::math::Vec3;
+    use crate::tree::walk::Opening;
+    use crate::tree::Tree;
+
+    fn cloud(n: usize, shift: f64) -> Vec<Vec3> {
+        (0..n)
+            .map(|k| {
+                let f = |s: f64| ((k as f64 + 0.5) * s).fract();
+                Vec3::new(f(0.618), f(0.7549), f(0.5698)) + Vec3::new(f(0.31), f(0.47), f(0.83)) * shift
+            })
+            .collect()
+    }
+
+    /// After the particles move, a refreshed tree has exact moments and boxes for its (old)
+    /// membership, and its forces agree with direct summation as well as a rebuilt tree's do.
+    #[test]
+    fn refreshed_tree_is_exact_and_accurate() {
+        let n = 3000;
+        let (p0, p1) = (cloud(n, 0.0), cloud(n, 0.05));
+        let mass: Vec<f64> = (0..n).map(|k| 1.0 + (k % 7) as f64).collect();
+        let h = vec![0.01; n];
+        let mut tree = Tree::build(&p0, &mass, &h, &[], 16);
+        tree.refresh(&p1, &mass, &h, &[]);
+        for node in &tree.nodes {
+            let r = node.start as usize..(node.start + node.count) as usize;
+            let m: f64 = r.clone().map(|k| tree.mass[k]).sum();
+            let com: Vec3 = r.clone().map(|k| tree.pos[k] * tree.mass[k]).sum::<Vec3>() / m;
+            assert!((m - node.mass).abs() < 1e-12 * m && (com - node.com).norm() < 1e-12);
+            for k in r {
+                let d = (tree.pos[k] - node.centre).abs();
+                assert!(d.max() <= 0.5 * node.side * (1.0 + 1e-12), "particle outside its node's box");
+                assert_eq!(tree.pos[k], p1[tree.order[k] as usize]);
+            }
+        }
+        let fresh = Tree::build(&p1, &mass, &h, &[], 16);
+        // 90th percentile of the relative force error at theta = 0.4
+        let err = |t: &Tree| {
+            let mut e: Vec<f64> = (0..n)
+                .step_by(7)
+                .map(|i| {
+                    let exact = crate::physics::gravity::direct_acc_pot(&p1, &mass, &h, 1.0, i).0;
+                    let a = t.gravity_at(p1[i], i as u32, h[i], 0.0, Opening::Geometric { theta: 0.4 }, 1.0).acc;
+                    (a - exact).norm() / exact.norm()
+                })
+                .collect();
+            e.sort_by(f64::total_cmp);
+            e[9 * e.len() / 10]
+        };
+        let (e_refresh, e_fresh) = (err(&tree), err(&fresh));
+        println!("p90 force error: refreshed {e_refresh:.2e}, rebuilt {e_fresh:.2e}");
+        assert!(e_refresh < 2e-3 && e_fresh < 2e-3, "refreshed {e_refresh:.2e}, rebuilt {e_fresh:.2e}");
+        assert!(e_refresh < 2.0 * e_fresh, "a refresh may loosen the boxes but not spoil the forces");
+    }
+}
