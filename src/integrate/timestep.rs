@@ -46,7 +46,7 @@ pub fn assign_bins(
             ),
         }
         };
-        if dt < dt_min || !dt.is_finite() && dt.is_nan() {
+        if !(dt >= dt_min) {
             return Err(too_small());
         }
         let mut b = tl.bin_for_dt(dt).ok_or_else(too_small)?;

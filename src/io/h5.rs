@@ -60,12 +60,13 @@ pub fn dataset_f64(g: &Group, name: &str, v: &[f64], double: bool) -> H5Result<h
     }
 }
 
-/// (N, 3) dataset of vectors, optionally stored as f32.
+/// (N, 3) dataset of vectors, optionally stored as f32. Double precision is written straight
+/// from the vectors' memory (no copy).
 pub fn dataset_vec3(g: &Group, name: &str, v: &[Vec3], double: bool) -> H5Result<hdf5::Dataset> {
-    let flat: Vec<f64> = v.iter().flat_map(|x| [x[0], x[1], x[2]]).collect();
+    let flat: &[f64] = bytemuck::cast_slice(v);
     let shape = (v.len(), 3);
     if double {
-        let a = ndarray::ArrayView2::from_shape(shape, &flat).map_err(|e| hdf5::Error::from(e.to_string()))?;
+        let a = ndarray::ArrayView2::from_shape(shape, flat).map_err(|e| hdf5::Error::from(e.to_string()))?;
         g.new_dataset_builder().obj_track_times(false).with_data(a).create(name)
     } else {
         let f: Vec<f32> = flat.iter().map(|&x| x as f32).collect();
