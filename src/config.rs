@@ -310,7 +310,8 @@ impl Default for TreeConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct HydroConfig {
-    /// Adiabatic index of the ideal-gas equation of state. Default 5/3.
+    /// Adiabatic index of the ideal-gas equation of state. Default 5/3. (Read by the SPH
+    /// stages, which arrive with the SPH module; until then gas moves under gravity only.)
     pub gamma: f64,
 }
 

@@ -36,12 +36,8 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Run { config, set, restart, threads } => run(&config, &set, restart, threads),
         Command::Check { config, set } => {
             let cfg = Config::load(&config, &set)?;
-            println!(
-                "{}: valid ({} stages: {})",
-                config.display(),
-                galforge::pipeline::Pipeline::from_config(&cfg).names().len(),
-                galforge::pipeline::Pipeline::from_config(&cfg).names().join(", ")
-            );
+            let stages = galforge::pipeline::Pipeline::from_config(&cfg).names();
+            println!("{}: valid ({} stages: {})", config.display(), stages.len(), stages.join(", "));
             Ok(())
         }
         Command::Info { snapshot, json } => {
