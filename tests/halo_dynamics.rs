@@ -23,22 +23,17 @@ fn hernquist_halo_stays_in_equilibrium() {
     let ics = tmp.path().join("ics.hdf5");
     galforge_ok(&["ic", "hernquist", "--n", "10000", "--seed", "3", "--out", s(&ics)]);
     let out = tmp.path().join("out");
-    galforge_ok(&[
-        "run",
+    run_with(
         "configs/hernquist.toml",
-        "--set",
-        &format!("ics.file={}", s(&ics)),
-        "--set",
-        &format!("output.dir={}", s(&out)),
-        "--set",
-        &format!("time.t_end={}", 5.0 * T_DYN),
-        "--set",
-        &format!("gravity.softening_dm={EPS}"),
-        "--set",
-        "output.log_every=100000",
-        "--set",
-        "output.diagnostics_every=1",
-    ]);
+        &ics,
+        &out,
+        &[
+            &format!("time.t_end={}", 5.0 * T_DYN),
+            &format!("gravity.softening_dm={EPS}"),
+            "output.log_every=100000",
+            "output.diagnostics_every=1",
+        ],
+    );
     // energy at every synchronised step
     let (h, rows) = read_diagnostics(&out.join("diagnostics.csv"));
     let sync = column(&h, &rows, "synchronized");

@@ -98,20 +98,12 @@ fn hierarchical_steps_move_subsets() {
     let tmp = scratch();
     let ics = tmp.path().join("ics.hdf5");
     orbit_ics(&ics, &["--n", "3", "--a", "0.5,1.0,2.0", "--e", "0.5"]);
-    galforge_ok(&[
-        "run",
+    run_with(
         "configs/kepler.toml",
-        "--set",
-        &format!("ics.file={}", s(&ics)),
-        "--set",
-        &format!("output.dir={}", s(tmp.path())),
-        "--set",
-        "time.t_end=20.0",
-        "--set",
-        "output.interval=0",
-        "--set",
-        "output.diagnostics_every=1",
-    ]);
+        &ics,
+        tmp.path(),
+        &["time.t_end=20.0", "output.interval=0", "output.diagnostics_every=1"],
+    );
     let (h, rows) = read_diagnostics(&tmp.path().join("diagnostics.csv"));
     let active = column(&h, &rows, "n_active");
     let counts: Vec<usize> = (1..=3).map(|k| active.iter().filter(|&&a| a == k as f64).count()).collect();

@@ -87,18 +87,7 @@ fn reads_initial_conditions_of_other_tools() {
     assert!(l.notes.iter().any(|n| n.contains("/PartType0/ParticleIDs missing")), "{:?}", l.notes);
     // and a run starts from it, printing the notes in its log
     let out = tmp.path().join("out");
-    let o = galforge_ok(&[
-        "run",
-        "configs/kepler.toml",
-        "--set",
-        &format!("ics.file={}", s(&path)),
-        "--set",
-        &format!("output.dir={}", s(&out)),
-        "--set",
-        "time.t_end=0.5",
-        "--set",
-        "external.kind=none",
-    ]);
+    let o = run_with("configs/kepler.toml", &path, &out, &["time.t_end=0.5", "external.kind=none"]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("Velocities missing; set to zero"));
     assert!(out.join("snapshot_0001.hdf5").exists());
 }
@@ -133,16 +122,7 @@ fn fields_are_written_only_once_computed() {
     let g = f.group("PartType1").unwrap();
     assert!(g.dataset("Potential").is_err() && g.dataset("Acceleration").is_err(), "ICs have no forces yet");
     let out = tmp.path().join("out");
-    galforge_ok(&[
-        "run",
-        "configs/kepler.toml",
-        "--set",
-        &format!("ics.file={}", s(&ics)),
-        "--set",
-        &format!("output.dir={}", s(&out)),
-        "--set",
-        "time.t_end=0.2",
-    ]);
+    run_with("configs/kepler.toml", &ics, &out, &["time.t_end=0.2"]);
     let f = galforge::io::ics::open_hdf5(&out.join("snapshot_0001.hdf5")).unwrap();
     let g = f.group("PartType1").unwrap();
     let phi: Vec<f64> = g.dataset("Potential").unwrap().read_raw().unwrap();
@@ -206,26 +186,19 @@ fn isolated_snapshots() -> (tempfile::TempDir, Vec<std::path::PathBuf>) {
     orbit_ics(&ics, &["--n", "50", "--a", "0.5,1.0,2.0", "--e", "0.9", "--units", "galactic", "--central-mass", "100"]);
     let out = tmp.path().join("out");
     // galactic units, a point mass of 1e12 Msun; eccentric orbits swing far from the centre
-    galforge_ok(&[
-        "run",
+    run_with(
         "configs/kepler.toml",
-        "--set",
-        &format!("ics.file={}", s(&ics)),
-        "--set",
-        &format!("output.dir={}", s(&out)),
-        "--set",
-        "units.system=galactic",
-        "--set",
-        "external.mass=100",
-        "--set",
-        "time.t_end=0.01",
-        "--set",
-        "time.dt_max=0.001",
-        "--set",
-        "output.interval=0.005",
-        "--set",
-        "output.log_every=1000",
-    ]);
+        &ics,
+        &out,
+        &[
+            "units.system=galactic",
+            "external.mass=100",
+            "time.t_end=0.01",
+            "time.dt_max=0.001",
+            "output.interval=0.005",
+            "output.log_every=1000",
+        ],
+    );
     let files = vec![ics, out.join("snapshot_0000.hdf5"), out.join("snapshot_0002.hdf5")];
     (tmp, files)
 }
@@ -240,22 +213,12 @@ fn periodic_snapshots() -> (tempfile::TempDir, Vec<std::path::PathBuf>) {
     }
     galforge::ic::write_ics(&ics, &p, galforge::units::Units::dimensionless(), 4.0, true).unwrap();
     let out = tmp.path().join("out");
-    galforge_ok(&[
-        "run",
+    run_with(
         "configs/kepler.toml",
-        "--set",
-        &format!("ics.file={}", s(&ics)),
-        "--set",
-        &format!("output.dir={}", s(&out)),
-        "--set",
-        "run.boundary=periodic",
-        "--set",
-        "external.kind=none",
-        "--set",
-        "time.t_end=8.0",
-        "--set",
-        "output.interval=4.0",
-    ]);
+        &ics,
+        &out,
+        &["run.boundary=periodic", "external.kind=none", "time.t_end=8.0", "output.interval=4.0"],
+    );
     let last = read_particles(&out.join("snapshot_0002.hdf5")).unwrap();
     assert_eq!(last.header.box_size, 4.0);
     assert!(

@@ -63,3 +63,13 @@ pub fn orbit_ics(out: &Path, extra: &[&str]) {
     args.extend_from_slice(extra);
     galforge_ok(&args);
 }
+
+/// `galforge run CONFIG --set ics.file=ICS --set output.dir=OUT --set X...`, insisting on success.
+pub fn run_with(config: &str, ics: &Path, out: &Path, sets: &[&str]) -> Output {
+    let (ics_set, out_set) = (format!("ics.file={}", s(ics)), format!("output.dir={}", s(out)));
+    let mut args = vec!["run", config, "--set", &ics_set, "--set", &out_set];
+    for x in sets {
+        args.extend(["--set", x]);
+    }
+    galforge_ok(&args)
+}
