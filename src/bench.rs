@@ -130,7 +130,7 @@ pub fn gravity(p: &GravityBenchParams) -> Result<GravityBench> {
     let (first, first_walk_seconds) = walk(&zeros, Opening::Geometric { theta: p.theta });
     let a_old: Vec<f64> = first.iter().map(|r| r.0.norm()).collect();
     let (second, walk_seconds) = walk(&a_old, Opening::Relative { alpha: p.error_tolerance, theta_max: p.theta_max });
-    let check = check_subset(p, pos, mass, &h, &[&first, &second]);
+    let check = check_subset(p, pos, mass, &h, &[&first, &second])?;
     let threads = rayon::current_num_threads();
     let nodes: f64 = second.iter().map(|r| r.1 as f64).sum::<f64>() / p.n as f64;
     let parts: f64 = second.iter().map(|r| r.2 as f64).sum::<f64>() / p.n as f64;
@@ -193,8 +193,8 @@ fn check_subset(
     mass: &[f64],
     h: &[f64],
     sets: &[&[(Vec3, u32, u32)]],
-) -> Vec<Vec<f64>> {
-    let mut rng = crate::ic::rng(p.seed + 1).unwrap_or_else(|_| unreachable!());
+) -> Result<Vec<Vec<f64>>> {
+    let mut rng = crate::ic::rng(p.seed + 1)?;
     // a random subset without repeats: the first n_check entries of a partial Fisher-Yates shuffle
     let mut all: Vec<usize> = (0..p.n).collect();
     let k = p.n_check.min(p.n);
@@ -205,13 +205,14 @@ fn check_subset(
     let mut idx = all[..k].to_vec();
     idx.sort_unstable();
     let exact: Vec<Vec3> = idx.par_iter().map(|&i| direct_acc_pot(pos, mass, h, 1.0, i).0).collect();
-    sets.iter()
+    Ok(sets
+        .iter()
         .map(|set| {
             let mut e: Vec<f64> = idx.iter().zip(&exact).map(|(&i, a)| (set[i].0 - a).norm() / a.norm()).collect();
             e.sort_by(f64::total_cmp);
             e
         })
-        .collect()
+        .collect())
 }
 
 impl GravityBench {
