@@ -85,10 +85,13 @@ impl Gravity {
     /// Forces on the particles `list` of `state` with gravitational constant `g`.
     pub fn forces(&self, state: &State, list: &[usize], g: f64) -> ForceList {
         let p = &state.particles;
+        if self.cfg.solver == GravitySolver::Tree && self.group_size > 0 {
+            // the tree holds the softening supports in slot order already
+            return self.grouped_forces(state, list, g);
+        }
         let h = spline_support(p, &self.cfg);
         let (pos, mass) = (&p.all.pos, &p.all.mass);
         match self.cfg.solver {
-            GravitySolver::Tree if self.group_size > 0 => self.grouped_forces(state, list, &h, g),
             GravitySolver::Tree => {
                 let tree = &state.tree;
                 vec![list
@@ -114,7 +117,7 @@ impl Gravity {
 impl Gravity {
     /// Tree forces by groups of up to `group_size` targets sharing one interaction list; only
     /// the listed (active) particles of each group are evaluated.
-    fn grouped_forces(&self, state: &State, list: &[usize], h: &[f64], g: f64) -> ForceList {
+    fn grouped_forces(&self, state: &State, list: &[usize], g: f64) -> ForceList {
         let tree = &state.tree;
         // active tree slots, sorted; groups are disjoint subtrees in depth-first order, so
         // their slot ranges increase and one pass hands each group its targets
@@ -135,7 +138,7 @@ impl Gravity {
         work.par_iter()
             .map_init(InteractionList::default, |ilist, &(node, targets)| {
                 let idx: Vec<usize> = targets.iter().map(|&k| tree.order[k as usize] as usize).collect();
-                let hs: Vec<f64> = idx.iter().map(|&i| h[i]).collect();
+                let hs: Vec<f64> = targets.iter().map(|&k| tree.h_soft[k as usize]).collect();
                 let ao: Vec<f64> = idx.iter().map(|&i| self.acc_norm.get(i).copied().unwrap_or(0.0)).collect();
                 let opening = self.opening(ao.iter().cloned().fold(f64::INFINITY, f64::min));
                 let res = tree.gravity_group(node, targets, &hs, &ao, opening, g, ilist);

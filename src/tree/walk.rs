@@ -70,7 +70,7 @@ impl Tree {
             let node = &self.nodes[i];
             let d = x - node.com;
             let r2 = d.norm_squared();
-            let accept = self.accept(node, x, d, r2, h_i, theta2, crit);
+            let accept = self.accept(node, x, r2, h_i, theta2, crit);
             if accept {
                 let (a, p) = multipole(node, d);
                 out.acc += a;
@@ -92,7 +92,7 @@ impl Tree {
 
     #[inline]
     #[allow(clippy::too_many_arguments)]
-    fn accept(&self, node: &Node, x: Vec3, d: Vec3, r2: f64, h_i: f64, theta2: f64, crit: f64) -> bool {
+    fn accept(&self, node: &Node, x: Vec3, r2: f64, h_i: f64, theta2: f64, crit: f64) -> bool {
         if node.leaf && node.count <= 1 {
             return false; // a single particle is cheaper and exact as a particle
         }
@@ -105,7 +105,6 @@ impl Tree {
         if c.x.abs() < lim && c.y.abs() < lim && c.z.abs() < lim {
             return false;
         }
-        let _ = d;
         let s2 = node.side * node.side;
         s2 < theta2 * r2 && (crit == 0.0 || node.mass * s2 <= crit * r2 * r2)
     }
