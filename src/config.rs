@@ -213,11 +213,26 @@ pub struct TimestepConfig {
     /// "orbital" (1/Omega of the circular orbit of the same energy) or "local" (sqrt(r/|a|)).
     /// Default "orbital".
     pub external_criterion: ExternalCriterion,
+    /// Courant factor of the gas: dt = cfl h / v_sig, h the kernel support and v_sig the largest
+    /// signal velocity with a neighbour (Monaghan 1997). Default 0.2.
+    pub cfl: f64,
+    /// Saitoh & Makino (2009) limiter: a gas particle's bin is at most `limiter_bins` above any
+    /// neighbour's, and inactive neighbours of a particle with a short step are woken. Default true.
+    pub limiter: bool,
+    /// Largest bin difference the limiter allows between neighbours (2 = a factor 4). Default 2.
+    pub limiter_bins: u8,
 }
 
 impl Default for TimestepConfig {
     fn default() -> Self {
-        Self { eta_gravity: 0.025, eta_external: 0.01, external_criterion: ExternalCriterion::Orbital }
+        Self {
+            eta_gravity: 0.025,
+            eta_external: 0.01,
+            external_criterion: ExternalCriterion::Orbital,
+            cfl: 0.2,
+            limiter: true,
+            limiter_bins: 2,
+        }
     }
 }
 
@@ -306,19 +321,156 @@ impl Default for TreeConfig {
     }
 }
 
-/// `[hydro]`: gas thermodynamics.
+/// `[hydro]`: SPH gas dynamics.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct HydroConfig {
-    /// Adiabatic index of the ideal-gas equation of state. Default 5/3. (Read by the SPH
-    /// stages, which arrive with the SPH module; until then gas moves under gravity only.)
+    /// "sph" (gas feels pressure, viscosity and conduction) or "none" (gas moves under gravity
+    /// only, like dark matter). Default "sph".
+    pub solver: HydroSolver,
+    /// Adiabatic index of the equation of state. Default 5/3.
     pub gamma: f64,
+    /// "ideal" (P = (gamma - 1) rho u) or "isothermal" (each particle keeps its initial u, so
+    /// P = (gamma - 1) rho u with constant u and sound speed sqrt((gamma - 1) u)). Default "ideal".
+    pub eos: EosKind,
+    /// "entropy-conservative" (Springel & Hernquist 2002), "entropy" (entropy equation with the
+    /// kernel-averaged W_ij, no grad-h terms) or "energy" (thermal-energy equation).
+    /// Default "entropy-conservative".
+    pub formulation: Formulation,
+    /// Pressure symmetrisation of the "energy" formulation: "arithmetic" (P_i/rho_i^2 + P_j/rho_j^2)
+    /// or "geometric" (2 sqrt(P_i P_j) / (rho_i rho_j)). Default "arithmetic".
+    pub symmetrization: Symmetrization,
+    /// "cubic-spline", "wendland-c2" or "wendland-c4". Default "cubic-spline".
+    pub kernel: KernelKind,
+    /// Neighbour number N_ngb in (4 pi / 3) h^3 rho = N_ngb <m> (0 = the kernel's default:
+    /// cubic spline 64, Wendland C2 100, Wendland C4 200). Default 0.
+    pub neighbours: f64,
+    /// Relative tolerance of the smoothing-length solve. Default 1e-4.
+    pub h_tolerance: f64,
+    /// Iteration limit of the smoothing-length solve (an error beyond it). Default 100.
+    pub h_max_iterations: usize,
+    /// "constant" (alpha = viscosity_alpha) or "cullen-dehnen" (Cullen & Dehnen 2010, alpha
+    /// between viscosity_alpha_min and viscosity_alpha). Default "constant".
+    pub viscosity: ViscosityKind,
+    /// Viscosity alpha of Monaghan's signal-velocity form (the largest alpha for
+    /// "cullen-dehnen"). Default 1.0.
+    pub viscosity_alpha: f64,
+    /// Smallest alpha of the Cullen-Dehnen switch. Default 0.02.
+    pub viscosity_alpha_min: f64,
+    /// Decay constant l of the Cullen-Dehnen switch: alpha relaxes on h / (2 l v_sig)
+    /// (CD10 eq. 13, with h the kernel support). Default 0.05.
+    pub viscosity_decay: f64,
+    /// Balsara (1995) shear limiter on the viscosity. Default true.
+    pub balsara: bool,
+    /// Price (2008) artificial conduction coefficient alpha_u (0 = off). Default 0.
+    pub conduction_alpha: f64,
 }
 
 impl Default for HydroConfig {
     fn default() -> Self {
-        Self { gamma: 5.0 / 3.0 }
+        Self {
+            solver: HydroSolver::Sph,
+            gamma: 5.0 / 3.0,
+            eos: EosKind::Ideal,
+            formulation: Formulation::EntropyConservative,
+            symmetrization: Symmetrization::Arithmetic,
+            kernel: KernelKind::CubicSpline,
+            neighbours: 0.0,
+            h_tolerance: 1e-4,
+            h_max_iterations: 100,
+            viscosity: ViscosityKind::Constant,
+            viscosity_alpha: 1.0,
+            viscosity_alpha_min: 0.02,
+            viscosity_decay: 0.05,
+            balsara: true,
+            conduction_alpha: 0.0,
+        }
     }
+}
+
+impl HydroConfig {
+    /// The neighbour number in use: `neighbours`, or the kernel's default when 0.
+    pub fn neighbours_in_use(&self) -> f64 {
+        if self.neighbours > 0.0 {
+            return self.neighbours;
+        }
+        use crate::kernel::Kernel;
+        match self.kernel {
+            KernelKind::CubicSpline => crate::kernel::CubicSpline::DEFAULT_NEIGHBOURS,
+            KernelKind::WendlandC2 => crate::kernel::WendlandC2::DEFAULT_NEIGHBOURS,
+            KernelKind::WendlandC4 => crate::kernel::WendlandC4::DEFAULT_NEIGHBOURS,
+        }
+    }
+}
+
+/// Whether gas is evolved with SPH.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum HydroSolver {
+    /// Smoothed particle hydrodynamics.
+    #[default]
+    Sph,
+    /// No hydrodynamics: gas is collisionless.
+    None,
+}
+
+/// Equation of state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum EosKind {
+    /// Ideal gas with adiabatic index gamma.
+    #[default]
+    Ideal,
+    /// Each particle keeps its initial internal energy.
+    Isothermal,
+}
+
+/// SPH formulation of the momentum and thermal equations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Formulation {
+    /// Springel & Hernquist (2002) eq. 7 with grad-h terms; entropy A integrated.
+    #[default]
+    EntropyConservative,
+    /// Entropy A integrated, momentum equation with the kernel-averaged W_ij.
+    Entropy,
+    /// Thermal energy u integrated, momentum and first law with the kernel-averaged W_ij.
+    Energy,
+}
+
+/// Pressure symmetrisation of the energy formulation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Symmetrization {
+    /// P_i / rho_i^2 + P_j / rho_j^2.
+    #[default]
+    Arithmetic,
+    /// 2 sqrt(P_i P_j) / (rho_i rho_j).
+    Geometric,
+}
+
+/// SPH kernel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum KernelKind {
+    /// M4 cubic spline.
+    #[default]
+    CubicSpline,
+    /// Wendland C2 (Dehnen & Aly 2012).
+    WendlandC2,
+    /// Wendland C4 (Dehnen & Aly 2012).
+    WendlandC4,
+}
+
+/// Artificial-viscosity coefficient.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ViscosityKind {
+    /// alpha = hydro.viscosity_alpha everywhere.
+    #[default]
+    Constant,
+    /// Cullen & Dehnen (2010) time-dependent alpha.
+    CullenDehnen,
 }
 
 /// Kind of the fixed external potential.
@@ -457,11 +609,46 @@ impl Config {
         if self.gravity.solver != GravitySolver::None && self.run.boundary == Boundary::Periodic {
             return Err("key `gravity.solver`: self-gravity in a periodic box needs Ewald summation, which galforge does not have yet; use run.boundary = \"vacuum\" or gravity.solver = \"none\"".into());
         }
-        let g = self.hydro.gamma;
+        self.validate_hydro()?;
+        self.validate_external()
+    }
+
+    fn validate_hydro(&self) -> std::result::Result<(), String> {
+        let h = &self.hydro;
+        let g = h.gamma;
         if !(g > 1.0 && g.is_finite()) {
             return Err(format!("key `hydro.gamma` = {g}: must be greater than 1"));
         }
-        self.validate_external()
+        non_negative("hydro.neighbours", h.neighbours)?;
+        if h.neighbours > 0.0 && h.neighbours < 8.0 {
+            return Err(format!("key `hydro.neighbours` = {}: must be 0 (kernel default) or at least 8", h.neighbours));
+        }
+        positive("hydro.h_tolerance", h.h_tolerance)?;
+        if h.h_tolerance >= 0.1 {
+            return Err(format!("key `hydro.h_tolerance` = {}: must be below 0.1", h.h_tolerance));
+        }
+        if h.h_max_iterations < 5 {
+            return Err(format!("key `hydro.h_max_iterations` = {}: must be at least 5", h.h_max_iterations));
+        }
+        non_negative("hydro.viscosity_alpha", h.viscosity_alpha)?;
+        non_negative("hydro.viscosity_alpha_min", h.viscosity_alpha_min)?;
+        if h.viscosity == ViscosityKind::CullenDehnen && h.viscosity_alpha_min > h.viscosity_alpha {
+            return Err(format!(
+                "key `hydro.viscosity_alpha_min` = {}: must not exceed hydro.viscosity_alpha = {}",
+                h.viscosity_alpha_min, h.viscosity_alpha
+            ));
+        }
+        positive("hydro.viscosity_decay", h.viscosity_decay)?;
+        non_negative("hydro.conduction_alpha", h.conduction_alpha)?;
+        let t = &self.timestep;
+        positive("timestep.cfl", t.cfl)?;
+        if t.cfl > 1.0 {
+            return Err(format!("key `timestep.cfl` = {}: must be at most 1", t.cfl));
+        }
+        if t.limiter_bins == 0 {
+            return Err("key `timestep.limiter_bins` = 0: must be at least 1".into());
+        }
+        Ok(())
     }
 
     fn validate_external(&self) -> std::result::Result<(), String> {

@@ -99,7 +99,7 @@ fn halo_ic(args: HaloArgs, profile: galforge::ic::spherical::Profile, name: &str
         seed: args.seed,
     };
     let (p, stats) = galforge::ic::spherical::sample_with_stats(&params)?;
-    galforge::ic::write_ics(&args.out, &p, units, 0.0, false)?;
+    galforge::ic::write_ics(&args.out, &p, units, galforge::math::Vec3::zeros(), false)?;
     println!(
         "{}: {name} sphere of {} particles, mass {:.6e} inside r_max = {:.4e}, particle mass {:.4e}; centre-of-mass offset {:.2e} removed",
         args.out.display(),
@@ -136,7 +136,7 @@ fn ic(problem: IcProblem) -> Result<()> {
                 seed,
             };
             let p = galforge::ic::orbit::make(&params)?;
-            galforge::ic::write_ics(&out, &p, units, 0.0, false)?;
+            galforge::ic::write_ics(&out, &p, units, galforge::math::Vec3::zeros(), false)?;
             println!("{}: {} test particles on Kepler orbits", out.display(), p.len());
             Ok(())
         }

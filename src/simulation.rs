@@ -28,8 +28,8 @@ use std::time::Instant;
 /// Where output coordinates live: Coordinates = internal position + `shift`, inside [0, box_size).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OutputFrame {
-    /// BoxSize written to snapshot headers [internal length].
-    pub box_size: f64,
+    /// Box sides written to snapshot headers as BoxSize [internal length] (a cube when isolated).
+    pub box_size: Vec3,
     /// Offset added to internal positions on output [internal length].
     pub shift: Vec3,
 }
@@ -53,7 +53,7 @@ impl OutputFrame {
         } else {
             1.0
         };
-        Self { box_size: l, shift: Vec3::repeat(0.5 * l) - centre }
+        Self { box_size: Vec3::repeat(l), shift: Vec3::repeat(0.5 * l) - centre }
     }
 
     /// Grow an isolated frame (doubling, about its centre) until every particle lies inside.
@@ -61,8 +61,8 @@ impl OutputFrame {
     pub fn fit(&mut self, pos: &[Vec3]) -> bool {
         let (lo, hi) = extent(pos);
         let mut grew = false;
-        while (lo + self.shift).min() < 0.0 || (hi + self.shift).max() >= self.box_size {
-            self.shift += Vec3::repeat(0.5 * self.box_size);
+        while (lo + self.shift).min() < 0.0 || (0..3).any(|k| hi[k] + self.shift[k] >= self.box_size[k]) {
+            self.shift += self.box_size * 0.5;
             self.box_size *= 2.0;
             grew = true;
         }
@@ -134,7 +134,7 @@ impl Simulation {
         if boundary == Boundary::Periodic {
             for x in &mut particles.all.pos {
                 for k in 0..3 {
-                    x[k] = x[k].rem_euclid(period);
+                    x[k] = x[k].rem_euclid(period[k]);
                 }
             }
         }
@@ -333,17 +333,24 @@ impl Simulation {
         self.outputs_before(ti_next)?;
         let t0 = Instant::now();
         let from = self.clock.ti_current;
-        drift_all(&mut self.state, self.timeline.span(ti_next - from));
-        self.clock.ti_current = ti_next;
+        self.drift_to(ti_next, self.timeline.span(ti_next - from));
         self.select_active(ti_next);
         self.timers.add("drift", t0.elapsed());
         self.compute_forces()?;
         let t0 = Instant::now();
         half_kick(&mut self.state.particles, &self.active.mask, &self.timeline);
+        self.pipeline.half_kick(&mut self.state, &self.active.mask, &self.timeline, ti_next, false);
         self.timers.add("kick", t0.elapsed());
         self.new_bins_and_kick()?;
         self.clock.step += 1;
         self.after_step(self.timeline.span(ti_next - ti_now))
+    }
+
+    /// Drift every particle by `dt` to tick `ti` and let the stages predict their quantities.
+    fn drift_to(&mut self, ti: u64, dt: f64) {
+        drift_all(&mut self.state, dt);
+        self.clock.ti_current = ti;
+        self.pipeline.drift(&mut self.state, &self.timeline, ti, dt);
     }
 
     fn select_active(&mut self, ti: u64) {
@@ -379,6 +386,7 @@ impl Simulation {
             units: &self.units,
             config: &self.config,
             active: &self.active,
+            timeline: &self.timeline,
         };
         self.pipeline.run(&ctx, &mut self.state, &mut self.timers)
     }
@@ -393,6 +401,7 @@ impl Simulation {
             units: &self.units,
             config: &self.config,
             active: &self.active,
+            timeline: &self.timeline,
         };
         self.pipeline.vote_dt(&ctx, &self.state, &mut self.votes);
         let ti = self.clock.ti_current;
@@ -404,7 +413,9 @@ impl Simulation {
             ti,
             self.config.time.dt_min,
         )?;
+        self.pipeline.limit_bins(&ctx, &mut self.state)?;
         half_kick(&mut self.state.particles, &self.active.mask, &self.timeline);
+        self.pipeline.half_kick(&mut self.state, &self.active.mask, &self.timeline, ti, true);
         self.timers.add("timestep", t0.elapsed());
         Ok(())
     }
@@ -451,8 +462,7 @@ impl Simulation {
         while self.clock.next_output < self.output_ticks.len() && self.output_ticks[self.clock.next_output] < ti_next {
             let ti_out = self.output_ticks[self.clock.next_output];
             let from = self.clock.ti_current;
-            drift_all(&mut self.state, self.timeline.span(ti_out - from));
-            self.clock.ti_current = ti_out;
+            self.drift_to(ti_out, self.timeline.span(ti_out - from));
             self.write_snapshot()?;
         }
         Ok(())
@@ -465,7 +475,7 @@ impl Simulation {
         let k = self.clock.next_output;
         let path = snapshot_path(&self.config.output.dir, k);
         if self.state.boundary == Boundary::Vacuum && self.frame.fit(&self.state.particles.all.pos) {
-            let msg = format!("note: particles left the output frame; BoxSize grown to {}", self.frame.box_size);
+            let msg = format!("note: particles left the output frame; BoxSize grown to {}", self.frame.box_size.x);
             self.log_info(&msg);
         }
         let mut fields = core_fields(&self.state.particles, &vel, self.frame.shift, self.clock.forces_computed);
@@ -524,13 +534,13 @@ impl Simulation {
     }
 }
 
-/// Boundary and period from the config, falling back on the initial conditions' BoxSize.
-fn resolve_box(cfg: &Config, ic_box: f64) -> Result<(Boundary, f64)> {
+/// Boundary and box sides from the config, falling back on the initial conditions' BoxSize.
+fn resolve_box(cfg: &Config, ic_box: Vec3) -> Result<(Boundary, Vec3)> {
     match cfg.run.boundary {
-        Boundary::Vacuum => Ok((Boundary::Vacuum, 0.0)),
+        Boundary::Vacuum => Ok((Boundary::Vacuum, Vec3::zeros())),
         Boundary::Periodic => {
-            let l = if cfg.run.box_size > 0.0 { cfg.run.box_size } else { ic_box };
-            if l > 0.0 {
+            let l = if cfg.run.box_size > 0.0 { Vec3::repeat(cfg.run.box_size) } else { ic_box };
+            if l.min() > 0.0 {
                 Ok((Boundary::Periodic, l))
             } else {
                 Err(SimError::input(&cfg.ics.file, "run.boundary = \"periodic\" needs run.box_size > 0 or Header/BoxSize > 0 in the initial conditions"))

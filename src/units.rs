@@ -100,6 +100,8 @@ impl Dims {
     pub const SPECIFIC_ENERGY: Dims = Dims::new(0, 0, 2);
     /// mass / length^3
     pub const DENSITY: Dims = Dims::new(-3, 1, 0);
+    /// Pressure.
+    pub const PRESSURE: Dims = Dims::new(-3, 1, 2);
     /// length / velocity
     pub const TIME: Dims = Dims::new(1, 0, -1);
 

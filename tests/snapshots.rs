@@ -32,7 +32,7 @@ fn write_read_round_trip_is_exact_up_to_shift() {
     let tmp = scratch();
     let path = tmp.path().join("ics.hdf5");
     let p = sample_particles(5, 7);
-    galforge::ic::write_ics(&path, &p, galforge::units::Units::galactic(), 0.0, false).unwrap();
+    galforge::ic::write_ics(&path, &p, galforge::units::Units::galactic(), galforge::math::Vec3::zeros(), false).unwrap();
     let back = read_particles(&path).unwrap();
     let q = back.particles;
     assert_eq!(q.n_gas, 5);
@@ -42,7 +42,7 @@ fn write_read_round_trip_is_exact_up_to_shift() {
     assert_eq!(q.gas.u, p.gas.u);
     for i in 0..p.len() {
         // Coordinates are stored with Header/Shift added; subtracting it costs at most an ulp
-        assert!((q.all.pos[i] - p.all.pos[i]).norm() < 1e-14 * back.header.box_size);
+        assert!((q.all.pos[i] - p.all.pos[i]).norm() < 1e-14 * back.header.box_size.max());
     }
     assert!(back.notes.is_empty(), "{:?}", back.notes);
     q.check_lengths().unwrap();
@@ -211,7 +211,7 @@ fn periodic_snapshots() -> (tempfile::TempDir, Vec<std::path::PathBuf>) {
     for x in &mut p.all.pos {
         *x = x.map(|c| (c + 2.0).rem_euclid(4.0));
     }
-    galforge::ic::write_ics(&ics, &p, galforge::units::Units::dimensionless(), 4.0, true).unwrap();
+    galforge::ic::write_ics(&ics, &p, galforge::units::Units::dimensionless(), galforge::math::Vec3::repeat(4.0), true).unwrap();
     let out = tmp.path().join("out");
     run_with(
         "configs/kepler.toml",
@@ -220,7 +220,7 @@ fn periodic_snapshots() -> (tempfile::TempDir, Vec<std::path::PathBuf>) {
         &["run.boundary=periodic", "external.kind=none", "time.t_end=8.0", "output.interval=4.0"],
     );
     let last = read_particles(&out.join("snapshot_0002.hdf5")).unwrap();
-    assert_eq!(last.header.box_size, 4.0);
+    assert_eq!(last.header.box_size, galforge::math::Vec3::repeat(4.0));
     assert!(
         last.particles.all.pos.iter().all(|x| x.iter().all(|&c| (0.0..4.0).contains(&c))),
         "positions wrapped into the box"

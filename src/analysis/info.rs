@@ -11,7 +11,7 @@ use std::path::Path;
 pub struct SnapshotInfo {
     pub file: String,
     pub time: f64,
-    pub box_size: f64,
+    pub box_size: [f64; 3],
     pub shift: [f64; 3],
     pub num_part: [u64; 6],
     pub n_gas: usize,
@@ -66,7 +66,7 @@ pub fn snapshot_info(path: &Path) -> Result<SnapshotInfo> {
     Ok(SnapshotInfo {
         file: path.display().to_string(),
         time: h.time,
-        box_size: h.box_size,
+        box_size: [h.box_size.x, h.box_size.y, h.box_size.z],
         shift: [h.shift.x, h.shift.y, h.shift.z],
         num_part: h.n_per_type,
         n_gas: p.n_gas,
@@ -168,7 +168,7 @@ impl SnapshotInfo {
             self.thermal_energy,
             self.potential_energy.map_or("n/a".to_string(), |v| format!("{v:.9e}"))
         );
-        s += &format!("  box             BoxSize {}  Shift {:?}\n", self.box_size, self.shift);
+        s += &format!("  box             BoxSize {:?}  Shift {:?}\n", self.box_size, self.shift);
         s += &format!("  bounding box    {:?} .. {:?}\n", self.bbox_min, self.bbox_max);
         s += "  header\n";
         for (k, v) in &self.header {

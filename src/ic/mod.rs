@@ -9,6 +9,7 @@ use crate::io::snapshot::{core_fields, counts, write_snapshot, SnapshotMeta};
 use crate::particles::Particles;
 use crate::simulation::OutputFrame;
 use crate::units::Units;
+use crate::math::Vec3;
 use std::path::Path;
 
 /// A GSL Mersenne-Twister generator seeded with `seed` (reproducible on every platform).
@@ -30,7 +31,7 @@ pub fn random_unit_vector(r: &mut rgsl::Rng) -> crate::math::Vec3 {
 /// Write initial conditions: an isolated system is placed in an output frame (Header/Shift,
 /// BoxSize) that holds every particle, exactly as run snapshots are; a periodic one
 /// (`box_size` > 0 and `periodic`) uses its box.
-pub fn write_ics(path: &Path, p: &Particles, units: Units, box_size: f64, periodic: bool) -> Result<()> {
+pub fn write_ics(path: &Path, p: &Particles, units: Units, box_size: Vec3, periodic: bool) -> Result<()> {
     p.check_lengths().map_err(|m| SimError::output(path, m))?;
     if let Some(parent) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| SimError::output(parent, e))?;
@@ -38,7 +39,7 @@ pub fn write_ics(path: &Path, p: &Particles, units: Units, box_size: f64, period
     let frame = if periodic {
         OutputFrame { box_size, shift: crate::math::Vec3::zeros() }
     } else {
-        OutputFrame::isolated(&p.all.pos, box_size)
+        OutputFrame::isolated(&p.all.pos, box_size.max())
     };
     let fields = core_fields(p, &p.all.vel, frame.shift, false);
     let meta = SnapshotMeta {

@@ -19,8 +19,8 @@ pub fn drift_all(state: &mut State, dt: f64) {
         *x += v * dt;
         if periodic {
             for k in 0..3 {
-                x[k] = x[k].rem_euclid(l);
-                if x[k] >= l {
+                x[k] = x[k].rem_euclid(l[k]);
+                if x[k] >= l[k] {
                     x[k] = 0.0;
                 }
             }

@@ -22,7 +22,7 @@ pub struct InputHeader {
     /// Header/Time (0 when absent).
     pub time: f64,
     /// Header/BoxSize (0 when absent).
-    pub box_size: f64,
+    pub box_size: Vec3,
     /// Header/Shift, subtracted from Coordinates on reading (0 when absent).
     pub shift: Vec3,
 }
@@ -107,7 +107,7 @@ pub fn read_header(file: &File, path: &Path) -> Result<InputHeader> {
         }
     }
     let time = read_attr_scalar(&h, path, "Time")?.unwrap_or(0.0);
-    let box_size = read_attr_scalar(&h, path, "BoxSize")?.unwrap_or(0.0);
+    let box_size = read_box_size(&h, path)?;
     let mut shift = Vec3::zeros();
     if h.attr("Shift").is_ok() {
         let s = read_attr_vec::<f64>(&h, path, "Shift")?;
@@ -116,7 +116,7 @@ pub fn read_header(file: &File, path: &Path) -> Result<InputHeader> {
         }
         shift = Vec3::new(s[0], s[1], s[2]);
     }
-    for (name, v) in [("Time", time), ("BoxSize", box_size)] {
+    for (name, v) in [("Time", time), ("BoxSize", box_size.max()), ("BoxSize", box_size.min())] {
         if !v.is_finite() {
             return Err(SimError::input(path, format!("Header/{name} = {v}: must be finite")));
         }
@@ -128,6 +128,19 @@ fn read_attr_vec<T: hdf5::H5Type>(h: &Group, path: &Path, name: &str) -> Result<
     h.attr(name)
         .and_then(|a| a.read_raw::<T>())
         .map_err(|e| SimError::input(path, format!("Header/{name}: cannot read: {e}")))
+}
+
+/// Header/BoxSize: a scalar (a cube, GADGET) or one side per axis (SWIFT); 0 when absent.
+fn read_box_size(h: &Group, path: &Path) -> Result<Vec3> {
+    if h.attr("BoxSize").is_err() {
+        return Ok(Vec3::zeros());
+    }
+    let v = read_attr_vec::<f64>(h, path, "BoxSize")?;
+    match v.len() {
+        1 => Ok(Vec3::repeat(v[0])),
+        3 => Ok(Vec3::new(v[0], v[1], v[2])),
+        n => Err(SimError::input(path, format!("Header/BoxSize has {n} values: expected 1 or 3"))),
+    }
 }
 
 fn read_attr_scalar(h: &Group, path: &Path, name: &str) -> Result<Option<f64>> {

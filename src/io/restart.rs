@@ -9,6 +9,7 @@ use crate::error::{Result, SimError};
 use crate::io::h5;
 use crate::io::ics::open_hdf5;
 use crate::math::Vec3;
+use crate::particles::gas::SPH_ARRAY_NAMES;
 use crate::particles::{Common, Gas, Particles};
 use crate::pipeline::StageArrays;
 use crate::simulation::{Clock, OutputFrame};
@@ -24,7 +25,7 @@ pub fn path_in(dir: &Path) -> PathBuf {
 pub struct CheckpointRef<'a> {
     pub config: &'a Config,
     pub particles: &'a Particles,
-    pub period: f64,
+    pub period: Vec3,
     pub frame: OutputFrame,
     pub clock: Clock,
     pub diagnostics_len: u64,
@@ -35,7 +36,7 @@ pub struct CheckpointRef<'a> {
 pub struct Checkpoint {
     pub config_toml: String,
     pub particles: Particles,
-    pub period: f64,
+    pub period: Vec3,
     pub frame: OutputFrame,
     pub clock: Clock,
     pub diagnostics_len: u64,
@@ -63,7 +64,8 @@ fn write_file(tmp: &Path, ck: &CheckpointRef) -> hdf5::Result<()> {
     )?;
     h5::attr_u64s(&m, "n_gas", &[ck.particles.n_gas as u64])?;
     h5::attr_u64s(&m, "diagnostics_len", &[ck.diagnostics_len])?;
-    h5::attr_f64s(&m, "frame", &[ck.frame.box_size, ck.frame.shift.x, ck.frame.shift.y, ck.frame.shift.z, ck.period])?;
+    let (b, s, l) = (ck.frame.box_size, ck.frame.shift, ck.period);
+    h5::attr_f64s(&m, "frame", &[b.x, b.y, b.z, s.x, s.y, s.z, l.x, l.y, l.z])?;
     let p = h5::group(&f, "Particles")?;
     let a = &ck.particles.all;
     h5::dataset_vec3(&p, "pos", &a.pos, true)?;
@@ -77,8 +79,9 @@ fn write_file(tmp: &Path, ck: &CheckpointRef) -> hdf5::Result<()> {
     h5::dataset_u64(&p, "ti_begin", &a.ti_begin)?;
     let g = &ck.particles.gas;
     h5::dataset_f64(&p, "gas_u", &g.u, true)?;
-    h5::dataset_f64(&p, "gas_density", &g.density, true)?;
-    h5::dataset_f64(&p, "gas_h", &g.h, true)?;
+    for (name, a) in SPH_ARRAY_NAMES.iter().zip(g.sph_arrays()) {
+        h5::dataset_f64(&p, &format!("gas_{name}"), a, true)?;
+    }
     let s = h5::group(&f, "Stages")?;
     for (name, arrays) in &ck.stages {
         let sg = h5::group(&s, name)?;
@@ -100,7 +103,7 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     let n_gas = u64s("n_gas")?;
     let dlen = u64s("diagnostics_len")?;
     let frame: Vec<f64> = m.attr("frame").and_then(|a| a.read_raw()).map_err(|e| bad("frame", e))?;
-    if clock.len() != 4 || n_gas.len() != 1 || dlen.len() != 1 || frame.len() != 5 {
+    if clock.len() != 4 || n_gas.len() != 1 || dlen.len() != 1 || frame.len() != 9 {
         return Err(SimError::input(path, "checkpoint /Meta attributes have the wrong length"));
     }
     let p = f.group("Particles").map_err(|e| bad("/Particles", e))?;
@@ -109,8 +112,8 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     Ok(Checkpoint {
         config_toml,
         particles,
-        period: frame[4],
-        frame: OutputFrame { box_size: frame[0], shift: Vec3::new(frame[1], frame[2], frame[3]) },
+        period: Vec3::new(frame[6], frame[7], frame[8]),
+        frame: OutputFrame { box_size: Vec3::new(frame[0], frame[1], frame[2]), shift: Vec3::new(frame[3], frame[4], frame[5]) },
         clock: Clock {
             ti_current: clock[0],
             step: clock[1],
@@ -139,7 +142,10 @@ fn read_particles(p: &Group, path: &Path, n_gas: usize) -> Result<Particles> {
         time_bin: u64s("time_bin")?.into_iter().map(|b| b as u8).collect(),
         ti_begin: u64s("ti_begin")?,
     };
-    let gas = Gas { u: f64s("gas_u")?, density: f64s("gas_density")?, h: f64s("gas_h")? };
+    let mut gas = Gas { u: f64s("gas_u")?, ..Gas::default() };
+    for (name, a) in SPH_ARRAY_NAMES.iter().zip(gas.sph_arrays_mut()) {
+        *a = f64s(&format!("gas_{name}"))?;
+    }
     let particles = Particles { n_gas, all, gas };
     particles.check_lengths().map_err(|m| SimError::input(path, format!("checkpoint arrays inconsistent: {m}")))?;
     Ok(particles)

@@ -26,7 +26,7 @@ pub struct SnapshotMeta<'a> {
     /// Simulation time [internal time].
     pub time: f64,
     /// BoxSize written to the header [internal length].
-    pub box_size: f64,
+    pub box_size: Vec3,
     /// Offset added to internal coordinates on output [internal length].
     pub shift: Vec3,
     /// Internal units.
@@ -157,7 +157,13 @@ fn write_header(h: &Group, n: [u64; N_TYPES], meta: &SnapshotMeta) -> H5Result<(
     h5::attr_f64s(h, "MassTable", &[0.0; N_TYPES])?;
     h5::attr_f64(h, "Time", meta.time)?;
     h5::attr_f64(h, "Redshift", 0.0)?;
-    h5::attr_f64(h, "BoxSize", meta.box_size)?;
+    // a cube as GADGET writes it; other boxes as SWIFT does, one side per axis
+    let b = meta.box_size;
+    if b.x == b.y && b.x == b.z {
+        h5::attr_f64(h, "BoxSize", b.x)?;
+    } else {
+        h5::attr_f64s(h, "BoxSize", &[b.x, b.y, b.z])?;
+    }
     h5::attr_i32(h, "NumFilesPerSnapshot", 1)?;
     h5::attr_f64(h, "Omega0", 0.0)?;
     h5::attr_f64(h, "OmegaLambda", 0.0)?;

@@ -1,32 +1,105 @@
 //! Gas-only arrays (indices 0..n_gas of the common arrays).
+//!
+//! `u` is always present (read from the initial conditions). The SPH arrays are empty until the
+//! density stage first fills them, then complete; `Gas::sph_arrays` lists them so that permuting,
+//! checking, appending and checkpointing cover every one without naming each again.
 
 use super::permute_vec;
 
 /// Arrays only gas particles have.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Gas {
-    /// Specific internal energy u [internal velocity^2].
+    /// Specific internal energy u at the current time [internal velocity^2].
     pub u: Vec<f64>,
-    /// SPH density [internal mass / length^3]; empty until a density stage computes it.
+    /// SPH density [internal mass / length^3].
     pub density: Vec<f64>,
-    /// Smoothing length (kernel support radius) [internal length]; empty until computed.
+    /// Smoothing length (kernel support radius) [internal length].
     pub h: Vec<f64>,
+    /// Entropic function A = P / rho^gamma at the current time [internal pressure / density^gamma].
+    pub entropy: Vec<f64>,
+    /// The integrated thermal variable (A in the entropy formulations, u in the energy one) after
+    /// the particle's last half-kick, like the velocity.
+    pub thermal: Vec<f64>,
+    /// Its rate of change d(thermal)/dt from the last force computation.
+    pub thermal_rate: Vec<f64>,
+    /// Grad-h factor f = [1 + h / (3 rho) d rho / d h]^-1 (Springel & Hernquist 2002, eq. 8).
+    pub f_gradh: Vec<f64>,
+    /// Velocity divergence [internal velocity / length].
+    pub div_v: Vec<f64>,
+    /// Magnitude of the velocity curl [internal velocity / length].
+    pub curl_v: Vec<f64>,
+    /// Largest signal velocity with a neighbour at the last force computation [internal velocity].
+    pub v_sig: Vec<f64>,
+    /// Artificial-viscosity coefficient alpha (before the Balsara factor).
+    pub alpha: Vec<f64>,
 }
 
+/// Names of the SPH arrays, in the order of `Gas::sph_arrays`.
+pub const SPH_ARRAY_NAMES: [&str; 10] =
+    ["density", "h", "entropy", "thermal", "thermal_rate", "f_gradh", "div_v", "curl_v", "v_sig", "alpha"];
+
 impl Gas {
-    /// Gas arrays for `n` particles with zero internal energy and no density or h yet.
+    /// Gas arrays for `n` particles with zero internal energy and no SPH quantities yet.
     pub fn with_len(n: usize) -> Self {
-        Self { u: vec![0.0; n], density: vec![], h: vec![] }
+        Self { u: vec![0.0; n], ..Self::default() }
+    }
+
+    /// The SPH arrays, named as in `SPH_ARRAY_NAMES`.
+    pub fn sph_arrays(&self) -> [&Vec<f64>; 10] {
+        [
+            &self.density,
+            &self.h,
+            &self.entropy,
+            &self.thermal,
+            &self.thermal_rate,
+            &self.f_gradh,
+            &self.div_v,
+            &self.curl_v,
+            &self.v_sig,
+            &self.alpha,
+        ]
+    }
+
+    /// Mutable access to the SPH arrays, named as in `SPH_ARRAY_NAMES`.
+    pub fn sph_arrays_mut(&mut self) -> [&mut Vec<f64>; 10] {
+        [
+            &mut self.density,
+            &mut self.h,
+            &mut self.entropy,
+            &mut self.thermal,
+            &mut self.thermal_rate,
+            &mut self.f_gradh,
+            &mut self.div_v,
+            &mut self.curl_v,
+            &mut self.v_sig,
+            &mut self.alpha,
+        ]
+    }
+
+    /// True once the SPH arrays are filled.
+    pub fn has_sph(&self) -> bool {
+        !self.thermal.is_empty()
+    }
+
+    /// Give every SPH array `n` zero entries (before the first density computation); `density`
+    /// and `h` keep values read from the initial conditions.
+    pub fn allocate_sph(&mut self, n: usize) {
+        for a in self.sph_arrays_mut() {
+            if a.len() != n {
+                a.clear();
+                a.resize(n, 0.0);
+            }
+        }
     }
 
     pub(crate) fn check_lengths(&self, n_gas: usize) -> Result<(), String> {
         if self.u.len() != n_gas {
             return Err(format!("gas array `u` has {} entries, n_gas = {n_gas}", self.u.len()));
         }
-        // density and h are either not yet computed (empty) or complete
-        for (name, len) in [("density", self.density.len()), ("h", self.h.len())] {
-            if len != 0 && len != n_gas {
-                return Err(format!("gas array `{name}` has {len} entries, n_gas = {n_gas}"));
+        // SPH arrays are either not yet computed (empty) or complete
+        for (name, a) in SPH_ARRAY_NAMES.iter().zip(self.sph_arrays()) {
+            if !a.is_empty() && a.len() != n_gas {
+                return Err(format!("gas array `{name}` has {} entries, n_gas = {n_gas}", a.len()));
             }
         }
         Ok(())
@@ -34,20 +107,19 @@ impl Gas {
 
     pub(crate) fn permute(&mut self, perm: &[usize]) {
         permute_vec(&mut self.u, perm);
-        permute_vec(&mut self.density, perm);
-        permute_vec(&mut self.h, perm);
+        for a in self.sph_arrays_mut() {
+            permute_vec(a, perm);
+        }
     }
 
     pub(crate) fn extend(&mut self, o: &Gas) {
         self.u.extend_from_slice(&o.u);
-        let both = |a: &mut Vec<f64>, b: &Vec<f64>| {
+        for (a, b) in self.sph_arrays_mut().into_iter().zip(o.sph_arrays()) {
             if !a.is_empty() && !b.is_empty() {
                 a.extend_from_slice(b);
             } else {
                 a.clear();
             }
-        };
-        both(&mut self.density, &o.density);
-        both(&mut self.h, &o.h);
+        }
     }
 }

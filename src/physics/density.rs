@@ -26,7 +26,21 @@ pub struct DensityParams {
     /// Iteration limit (an error beyond it).
     pub max_iterations: usize,
     /// Period of a periodic box (None: isolated).
-    pub period: Option<f64>,
+    pub period: Option<Vec3>,
+}
+
+/// Particle arrays the density loop reads (gas first, as in `Particles`).
+#[derive(Clone, Copy)]
+pub struct DensityInput<'a> {
+    pub pos: &'a [Vec3],
+    pub vel: &'a [Vec3],
+    pub mass: &'a [f64],
+    /// Number of gas particles (indices below it are gas).
+    pub n_gas: usize,
+    /// Starting guesses of h (positive), one per gas particle.
+    pub h_guess: &'a [f64],
+    /// The neighbours' previous div v, for the Cullen-Dehnen R_i (None: not needed).
+    pub div_prev: Option<&'a [f64]>,
 }
 
 /// Results for one gas particle.
@@ -44,13 +58,19 @@ pub struct DensityAt {
     pub div_v: f64,
     /// Velocity curl [velocity / length].
     pub curl_v: Vec3,
+    /// Squared norm tr(S S^T) of the traceless symmetric shear tensor of the velocity gradient
+    /// [velocity^2 / length^2] (for the Cullen & Dehnen 2010 limiter, their eq. 18).
+    pub shear2: f64,
+    /// R_i = (1 / rho_i) sum_j sign(div v_j) m_j W_ij with the neighbours' previous div v
+    /// (Cullen & Dehnen 2010, eq. 17); 0 when not requested.
+    pub r_sign: f64,
     /// Neighbours inside h (including the particle itself).
     pub n_ngb: u32,
 }
 
 /// Kernel sums at particle i for support h over the neighbour list `ngb`: (rho, d rho/dh,
 /// count inside h).
-fn sums<K: Kernel>(pos: &[Vec3], mass: &[f64], i: usize, h: f64, ngb: &[u32], period: Option<f64>) -> (f64, f64, u32) {
+fn sums<K: Kernel>(pos: &[Vec3], mass: &[f64], i: usize, h: f64, ngb: &[u32], period: Option<Vec3>) -> (f64, f64, u32) {
     let (mut rho, mut drho, mut n) = (0.0, 0.0, 0);
     for &j in ngb {
         let r = separation(pos[i], pos[j as usize], period).norm();
@@ -64,9 +84,9 @@ fn sums<K: Kernel>(pos: &[Vec3], mass: &[f64], i: usize, h: f64, ngb: &[u32], pe
     (rho, drho, n)
 }
 
-/// Velocity divergence and curl at i with support h:
-/// div v_i = (1 / rho_i) sum_j m_j (v_j - v_i) . grad_i W_ij,
-/// curl v_i = -(1 / rho_i) sum_j m_j (v_j - v_i) x grad_i W_ij.
+/// The SPH velocity gradient at i with support h,
+/// (grad v)_ab = d v_a / d x_b = (1 / rho_i) sum_j m_j (v_j - v_i)_a (grad_i W_ij)_b,
+/// and from it div v (its trace), curl v and tr(S S^T) of its traceless symmetric part S.
 #[allow(clippy::too_many_arguments)]
 fn velocity_derivatives<K: Kernel>(
     pos: &[Vec3],
@@ -76,9 +96,9 @@ fn velocity_derivatives<K: Kernel>(
     h: f64,
     rho: f64,
     ngb: &[u32],
-    period: Option<f64>,
-) -> (f64, Vec3) {
-    let (mut div, mut curl) = (0.0, Vec3::zeros());
+    period: Option<Vec3>,
+) -> (f64, Vec3, f64) {
+    let mut g = nalgebra::Matrix3::<f64>::zeros();
     for &j in ngb {
         let j = j as usize;
         if j == i {
@@ -90,11 +110,36 @@ fn velocity_derivatives<K: Kernel>(
             continue;
         }
         let grad = d * (K::dw_dr(r, h) / r);
-        let dv = vel[j] - vel[i];
-        div += mass[j] * dv.dot(&grad);
-        curl -= dv.cross(&grad) * mass[j];
+        g += (vel[j] - vel[i]) * grad.transpose() * mass[j];
     }
-    (div / rho, curl / rho)
+    g /= rho;
+    let div = g.trace();
+    let curl = Vec3::new(g[(2, 1)] - g[(1, 2)], g[(0, 2)] - g[(2, 0)], g[(1, 0)] - g[(0, 1)]);
+    let s = (g + g.transpose()) * 0.5 - nalgebra::Matrix3::identity() * (div / 3.0);
+    (div, curl, s.norm_squared())
+}
+
+/// R_i = (1 / rho_i) sum_j sign(div v_j) m_j W(r_ij, h_i) (Cullen & Dehnen 2010, eq. 17).
+#[allow(clippy::too_many_arguments)]
+fn sign_weighted_density<K: Kernel>(
+    pos: &[Vec3],
+    mass: &[f64],
+    div_prev: &[f64],
+    i: usize,
+    h: f64,
+    rho: f64,
+    ngb: &[u32],
+    period: Option<Vec3>,
+) -> f64 {
+    let mut s = 0.0;
+    for &j in ngb {
+        let j = j as usize;
+        let r = separation(pos[i], pos[j], period).norm();
+        if r < h {
+            s += div_prev[j].signum() * mass[j] * K::value(r, h);
+        }
+    }
+    s / rho
 }
 
 /// Solve h and compute the density quantities of gas particles `targets` (indices below
@@ -110,6 +155,18 @@ pub fn solve_density<K: Kernel>(
     targets: &[usize],
     params: &DensityParams,
 ) -> Result<Vec<DensityAt>> {
+    let input = DensityInput { pos, vel, mass, n_gas, h_guess, div_prev: None };
+    density_of::<K>(&input, tree, targets, params)
+}
+
+/// `solve_density` with every input, including the Cullen-Dehnen R_i when `div_prev` is given.
+pub fn density_of<K: Kernel>(
+    input: &DensityInput,
+    tree: &Tree,
+    targets: &[usize],
+    params: &DensityParams,
+) -> Result<Vec<DensityAt>> {
+    let DensityInput { pos, vel, mass, n_gas, h_guess, div_prev } = *input;
     let m_mean = mass[..n_gas].iter().sum::<f64>() / n_gas.max(1) as f64;
     let m_sph = params.neighbours * m_mean;
     targets
@@ -121,8 +178,10 @@ pub fn solve_density<K: Kernel>(
             gather(h, ngb);
             let (rho, drho_dh, n_ngb) = sums::<K>(pos, mass, i, h, ngb, params.period);
             let f_gradh = 1.0 / (1.0 + h / (3.0 * rho) * drho_dh);
-            let (div_v, curl_v) = velocity_derivatives::<K>(pos, vel, mass, i, h, rho, ngb, params.period);
-            Ok(DensityAt { rho, h, drho_dh, f_gradh, div_v, curl_v, n_ngb })
+            let (div_v, curl_v, shear2) = velocity_derivatives::<K>(pos, vel, mass, i, h, rho, ngb, params.period);
+            let r_sign =
+                div_prev.map_or(0.0, |d| sign_weighted_density::<K>(pos, mass, d, i, h, rho, ngb, params.period));
+            Ok(DensityAt { rho, h, drho_dh, f_gradh, div_v, curl_v, shear2, r_sign, n_ngb })
         })
         .collect()
 }
@@ -186,7 +245,7 @@ pub fn density_brute_force<K: Kernel>(
     n_gas: usize,
     i: usize,
     h: f64,
-    period: Option<f64>,
+    period: Option<Vec3>,
 ) -> (f64, f64) {
     let all: Vec<u32> = (0..n_gas as u32).collect();
     let (rho, drho, _) = sums::<K>(pos, mass, i, h, &all, period);
@@ -219,7 +278,7 @@ mod tests {
         let n = pos.len();
         let mass = vec![1.0 / n as f64; n];
         let tree = Tree::build(pos, &mass, &vec![0.0; n], &[], 16);
-        let params = DensityParams { neighbours, tolerance: 1e-6, max_iterations: 100, period: Some(1.0) };
+        let params = DensityParams { neighbours, tolerance: 1e-6, max_iterations: 100, period: Some(Vec3::repeat(1.0)) };
         let h0 = vec![0.05; n];
         let targets: Vec<usize> = (0..n).collect();
         (solve_density::<K>(pos, vel, &mass, n, &h0, &tree, &targets, &params).unwrap(), mass)
@@ -245,9 +304,9 @@ mod tests {
                 let want = if name == "cubic" { 64.0 } else { 100.0 } / pos.len() as f64;
                 assert!((m_sph / want - 1.0).abs() < 1e-5, "{name}: constraint off at {i}");
                 let (rho_b, drho_b) = if name == "cubic" {
-                    density_brute_force::<CubicSpline>(&pos, &mass, pos.len(), i, x.h, Some(1.0))
+                    density_brute_force::<CubicSpline>(&pos, &mass, pos.len(), i, x.h, Some(Vec3::repeat(1.0)))
                 } else {
-                    density_brute_force::<WendlandC2>(&pos, &mass, pos.len(), i, x.h, Some(1.0))
+                    density_brute_force::<WendlandC2>(&pos, &mass, pos.len(), i, x.h, Some(Vec3::repeat(1.0)))
                 };
                 assert!(
                     (rho_b - x.rho).abs() < 1e-12 && (drho_b - x.drho_dh).abs() < 1e-9,

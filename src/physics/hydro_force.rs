@@ -1,29 +1,48 @@
-//! SPH momentum and thermal equations. This file holds the conservative entropy formulation of
-//! Springel & Hernquist (2002, MNRAS 333, 649, eq. 7) with its grad-h factors:
+//! SPH momentum and thermal equations in three formulations, with artificial viscosity and
+//! conduction. Each particle gathers the pairs within max(h_i, h_j) and writes only its own
+//! rates, so the sums are thread-independent.
 //!
-//! dv_i/dt = -sum_j m_j [ f_i P_i / rho_i^2 grad_i W_ij(h_i) + f_j P_j / rho_j^2 grad_i W_ij(h_j) ]
+//! Pressure forces (W_ij(h) = W(|r_i - r_j|, h), Wbar_ij = [W_ij(h_i) + W_ij(h_j)] / 2):
+//! - `GradH` (Springel & Hernquist 2002, MNRAS 333, 649, eq. 7):
+//!   dv_i/dt = -sum_j m_j [f_i P_i / rho_i^2 grad_i W_ij(h_i) + f_j P_j / rho_j^2 grad_i W_ij(h_j)],
+//!   f_i = [1 + h_i / (3 rho_i) d rho_i / d h_i]^-1, with the entropy A constant in adiabatic
+//!   flow; the matching continuity equation d rho_i / dt = f_i sum_j m_j v_ij . grad_i W_ij(h_i)
+//!   makes the total energy sum m (v^2/2 + u) exactly conserved in continuous time.
+//! - `Arithmetic`: dv_i/dt = -sum_j m_j (P_i / rho_i^2 + P_j / rho_j^2) grad_i Wbar_ij and
+//!   du_i/dt = 1/2 sum_j m_j (P_i / rho_i^2 + P_j / rho_j^2) v_ij . grad_i Wbar_ij (lecture
+//!   notes, "Symmetrization of the pressure term", arithmetic mean; SH02 eq. 3 and 5).
+//! - `Geometric`: the same with 2 sqrt(P_i P_j) / (rho_i rho_j) in place of the bracket
+//!   (lecture notes, geometric mean).
+//! The "entropy" formulation uses `Arithmetic` forces with A integrated (no du/dt); the
+//! "energy" formulation uses `Arithmetic` or `Geometric` forces and integrates u.
 //!
-//! with f_i = [1 + h_i / (3 rho_i) d rho_i / d h_i]^-1, and the matching continuity equation
-//! d rho_i / dt = f_i sum_j m_j (v_i - v_j) . grad_i W_ij(h_i). In adiabatic flow the entropy
-//! A_i is constant and the total energy sum m (v^2/2 + u) is conserved exactly by the
-//! time-continuous equations (tested below). Each particle gathers the pairs within
-//! max(h_i, h_j) and writes only its own rates, so the sums are thread-independent.
-//!
-//! Artificial viscosity in the signal-velocity form of Monaghan (1997) as in the lecture notes:
+//! Viscosity in the signal-velocity form of Monaghan (1997) as in the lecture notes:
 //! Pi_ij = -(alpha / 2) (c_i + c_j - 3 w_ij) w_ij / rho_ij for approaching pairs
 //! (w_ij = v_ij . r_ij / |r_ij| < 0, rho_ij = (rho_i + rho_j) / 2), with alpha the mean of the
-//! pair's alphas, each times its Balsara (1995) factor F = |div v| / (|div v| + |curl v| +
-//! 1e-4 c / h); the viscous acceleration -sum_j m_j Pi_ij grad_i Wbar_ij with
-//! Wbar = [W(h_i) + W(h_j)] / 2 and the heating du_i/dt = 1/2 sum_j m_j Pi_ij v_ij . grad_i
-//! Wbar_ij, which together conserve energy.
-//! (Groundwork for the SPH issue: conduction and the two other formulations join it there,
-//! and a pipeline stage drives it.)
+//! pair's alphas, each already times its Balsara (1995) factor; the viscous acceleration
+//! -sum_j m_j Pi_ij grad_i Wbar_ij and heating du_i/dt = 1/2 sum_j m_j Pi_ij v_ij . grad_i Wbar_ij
+//! conserve energy together.
+//!
+//! Conduction of thermal energy (Price 2008, J. Comput. Phys. 227, 10040, eqs. 28 and 34):
+//! du_i/dt = sum_j (m_j / rho_ij) alpha_u v_sig^u (u_i - u_j) e_ij . grad_i Wbar_ij with
+//! v_sig^u = sqrt(|P_i - P_j| / rho_ij); antisymmetric in i and j, so it conserves energy.
 
 use crate::kernel::Kernel;
 use crate::math::Vec3;
 use crate::tree::neighbours::separation;
 use crate::tree::Tree;
 use rayon::prelude::*;
+
+/// How the pressure force is symmetrised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PressureForm {
+    /// Springel & Hernquist (2002) with grad-h factors.
+    GradH,
+    /// P_i / rho_i^2 + P_j / rho_j^2 with the kernel-averaged gradient.
+    Arithmetic,
+    /// 2 sqrt(P_i P_j) / (rho_i rho_j) with the kernel-averaged gradient.
+    Geometric,
+}
 
 /// Per-particle inputs of the force computation (gas particles 0..n).
 pub struct GasState<'a> {
@@ -34,16 +53,24 @@ pub struct GasState<'a> {
     pub h: &'a [f64],
     pub pressure: &'a [f64],
     pub f_gradh: &'a [f64],
+    /// Specific internal energy (for conduction).
+    pub u: &'a [f64],
     /// Sound speed.
     pub sound_speed: &'a [f64],
     /// Viscosity coefficient alpha times the Balsara factor of each particle.
     pub visc_alpha: &'a [f64],
-    pub period: Option<f64>,
+    /// Time bins of every particle (for the neighbours' smallest bin), or empty.
+    pub time_bin: &'a [u8],
+    /// Conduction coefficient alpha_u (0: off).
+    pub conduction_alpha: f64,
+    /// Pressure-force form.
+    pub form: PressureForm,
+    pub period: Option<Vec3>,
 }
 
 /// Balsara (1995) shear limiter F = |div v| / (|div v| + |curl v| + 1e-4 c / h).
-pub fn balsara(div_v: f64, curl_v: Vec3, c: f64, h: f64) -> f64 {
-    div_v.abs() / (div_v.abs() + curl_v.norm() + 1e-4 * c / h)
+pub fn balsara(div_v: f64, curl_v: f64, c: f64, h: f64) -> f64 {
+    div_v.abs() / (div_v.abs() + curl_v + 1e-4 * c / h)
 }
 
 /// Rates of one particle.
@@ -53,15 +80,21 @@ pub struct HydroRates {
     pub acc: Vec3,
     /// d rho / dt from the grad-h continuity equation.
     pub drho_dt: f64,
+    /// Adiabatic du/dt of the `Arithmetic` and `Geometric` forms (the P dV work).
+    pub du_adiabatic: f64,
     /// Viscous heating du/dt (>= 0).
     pub du_visc: f64,
+    /// Conductive du/dt.
+    pub du_cond: f64,
     /// Largest signal velocity with a neighbour, max_j (c_i + c_j - 3 min(w_ij, 0)).
     pub v_sig: f64,
+    /// Smallest time bin among the neighbours (255 when none or bins not given).
+    pub min_ngb_bin: u8,
 }
 
-/// Pressure-force accelerations and density rates of `targets` (SH02 eq. 7), with neighbours
-/// from the tree over the gas particles (kernel radii in its `h_gas_max`).
-pub fn entropy_conservative_rates<K: Kernel>(s: &GasState, tree: &Tree, targets: &[usize]) -> Vec<HydroRates> {
+/// Pressure-force accelerations and thermal rates of `targets`, with neighbours from the tree
+/// over the gas particles (kernel radii in its `h_gas_max`).
+pub fn hydro_rates<K: Kernel>(s: &GasState, tree: &Tree, targets: &[usize]) -> Vec<HydroRates> {
     let n_gas = s.h.len();
     targets
         .par_iter()
@@ -74,10 +107,12 @@ pub fn entropy_conservative_rates<K: Kernel>(s: &GasState, tree: &Tree, targets:
         .collect()
 }
 
-/// The sums over the pairs of particle i with the neighbours `ngb`.
+/// The sums over the pairs of particle i with the neighbours `ngb` (which must hold every j
+/// with r_ij < max(h_i, h_j); others contribute nothing).
 pub fn pair_sums<K: Kernel>(s: &GasState, i: usize, ngb: &[u32]) -> HydroRates {
-    let (hi, pi_term) = (s.h[i], s.f_gradh[i] * s.pressure[i] / (s.rho[i] * s.rho[i]));
-    let mut out = HydroRates { v_sig: 2.0 * s.sound_speed[i], ..HydroRates::default() };
+    let hi = s.h[i];
+    let pi_rho2 = s.pressure[i] / (s.rho[i] * s.rho[i]);
+    let mut out = HydroRates { v_sig: 2.0 * s.sound_speed[i], min_ngb_bin: u8::MAX, ..HydroRates::default() };
     for &j in ngb {
         let j = j as usize;
         if j == i {
@@ -85,25 +120,46 @@ pub fn pair_sums<K: Kernel>(s: &GasState, i: usize, ngb: &[u32]) -> HydroRates {
         }
         let d = separation(s.pos[i], s.pos[j], s.period);
         let r = d.norm();
-        if r == 0.0 {
+        if r == 0.0 || (r >= hi && r >= s.h[j]) {
             continue;
         }
+        if let Some(&b) = s.time_bin.get(j) {
+            out.min_ngb_bin = out.min_ngb_bin.min(b);
+        }
         let e = d / r;
-        let grad_i = e * K::dw_dr(r, hi);
-        let grad_j = e * K::dw_dr(r, s.h[j]);
-        let pj_term = s.f_gradh[j] * s.pressure[j] / (s.rho[j] * s.rho[j]);
-        out.acc -= (grad_i * pi_term + grad_j * pj_term) * s.mass[j];
+        let (dw_i, dw_j) = (K::dw_dr(r, hi), K::dw_dr(r, s.h[j]));
+        let grad_bar = e * (0.5 * (dw_i + dw_j));
         let v_ij = s.vel[i] - s.vel[j];
-        out.drho_dt += s.mass[j] * v_ij.dot(&grad_i);
+        let pj_rho2 = s.pressure[j] / (s.rho[j] * s.rho[j]);
+        let m = s.mass[j];
+        match s.form {
+            PressureForm::GradH => {
+                out.acc -= e * (m * (s.f_gradh[i] * pi_rho2 * dw_i + s.f_gradh[j] * pj_rho2 * dw_j));
+            }
+            PressureForm::Arithmetic | PressureForm::Geometric => {
+                let bracket = if s.form == PressureForm::Arithmetic {
+                    pi_rho2 + pj_rho2
+                } else {
+                    2.0 * (s.pressure[i] * s.pressure[j]).sqrt() / (s.rho[i] * s.rho[j])
+                };
+                out.acc -= grad_bar * (m * bracket);
+                out.du_adiabatic += 0.5 * m * bracket * v_ij.dot(&grad_bar);
+            }
+        }
+        out.drho_dt += m * v_ij.dot(&e) * dw_i;
         let w = v_ij.dot(&e);
         let v_sig = s.sound_speed[i] + s.sound_speed[j] - 3.0 * w.min(0.0);
         out.v_sig = out.v_sig.max(v_sig);
+        let rho_ij = 0.5 * (s.rho[i] + s.rho[j]);
         if w < 0.0 {
             let alpha = 0.5 * (s.visc_alpha[i] + s.visc_alpha[j]);
-            let pi_ij = -0.5 * alpha * v_sig * w / (0.5 * (s.rho[i] + s.rho[j]));
-            let grad_bar = (grad_i + grad_j) * 0.5;
-            out.acc -= grad_bar * (s.mass[j] * pi_ij);
-            out.du_visc += 0.5 * s.mass[j] * pi_ij * v_ij.dot(&grad_bar);
+            let pi_ij = -0.5 * alpha * v_sig * w / rho_ij;
+            out.acc -= grad_bar * (m * pi_ij);
+            out.du_visc += 0.5 * m * pi_ij * v_ij.dot(&grad_bar);
+        }
+        if s.conduction_alpha > 0.0 {
+            let v_sig_u = ((s.pressure[i] - s.pressure[j]).abs() / rho_ij).sqrt();
+            out.du_cond += m / rho_ij * s.conduction_alpha * v_sig_u * (s.u[i] - s.u[j]) * 0.5 * (dw_i + dw_j);
         }
     }
     out.drho_dt *= s.f_gradh[i];
@@ -128,9 +184,11 @@ mod tests {
         (pos, vel, mass, entropy)
     }
 
-    /// Total momentum rate vanishes to round-off, and the time-continuous total energy
-    /// dK/dt + dU/dt, with dU/dt = sum m P / rho^2 d rho/dt, vanishes to round-off.
-    fn check_conservation<K: Kernel>(neighbours: f64, alpha: f64) {
+    /// Total momentum rate vanishes to round-off in every form; the time-continuous total
+    /// energy dK/dt + dU/dt vanishes to round-off where the formulation conserves it: with
+    /// dU/dt = sum m (P / rho^2 d rho/dt + du_visc + du_cond) for `GradH` (A constant in
+    /// adiabatic flow), sum m (du_adiabatic + du_visc + du_cond) for the energy forms.
+    fn check_conservation<K: Kernel>(neighbours: f64, alpha: f64, form: PressureForm, conduction: f64) {
         let n = 3000;
         let (pos, vel, mass, entropy) = cloud(n);
         let tree0 = Tree::build(&pos, &mass, &vec![0.0; n], &[], 16);
@@ -142,9 +200,10 @@ mod tests {
         let f: Vec<f64> = d.iter().map(|x| x.f_gradh).collect();
         let gamma: f64 = 5.0 / 3.0;
         let pressure: Vec<f64> = (0..n).map(|i| entropy[i] * rho[i].powf(gamma)).collect();
+        let u: Vec<f64> = (0..n).map(|i| pressure[i] / ((gamma - 1.0) * rho[i])).collect();
         let tree = Tree::build(&pos, &mass, &vec![0.0; n], &h, 16);
         let c: Vec<f64> = (0..n).map(|i| (gamma * pressure[i] / rho[i]).sqrt()).collect();
-        let visc: Vec<f64> = (0..n).map(|i| alpha * balsara(d[i].div_v, d[i].curl_v, c[i], h[i])).collect();
+        let visc: Vec<f64> = (0..n).map(|i| alpha * balsara(d[i].div_v, d[i].curl_v.norm(), c[i], h[i])).collect();
         let s = GasState {
             pos: &pos,
             vel: &vel,
@@ -153,23 +212,47 @@ mod tests {
             h: &h,
             pressure: &pressure,
             f_gradh: &f,
+            u: &u,
             sound_speed: &c,
             visc_alpha: &visc,
+            time_bin: &[],
+            conduction_alpha: conduction,
+            form,
             period: None,
         };
-        let rates = entropy_conservative_rates::<K>(&s, &tree, &all);
+        let rates = hydro_rates::<K>(&s, &tree, &all);
+        let label = format!("{} {form:?} alpha {alpha} alpha_u {conduction}", K::NAME);
         let p_total: Vec3 = (0..n).map(|i| rates[i].acc * mass[i]).sum();
         let p_scale: f64 = (0..n).map(|i| rates[i].acc.norm() * mass[i]).sum();
-        assert!(p_total.norm() < 1e-12 * p_scale, "{}: momentum rate {:.3e} of {p_scale:.3e}", K::NAME, p_total.norm());
+        assert!(p_total.norm() < 1e-12 * p_scale, "{label}: momentum rate {:.3e} of {p_scale:.3e}", p_total.norm());
+        let l_total: Vec3 = (0..n).map(|i| pos[i].cross(&rates[i].acc) * mass[i]).sum();
+        assert!(l_total.norm() < 1e-12 * p_scale, "{label}: torque {:.3e}", l_total.norm());
         let dk: f64 = (0..n).map(|i| mass[i] * vel[i].dot(&rates[i].acc)).sum();
-        let du: f64 =
-            (0..n).map(|i| mass[i] * (pressure[i] / (rho[i] * rho[i]) * rates[i].drho_dt + rates[i].du_visc)).sum();
+        let du: f64 = (0..n)
+            .map(|i| {
+                let r = &rates[i];
+                let adiabatic = match form {
+                    PressureForm::GradH => pressure[i] / (rho[i] * rho[i]) * r.drho_dt,
+                    _ => r.du_adiabatic,
+                };
+                mass[i] * (adiabatic + r.du_visc + r.du_cond)
+            })
+            .sum();
         assert!(rates.iter().all(|r| r.du_visc >= 0.0 && r.v_sig > 0.0), "viscosity only heats");
         if alpha > 0.0 {
             assert!(rates.iter().any(|r| r.du_visc > 0.0), "the random velocities must trigger viscosity");
         }
+        let cond: f64 = (0..n).map(|i| mass[i] * rates[i].du_cond).sum();
+        let cond_scale: f64 = (0..n).map(|i| (mass[i] * rates[i].du_cond).abs()).sum();
+        assert!(cond.abs() <= 1e-12 * cond_scale.max(1e-300), "{label}: conduction changes the energy by {cond:.3e}");
+        if conduction > 0.0 {
+            assert!(cond_scale > 0.0, "{label}: the entropy contrasts must drive conduction");
+        }
         let scale: f64 = (0..n).map(|i| (mass[i] * vel[i].dot(&rates[i].acc)).abs()).sum();
-        assert!((dk + du).abs() < 1e-10 * scale, "{}: dK/dt {dk:.6e} + dU/dt {du:.6e} != 0", K::NAME);
+        assert!((dk + du).abs() < 1e-10 * scale, "{label}: dK/dt {dk:.6e} + dU/dt {du:.6e} != 0");
+        if form != PressureForm::GradH {
+            return;
+        }
         // the density rate equals the centred finite-difference rate of the h-solved density
         let dt = 1e-4;
         let rho_at = |t: f64| {
@@ -182,8 +265,7 @@ mod tests {
             let fd = (ahead[i].rho - behind[i].rho) / (2.0 * dt);
             assert!(
                 (fd - rates[i].drho_dt).abs() < 1e-3 * rates[i].drho_dt.abs().max(1.0),
-                "{}: d rho/dt {} vs {fd}",
-                K::NAME,
+                "{label}: d rho/dt {} vs {fd}",
                 rates[i].drho_dt
             );
         }
@@ -191,13 +273,20 @@ mod tests {
 
     #[test]
     fn cubic_spline_conserves_momentum_and_energy() {
-        check_conservation::<CubicSpline>(64.0, 0.0);
-        check_conservation::<CubicSpline>(64.0, 1.0);
+        check_conservation::<CubicSpline>(64.0, 0.0, PressureForm::GradH, 0.0);
+        check_conservation::<CubicSpline>(64.0, 1.0, PressureForm::GradH, 1.0);
     }
 
     #[test]
     fn wendland_conserves_momentum_and_energy() {
-        check_conservation::<WendlandC2>(100.0, 0.0);
-        check_conservation::<WendlandC2>(100.0, 1.0);
+        check_conservation::<WendlandC2>(100.0, 0.0, PressureForm::GradH, 0.0);
+        check_conservation::<WendlandC2>(100.0, 1.0, PressureForm::GradH, 0.0);
+    }
+
+    #[test]
+    fn energy_forms_conserve_momentum_and_energy() {
+        for form in [PressureForm::Arithmetic, PressureForm::Geometric] {
+            check_conservation::<CubicSpline>(64.0, 1.0, form, 1.0);
+        }
     }
 }

@@ -1,7 +1,9 @@
 //! Physics modules, one file per swappable module, each an `impl Stage`.
 
 pub mod density;
+pub mod eos;
 pub mod external;
 pub mod gravity;
 pub mod hydro_force;
 pub mod softening;
+pub mod sph;

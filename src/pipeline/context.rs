@@ -1,6 +1,7 @@
 //! What a stage sees: the step context (time, units, active set) and the mutable state.
 
 use crate::config::{Boundary, Config};
+use crate::integrate::timeline::Timeline;
 use crate::math::Vec3;
 use crate::particles::Particles;
 use crate::tree::Tree;
@@ -14,15 +15,15 @@ pub struct State {
     pub particles: Particles,
     /// Boundary conditions.
     pub boundary: Boundary,
-    /// Period of a periodic box [internal length] (0 when isolated).
-    pub period: f64,
+    /// Sides of a periodic box [internal length] (zero when isolated).
+    pub period: Vec3,
     /// The octree over all particles, built or refreshed by the tree stage (empty without one).
     pub tree: Tree,
 }
 
 impl State {
     /// State of `particles` with no tree yet.
-    pub fn new(particles: Particles, boundary: Boundary, period: f64) -> Self {
+    pub fn new(particles: Particles, boundary: Boundary, period: Vec3) -> Self {
         Self { particles, boundary, period, tree: Tree::default() }
     }
 
@@ -35,14 +36,12 @@ impl State {
 
     /// Nearest-image separation `a - b` under the boundary conditions.
     pub fn separation(&self, a: &Vec3, b: &Vec3) -> Vec3 {
-        let mut d = a - b;
-        if self.boundary == Boundary::Periodic {
-            let l = self.period;
-            for k in 0..3 {
-                d[k] -= l * (d[k] / l).round();
-            }
-        }
-        d
+        crate::tree::neighbours::separation(*a, *b, self.periodic())
+    }
+
+    /// The box sides when periodic, for the neighbour search.
+    pub fn periodic(&self) -> Option<Vec3> {
+        (self.boundary == Boundary::Periodic).then_some(self.period)
     }
 }
 
@@ -84,6 +83,8 @@ pub struct StepCtx<'a> {
     pub config: &'a Config,
     /// Which particles are active.
     pub active: &'a ActiveSet,
+    /// The integer timeline (bin lengths).
+    pub timeline: &'a Timeline,
 }
 
 /// Timestep votes: each active particle's smallest requested step and who asked for it.

@@ -11,9 +11,11 @@ pub mod timers;
 pub use context::{ActiveSet, DtVotes, State, StepCtx};
 pub use timers::Timers;
 
-use crate::config::{Config, ExternalKind, GravitySolver};
+use crate::config::{Config, ExternalKind, GravitySolver, HydroSolver};
 use crate::error::Result;
+use crate::integrate::timeline::Timeline;
 use crate::io::fields::FieldData;
+use crate::physics::sph::{Density, HydroForce};
 use crate::physics::{external::ExternalPotential, gravity::Gravity};
 use crate::tree::stage::TreeStage;
 
@@ -46,6 +48,17 @@ pub trait Stage: Send {
     fn restore(&mut self, _arrays: StageArrays, _state: &mut State) -> Result<()> {
         Ok(())
     }
+    /// Predict the quantities this stage evolves to tick `ti`, after every particle drifted
+    /// there by `dt` [internal time].
+    fn drift(&mut self, _state: &mut State, _tl: &Timeline, _ti: u64, _dt: f64) {}
+    /// Half-kick the quantities this stage integrates for the particles in `mask` by half
+    /// their bin's step; `opening` is true for the kick that starts a step.
+    fn half_kick(&mut self, _state: &mut State, _mask: &[bool], _tl: &Timeline, _ti: u64, _opening: bool) {}
+    /// Adjust the time bins just assigned to the active particles, before the opening kick
+    /// (the timestep limiter; it may also shorten inactive particles' steps).
+    fn limit_bins(&mut self, _ctx: &StepCtx, _state: &mut State) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// The ordered list of stages of one run, with their timers.
@@ -58,8 +71,13 @@ impl Pipeline {
     /// Jeans guard, hydro forces, gravity, external potential, cooling.
     pub fn from_config(cfg: &Config) -> Self {
         let mut stages: Vec<Box<dyn Stage>> = Vec::new();
-        if cfg.gravity.solver == GravitySolver::Tree {
+        let hydro = cfg.hydro.solver == HydroSolver::Sph;
+        if cfg.gravity.solver == GravitySolver::Tree || hydro {
             stages.push(Box::new(TreeStage::new(&cfg.tree, &cfg.gravity)));
+        }
+        if hydro {
+            stages.push(Box::new(Density::new(cfg)));
+            stages.push(Box::new(HydroForce::new(cfg)));
         }
         if cfg.gravity.solver != GravitySolver::None {
             stages.push(Box::new(Gravity::new(&cfg.gravity, &cfg.tree, &cfg.timestep)));
@@ -90,6 +108,28 @@ impl Pipeline {
         for s in &self.stages {
             s.vote_dt(ctx, state, votes);
         }
+    }
+
+    /// Every stage's prediction to tick `ti` after a drift by `dt`.
+    pub fn drift(&mut self, state: &mut State, tl: &Timeline, ti: u64, dt: f64) {
+        for s in &mut self.stages {
+            s.drift(state, tl, ti, dt);
+        }
+    }
+
+    /// Every stage's half-kick of its integrated quantities.
+    pub fn half_kick(&mut self, state: &mut State, mask: &[bool], tl: &Timeline, ti: u64, opening: bool) {
+        for s in &mut self.stages {
+            s.half_kick(state, mask, tl, ti, opening);
+        }
+    }
+
+    /// Every stage's adjustment of the new time bins.
+    pub fn limit_bins(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
+        for s in &mut self.stages {
+            s.limit_bins(ctx, state)?;
+        }
+        Ok(())
     }
 
     /// Permute every stage's private state.

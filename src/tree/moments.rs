@@ -71,6 +71,29 @@ impl Tree {
         }
     }
 
+    /// Recompute only the nodes' largest gas kernel radii from `h_gas` (indexed by particle),
+    /// after the density stage changed the smoothing lengths.
+    pub fn update_h_gas(&mut self, h_gas: &[f64]) {
+        let order = &self.order;
+        let h_gas_of = |k: usize| h_gas.get(order[k] as usize).copied().unwrap_or(0.0);
+        self.nodes.par_iter_mut().filter(|n| n.leaf).for_each(|n| {
+            let r = n.start as usize..(n.start + n.count) as usize;
+            n.h_gas_max = r.map(h_gas_of).fold(0.0, f64::max);
+        });
+        for i in (0..self.nodes.len()).rev() {
+            if self.nodes[i].leaf {
+                continue;
+            }
+            let end = i + self.nodes[i].skip as usize;
+            let (mut hg, mut c) = (0.0f64, i + 1);
+            while c < end {
+                hg = hg.max(self.nodes[c].h_gas_max);
+                c += self.nodes[c].skip as usize;
+            }
+            self.nodes[i].h_gas_max = hg;
+        }
+    }
+
     fn merge_children(&mut self, i: usize, bounds: &[Bounds]) -> Bounds {
         let end = i + self.nodes[i].skip as usize;
         let (mut mass, mut mx) = (0.0, Vec3::zeros());

@@ -6,13 +6,13 @@
 use super::Tree;
 use crate::math::Vec3;
 
-/// Nearest-image separation a - b in a periodic cube of side `period` (None: no wrapping).
+/// Nearest-image separation a - b in a periodic box of sides `period` (None: no wrapping).
 #[inline]
-pub fn separation(a: Vec3, b: Vec3, period: Option<f64>) -> Vec3 {
+pub fn separation(a: Vec3, b: Vec3, period: Option<Vec3>) -> Vec3 {
     let mut d = a - b;
     if let Some(l) = period {
         for k in 0..3 {
-            d[k] -= l * (d[k] / l).round();
+            d[k] -= l[k] * (d[k] / l[k]).round();
         }
     }
     d
@@ -21,7 +21,7 @@ pub fn separation(a: Vec3, b: Vec3, period: Option<f64>) -> Vec3 {
 impl Tree {
     /// Smallest distance from `x` to the box of node `i` (0 inside), nearest image if periodic.
     #[inline]
-    fn distance_to_node(&self, i: usize, x: Vec3, period: Option<f64>) -> f64 {
+    fn distance_to_node(&self, i: usize, x: Vec3, period: Option<Vec3>) -> f64 {
         let n = &self.nodes[i];
         let d = separation(x, n.centre, period);
         let half = 0.5 * n.side;
@@ -38,7 +38,7 @@ impl Tree {
         radius: f64,
         scatter: Option<&dyn Fn(u32) -> f64>,
         keep: &dyn Fn(u32) -> bool,
-        period: Option<f64>,
+        period: Option<Vec3>,
         out: &mut Vec<u32>,
     ) {
         out.clear();
@@ -81,7 +81,7 @@ pub fn brute_force_ball(
     radius: f64,
     scatter: Option<&dyn Fn(u32) -> f64>,
     keep: &dyn Fn(u32) -> bool,
-    period: Option<f64>,
+    period: Option<Vec3>,
 ) -> Vec<u32> {
     (0..pos.len() as u32)
         .filter(|&j| keep(j))
@@ -121,7 +121,7 @@ mod tests {
         let h_of = |j: u32| h_gas[j as usize];
         let mut out = Vec::new();
         let mut total = 0;
-        for period in [None, Some(1.0)] {
+        for period in [None, Some(Vec3::repeat(1.0))] {
             for (i, x) in pos.iter().enumerate().step_by(7) {
                 let radius = 0.03 + 0.04 * (i % 5) as f64;
                 for scatter in [None, Some(&h_of as &dyn Fn(u32) -> f64)] {

@@ -1,0 +1,468 @@
+//! The SPH pipeline stages: `Density` (smoothing lengths, density, grad-h factors, velocity
+//! derivatives, the Cullen-Dehnen viscosity switch) and `HydroForce` (pressure, viscosity and
+//! conduction forces, the thermal rate, the Courant vote, the Saitoh-Makino limiter, and the
+//! integration of the thermal variable A or u in the kicks).
+//!
+//! Inactive gas particles are predicted to the current time as in GADGET-2 (Springel 2005,
+//! sec. 4): rho <- rho exp(-div v dt), h <- h exp(div v dt / 3), the thermal variable and the
+//! velocity from their last kick and rate, so active particles see every neighbour at the same
+//! time.
+
+use crate::config::{Config, EosKind, Formulation, HydroConfig, KernelKind, Symmetrization, ViscosityKind};
+use crate::error::Result;
+use crate::integrate::kick_drift::predicted_velocity;
+use crate::integrate::timeline::Timeline;
+use crate::io::fields::{FieldData, Values};
+use crate::kernel::{CubicSpline, WendlandC2, WendlandC4};
+use crate::math::Vec3;
+use crate::particles::Particles;
+use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams};
+use crate::physics::eos::Eos;
+use crate::physics::hydro_force::{balsara, hydro_rates, GasState, HydroRates, PressureForm};
+use crate::pipeline::{DtVotes, Stage, State, StepCtx};
+use crate::units::Dims;
+use rayon::prelude::*;
+
+/// Call `$body` with `$k` a type alias of the configured kernel.
+macro_rules! with_kernel {
+    ($kind:expr, $k:ident => $body:expr) => {
+        match $kind {
+            KernelKind::CubicSpline => {
+                type $k = CubicSpline;
+                $body
+            }
+            KernelKind::WendlandC2 => {
+                type $k = WendlandC2;
+                $body
+            }
+            KernelKind::WendlandC4 => {
+                type $k = WendlandC4;
+                $body
+            }
+        }
+    };
+}
+
+/// The active gas particles: the prefix of the (increasing) active list below `n_gas`.
+fn active_gas<'a>(ctx: &'a StepCtx, n_gas: usize) -> &'a [usize] {
+    let list = &ctx.active.list;
+    &list[..list.partition_point(|&i| i < n_gas)]
+}
+
+/// Velocities of the gas particles predicted to the current tick.
+fn gas_velocities(p: &Particles, ctx: &StepCtx) -> Vec<Vec3> {
+    (0..p.n_gas)
+        .into_par_iter()
+        .with_min_len(crate::math::PAR_MIN_LEN)
+        .map(|i| predicted_velocity(p, i, ctx.ti_current, ctx.timeline))
+        .collect()
+}
+
+/// A first smoothing length for gas without one: the kernel radius holding `neighbours` mean
+/// masses at the mean density of the gas's bounding box (the solve corrects it).
+fn first_guess_h(p: &Particles, neighbours: f64) -> f64 {
+    let pos = &p.all.pos[..p.n_gas];
+    let (lo, hi) = pos.iter().fold((pos[0], pos[0]), |(lo, hi), x| (lo.inf(x), hi.sup(x)));
+    let side = hi - lo;
+    let scale = side.max().max(f64::MIN_POSITIVE);
+    let volume = side.map(|s| s.max(1e-3 * scale)).product();
+    let per_particle = volume / p.n_gas as f64;
+    (3.0 * neighbours * per_particle / (4.0 * std::f64::consts::PI)).cbrt()
+}
+
+/// The density and smoothing-length stage.
+pub struct Density {
+    hydro: HydroConfig,
+    eos: Eos,
+    params: DensityParams,
+    /// Neighbours found inside h over the last computation: (min, max, mean) for the log.
+    pub last_neighbours: (u32, u32, f64),
+}
+
+impl Density {
+    /// Stage with the settings of `cfg.hydro`.
+    pub fn new(cfg: &Config) -> Self {
+        let params = DensityParams {
+            neighbours: cfg.hydro.neighbours_in_use(),
+            tolerance: cfg.hydro.h_tolerance,
+            max_iterations: cfg.hydro.h_max_iterations,
+            period: None,
+        };
+        Self { hydro: cfg.hydro.clone(), eos: Eos::new(&cfg.hydro), params, last_neighbours: (0, 0, 0.0) }
+    }
+
+    /// First call: give every SPH array its length and h a starting value.
+    fn initialise(&self, p: &mut Particles) {
+        let n = p.n_gas;
+        let from_ics = p.gas.h.len() == n && p.gas.h.iter().all(|&h| h > 0.0 && h.is_finite());
+        let guess = if from_ics { 0.0 } else { first_guess_h(p, self.params.neighbours) };
+        p.gas.allocate_sph(n);
+        if !from_ics {
+            p.gas.h.iter_mut().for_each(|h| *h = guess);
+        }
+        let alpha0 = self.hydro.viscosity_alpha;
+        p.gas.alpha.iter_mut().for_each(|a| *a = alpha0);
+    }
+
+    /// Cullen & Dehnen (2010) update of alpha for particle i, from its new density results,
+    /// its previous div v, the time since its last update and its last signal velocity
+    /// (CD10 eqs. 13, 14, 17, 18).
+    fn cullen_dehnen(&self, d: &DensityAt, div_prev: f64, alpha: f64, v_sig: f64, dt: f64) -> f64 {
+        let (a_max, a_min) = (self.hydro.viscosity_alpha, self.hydro.viscosity_alpha_min);
+        if dt <= 0.0 {
+            return alpha.clamp(a_min, a_max);
+        }
+        let ddiv_dt = (d.div_v - div_prev) / dt;
+        let xi_num = (2.0 * (1.0 - d.r_sign).powi(4) * d.div_v).powi(2);
+        let xi = if xi_num + d.shear2 > 0.0 { xi_num / (xi_num + d.shear2) } else { 0.0 };
+        let a_src = xi * (-ddiv_dt).max(0.0);
+        let h2a = d.h * d.h * a_src;
+        let alpha_loc = a_max * h2a / (v_sig * v_sig + h2a);
+        let next = if alpha < alpha_loc {
+            alpha_loc
+        } else {
+            let tau = d.h / (2.0 * self.hydro.viscosity_decay * v_sig);
+            alpha_loc + (alpha - alpha_loc) * (-dt / tau).exp()
+        };
+        next.clamp(a_min, a_max)
+    }
+}
+
+impl Stage for Density {
+    fn name(&self) -> &'static str {
+        "density"
+    }
+
+    fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
+        let n_gas = state.particles.n_gas;
+        if n_gas == 0 {
+            return Ok(());
+        }
+        let first = !state.particles.gas.has_sph();
+        if first {
+            self.initialise(&mut state.particles);
+        }
+        let targets = active_gas(ctx, n_gas);
+        let mut params = self.params;
+        params.period = state.periodic();
+        let vel = gas_velocities(&state.particles, ctx);
+        let p = &state.particles;
+        let cd = self.hydro.viscosity == ViscosityKind::CullenDehnen;
+        let input = DensityInput {
+            pos: &p.all.pos,
+            vel: &vel,
+            mass: &p.all.mass,
+            n_gas,
+            h_guess: &p.gas.h,
+            div_prev: cd.then_some(&p.gas.div_v[..]),
+        };
+        let results = with_kernel!(self.hydro.kernel, K => density_of::<K>(&input, &state.tree, targets, &params))?;
+        let tl = ctx.timeline;
+        let elapsed: Vec<f64> =
+            targets.iter().map(|&i| tl.span(ctx.ti_current - state.particles.all.ti_begin[i])).collect();
+        let g = &mut state.particles.gas;
+        let mut stats = (u32::MAX, 0u32, 0.0f64);
+        for (k, (&i, d)) in targets.iter().zip(&results).enumerate() {
+            if cd {
+                let v_sig = if g.v_sig[i] > 0.0 { g.v_sig[i] } else { 2.0 * self.eos.sound_speed(d.rho, 1.0) };
+                g.alpha[i] = self.cullen_dehnen(d, g.div_v[i], g.alpha[i], v_sig, elapsed[k]);
+            }
+            g.density[i] = d.rho;
+            g.h[i] = d.h;
+            g.f_gradh[i] = d.f_gradh;
+            g.div_v[i] = d.div_v;
+            g.curl_v[i] = d.curl_v.norm();
+            stats = (stats.0.min(d.n_ngb), stats.1.max(d.n_ngb), stats.2 + d.n_ngb as f64);
+        }
+        self.last_neighbours = (stats.0, stats.1, stats.2 / results.len().max(1) as f64);
+        if first {
+            // the thermal variable from the initial u and the first density
+            for i in 0..n_gas {
+                g.thermal[i] = self.eos.thermal_of_u(g.u[i], g.density[i]);
+            }
+        }
+        // the thermal state of the active particles at their new density
+        for &i in targets {
+            if self.eos.integrates_entropy {
+                let a = if first { g.thermal[i] } else { g.entropy[i] };
+                g.u[i] = self.eos.u_from_entropy(a, g.density[i]);
+                g.entropy[i] = self.eos.entropy_from_u(g.u[i], g.density[i]);
+            } else {
+                g.entropy[i] = self.eos.entropy_from_u(g.u[i], g.density[i]);
+            }
+        }
+        state.tree.update_h_gas(&state.particles.gas.h);
+        Ok(())
+    }
+
+    fn drift(&mut self, state: &mut State, _tl: &Timeline, _ti: u64, dt: f64) {
+        let g = &mut state.particles.gas;
+        if !g.has_sph() || dt == 0.0 {
+            return;
+        }
+        g.density.par_iter_mut().zip(g.h.par_iter_mut()).zip(g.div_v.par_iter()).for_each(|((rho, h), &div)| {
+            // exponents clamped so that one long drift cannot collapse or explode a particle
+            let x = (div * dt).clamp(-1.0, 1.0);
+            *rho *= (-x).exp();
+            *h *= (x / 3.0).exp();
+        });
+    }
+
+    fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {
+        let g = &state.particles.gas;
+        if !g.has_sph() {
+            return vec![];
+        }
+        let f = |name: &str, dims: Dims, desc: &str, v: &[f64]| FieldData {
+            name: name.into(),
+            ptype: 0,
+            dims,
+            description: desc.into(),
+            values: Values::F64(v.to_vec().into()),
+        };
+        let pressure: Vec<f64> = (0..g.u.len()).map(|i| self.eos.pressure(g.density[i], g.u[i])).collect();
+        let inv_time = Dims::new(-1, 0, 1);
+        vec![
+            f("Pressure", Dims::PRESSURE, "Gas pressure P = (gamma - 1) rho u", &pressure),
+            // A has fractional dimensions (pressure / density^gamma): no cgs factor applies
+            f("Entropy", Dims::NONE, "Entropic function A = P / rho^gamma in internal units", &g.entropy),
+            f("VelocityDivergence", inv_time, "SPH velocity divergence", &g.div_v),
+            f("ViscosityParameter", Dims::NONE, "Artificial viscosity alpha (before the Balsara factor)", &g.alpha),
+            f("GradHFactor", Dims::NONE, "Grad-h factor f = [1 + h/(3 rho) d rho/dh]^-1", &g.f_gradh),
+        ]
+    }
+}
+
+/// The hydrodynamic force stage.
+pub struct HydroForce {
+    hydro: HydroConfig,
+    eos: Eos,
+    cfl: f64,
+    limiter: Option<u8>,
+    /// Smallest neighbour bin of each gas particle at its last force computation.
+    min_ngb_bin: Vec<u8>,
+}
+
+impl HydroForce {
+    /// Stage with the settings of `cfg.hydro` and `cfg.timestep`.
+    pub fn new(cfg: &Config) -> Self {
+        let t = &cfg.timestep;
+        Self {
+            hydro: cfg.hydro.clone(),
+            eos: Eos::new(&cfg.hydro),
+            cfl: t.cfl,
+            limiter: t.limiter.then_some(t.limiter_bins),
+            min_ngb_bin: vec![],
+        }
+    }
+
+    fn form(&self) -> PressureForm {
+        match (self.hydro.formulation, self.hydro.symmetrization) {
+            (Formulation::EntropyConservative, _) => PressureForm::GradH,
+            (Formulation::Entropy, _) | (Formulation::Energy, Symmetrization::Arithmetic) => PressureForm::Arithmetic,
+            (Formulation::Energy, Symmetrization::Geometric) => PressureForm::Geometric,
+        }
+    }
+
+    /// The thermal variable's rate from the pair sums of particle i.
+    fn thermal_rate(&self, r: &HydroRates, rho: f64) -> f64 {
+        if self.eos.kind == EosKind::Isothermal {
+            return 0.0;
+        }
+        let heating = r.du_visc + r.du_cond;
+        if self.eos.integrates_entropy {
+            self.eos.thermal_rate_of_heating(heating, rho)
+        } else {
+            r.du_adiabatic + heating
+        }
+    }
+
+    /// u, A of gas particle i from its thermal variable predicted to tick `ti`.
+    fn set_predicted_thermal(eos: &Eos, p: &mut Particles, i: usize, ti: u64, tl: &Timeline) {
+        let all = &p.all;
+        let half = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
+        let elapsed = (ti as f64 - all.ti_begin[i] as f64) - half;
+        let g = &mut p.gas;
+        let x = (g.thermal[i] + g.thermal_rate[i] * elapsed * tl.tick).max(0.5 * g.thermal[i]);
+        let rho = g.density[i];
+        if eos.integrates_entropy {
+            g.entropy[i] = x;
+            g.u[i] = eos.u_from_entropy(x, rho);
+        } else {
+            g.u[i] = x;
+            g.entropy[i] = eos.entropy_from_u(x, rho);
+        }
+    }
+
+    /// Shorten the step of inactive gas particle j so that it ends at the first tick after
+    /// `ti` that bin `b` reaches, keeping its predicted velocity and thermal variable unchanged
+    /// until then (Saitoh & Makino 2009 wake-up; the half-kicked values are shifted to the new
+    /// step's midpoint).
+    fn wake(p: &mut Particles, j: usize, b: u8, ti: u64, tl: &Timeline) {
+        let (t_new, t_old) = (Timeline::ticks_of_bin(b), Timeline::ticks_of_bin(p.all.time_bin[j]));
+        let ti_wake = (ti / t_new + 1) * t_new;
+        let begin_old = p.all.ti_begin[j];
+        if ti_wake >= begin_old + t_old {
+            return; // it ends by then anyway
+        }
+        let begin_new = ti_wake - t_new;
+        let shift = ((begin_new as f64 + 0.5 * t_new as f64) - (begin_old as f64 + 0.5 * t_old as f64)) * tl.tick;
+        let a = p.all.acc[j];
+        p.all.vel[j] += a * shift;
+        p.gas.thermal[j] += p.gas.thermal_rate[j] * shift;
+        p.all.time_bin[j] = b;
+        p.all.ti_begin[j] = begin_new;
+    }
+}
+
+impl Stage for HydroForce {
+    fn name(&self) -> &'static str {
+        "hydro"
+    }
+
+    fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
+        let n_gas = state.particles.n_gas;
+        if n_gas == 0 {
+            return Ok(());
+        }
+        let targets = active_gas(ctx, n_gas);
+        let vel = gas_velocities(&state.particles, ctx);
+        let p = &state.particles;
+        let g = &p.gas;
+        let pressure: Vec<f64> = (0..n_gas).map(|i| self.eos.pressure(g.density[i], g.u[i])).collect();
+        let c: Vec<f64> = (0..n_gas).map(|i| self.eos.sound_speed(g.density[i], pressure[i])).collect();
+        let visc: Vec<f64> = (0..n_gas)
+            .map(|i| {
+                let f = if self.hydro.balsara { balsara(g.div_v[i], g.curl_v[i], c[i], g.h[i]) } else { 1.0 };
+                g.alpha[i] * f
+            })
+            .collect();
+        let s = GasState {
+            pos: &p.all.pos,
+            vel: &vel,
+            mass: &p.all.mass,
+            rho: &g.density,
+            h: &g.h,
+            pressure: &pressure,
+            f_gradh: &g.f_gradh,
+            u: &g.u,
+            sound_speed: &c,
+            visc_alpha: &visc,
+            time_bin: &p.all.time_bin,
+            conduction_alpha: self.hydro.conduction_alpha,
+            form: self.form(),
+            period: state.periodic(),
+        };
+        let rates = with_kernel!(self.hydro.kernel, K => hydro_rates::<K>(&s, &state.tree, targets));
+        self.min_ngb_bin.resize(n_gas, u8::MAX);
+        let p = &mut state.particles;
+        for (&i, r) in targets.iter().zip(&rates) {
+            p.all.acc[i] += r.acc;
+            p.gas.thermal_rate[i] = self.thermal_rate(r, p.gas.density[i]);
+            p.gas.v_sig[i] = r.v_sig;
+            self.min_ngb_bin[i] = r.min_ngb_bin;
+        }
+        Ok(())
+    }
+
+    fn vote_dt(&self, ctx: &StepCtx, state: &State, votes: &mut DtVotes) {
+        let g = &state.particles.gas;
+        let n_gas = state.particles.n_gas;
+        if n_gas == 0 || !g.has_sph() {
+            return;
+        }
+        let mask = &ctx.active.mask[..n_gas];
+        let cfl = self.cfl;
+        votes.vote_each(mask, "cfl", |i| if i < n_gas { cfl * g.h[i] / g.v_sig[i] } else { f64::INFINITY });
+        if let Some(bins) = self.limiter {
+            let tl = ctx.timeline;
+            let limit = |i: usize| match self.min_ngb_bin.get(i) {
+                Some(&b) if i < n_gas && b != u8::MAX => tl.dt_of_bin(b.saturating_add(bins).min(tl.max_bin)),
+                _ => f64::INFINITY,
+            };
+            votes.vote_each(mask, "limiter", limit);
+        }
+    }
+
+    fn limit_bins(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
+        let Some(bins) = self.limiter else { return Ok(()) };
+        let n_gas = state.particles.n_gas;
+        if n_gas == 0 {
+            return Ok(());
+        }
+        let targets = active_gas(ctx, n_gas);
+        let p = &state.particles;
+        let (tree, period) = (&state.tree, state.periodic());
+        // every (neighbour, largest bin it may have) pair of the active gas particles
+        let pairs: Vec<(u32, u8)> = targets
+            .par_iter()
+            .map_init(Vec::new, |ngb, &i| {
+                let keep = |j: u32| (j as usize) < n_gas;
+                let h_of = |j: u32| p.gas.h[j as usize];
+                tree.ball(p.all.pos[i], p.gas.h[i], Some(&h_of), &keep, period, ngb);
+                let cap = p.all.time_bin[i].saturating_add(bins);
+                ngb.iter().filter(|&&j| p.all.time_bin[j as usize] > cap).map(|&j| (j, cap)).collect::<Vec<_>>()
+            })
+            .flatten()
+            .collect();
+        let mut cap = vec![u8::MAX; 0];
+        if !pairs.is_empty() {
+            cap.resize(n_gas, u8::MAX);
+            for &(j, b) in &pairs {
+                cap[j as usize] = cap[j as usize].min(b);
+            }
+        }
+        let ti = ctx.ti_current;
+        let p = &mut state.particles;
+        for (j, &b) in cap.iter().enumerate() {
+            if b >= p.all.time_bin[j] {
+                continue;
+            }
+            if ctx.active.mask[j] {
+                p.all.time_bin[j] = b; // a smaller bin always divides the current tick
+            } else {
+                Self::wake(p, j, b, ti, ctx.timeline);
+            }
+        }
+        Ok(())
+    }
+
+    fn half_kick(&mut self, state: &mut State, mask: &[bool], tl: &Timeline, ti: u64, opening: bool) {
+        let n_gas = state.particles.n_gas;
+        let p = &mut state.particles;
+        if n_gas == 0 || !p.gas.has_sph() || self.eos.kind == EosKind::Isothermal {
+            return;
+        }
+        let bins = &p.all.time_bin;
+        let g = &mut p.gas;
+        g.thermal.par_iter_mut().zip(g.thermal_rate.par_iter()).enumerate().filter(|(i, _)| mask[*i]).for_each(
+            |(i, (x, &rate))| {
+                // never below half its value in one kick: conduction or the P dV term of a
+                // violent compression cannot make A or u negative
+                *x = (*x + rate * 0.5 * tl.dt_of_bin(bins[i])).max(0.5 * *x);
+            },
+        );
+        if opening {
+            for i in (0..n_gas).filter(|&i| mask[i]) {
+                Self::set_predicted_thermal(&self.eos, p, i, ti, tl);
+            }
+        }
+    }
+
+    fn drift(&mut self, state: &mut State, tl: &Timeline, ti: u64, _dt: f64) {
+        let p = &mut state.particles;
+        if p.n_gas == 0 || !p.gas.has_sph() || self.eos.kind == EosKind::Isothermal {
+            return;
+        }
+        for i in 0..p.n_gas {
+            Self::set_predicted_thermal(&self.eos, p, i, ti, tl);
+        }
+    }
+
+    fn permute(&mut self, perm: &[usize]) {
+        if !self.min_ngb_bin.is_empty() {
+            let n = self.min_ngb_bin.len();
+            crate::particles::permute_vec(&mut self.min_ngb_bin, &perm[..n]);
+        }
+    }
+}
