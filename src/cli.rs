@@ -91,9 +91,105 @@ pub struct HaloArgs {
     pub units: IcUnits,
 }
 
+/// Options shared by the gas test problems.
+#[derive(Debug, Clone, clap::Args)]
+pub struct GasIcArgs {
+    /// Output file.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Particles per unit length (Sod: on the dense side; Evrard: use --n).
+    #[arg(long, default_value_t = 32)]
+    pub n_side: usize,
+    /// A glass made by `galforge ic glass` to tile with instead of a cubic lattice.
+    #[arg(long, value_name = "FILE")]
+    pub glass: Option<PathBuf>,
+    /// Adiabatic index used to turn pressures into internal energies (Sod default 1.4 is set by
+    /// the problem; use the same value as hydro.gamma).
+    #[arg(long)]
+    pub gamma: Option<f64>,
+}
+
 /// Initial-condition problems.
 #[derive(Debug, Subcommand)]
 pub enum IcProblem {
+    /// Uniform periodic cube of gas at rest on a lattice (or a tiled glass).
+    Lattice {
+        #[command(flatten)]
+        gas: GasIcArgs,
+        /// Box side [internal length].
+        #[arg(long = "box", default_value_t = 1.0)]
+        side: f64,
+        /// Density.
+        #[arg(long, default_value_t = 1.0)]
+        rho: f64,
+        /// Specific internal energy.
+        #[arg(long, default_value_t = 1.0)]
+        u: f64,
+    },
+    /// Relax random points in the periodic unit cube into a glass with SPH pressure forces
+    /// (N = n_side^3); reuse it with --glass.
+    Glass {
+        /// Output file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Points per side.
+        #[arg(long, default_value_t = 32)]
+        n_side: usize,
+        /// Relaxation iterations.
+        #[arg(long, default_value_t = 100)]
+        iterations: usize,
+        /// Seed of the random start.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Sod shock tube along x: a periodic tube [0,2) x [0,w)^2, left rho=1 P=1, right rho=0.125
+    /// P=0.1, interface at x = 1 (gamma 1.4 by default).
+    Sod {
+        #[command(flatten)]
+        gas: GasIcArgs,
+    },
+    /// Sedov-Taylor blast in a periodic cube: energy E in the central particles, smoothed by the
+    /// cubic-spline kernel.
+    Sedov {
+        #[command(flatten)]
+        gas: GasIcArgs,
+        /// Explosion energy.
+        #[arg(long, default_value_t = 1.0)]
+        energy: f64,
+        /// Background density.
+        #[arg(long, default_value_t = 1.0)]
+        rho: f64,
+        /// Background pressure.
+        #[arg(long, default_value_t = 1e-6)]
+        p0: f64,
+        /// Box side.
+        #[arg(long = "box", default_value_t = 1.0)]
+        side: f64,
+        /// Particles sharing the energy.
+        #[arg(long, default_value_t = 32)]
+        n_hot: usize,
+    },
+    /// Evrard (1988) collapse of a cold gas sphere, rho ~ 1/r, M = R = G = 1, u = 0.05.
+    Evrard {
+        #[command(flatten)]
+        gas: GasIcArgs,
+        /// Approximate number of particles.
+        #[arg(long, default_value_t = 10_000)]
+        n: usize,
+    },
+    /// Gresho-Chan vortex in a thin periodic slab (steady: tests angular-momentum transport).
+    Gresho {
+        #[command(flatten)]
+        gas: GasIcArgs,
+    },
+    /// Kelvin-Helmholtz instability, the McNally et al. (2012) set-up, in a thin periodic slab.
+    Kh {
+        #[command(flatten)]
+        gas: GasIcArgs,
+        /// Seed amplitude of v_y.
+        #[arg(long, default_value_t = 0.01)]
+        amplitude: f64,
+    },
     /// Plummer (1911) sphere sampled from its isotropic distribution function.
     Plummer {
         #[command(flatten)]

@@ -1,7 +1,8 @@
 //! Thin binary: parse the command line, dispatch, map errors to exit codes.
 
 use clap::Parser;
-use galforge::cli::{BenchKind, Cli, Command, HaloArgs, IcProblem, IcUnits};
+use galforge::cli::{BenchKind, Cli, Command, GasIcArgs, HaloArgs, IcProblem, IcUnits};
+use galforge::ic::hydro::{HydroIc, Tile};
 use galforge::config::Config;
 use galforge::error::{Result, SimError};
 use galforge::simulation::Simulation;
@@ -112,9 +113,93 @@ fn halo_ic(args: HaloArgs, profile: galforge::ic::spherical::Profile, name: &str
     Ok(())
 }
 
+/// The tile of a gas problem: the glass of `--glass` (positions over its box side) or a lattice.
+fn tile_of(args: &GasIcArgs) -> Result<Tile> {
+    let Some(path) = &args.glass else { return Ok(Tile::lattice(1)) };
+    let loaded = galforge::io::ics::read_particles(path)?;
+    let b = loaded.header.box_size;
+    if !(b.x > 0.0 && b.x == b.y && b.x == b.z) {
+        return Err(SimError::input(path, "a glass must be a periodic cube with Header/BoxSize > 0"));
+    }
+    let points = loaded.particles.all.pos.iter().map(|x| (x / b.x).map(|c| c.rem_euclid(1.0))).collect();
+    Ok(Tile { points })
+}
+
+fn write_gas_ic(args: &GasIcArgs, ic: &HydroIc, what: &str) -> Result<()> {
+    let periodic = ic.box_size.min() > 0.0;
+    galforge::ic::write_ics(&args.out, &ic.particles, Units::dimensionless(), ic.box_size, periodic)?;
+    let b = ic.box_size;
+    println!("{}: {what}, {} gas particles, box {} x {} x {}", args.out.display(), ic.particles.len(), b.x, b.y, b.z);
+    Ok(())
+}
+
+fn gas_ic(problem: IcProblem) -> Result<()> {
+    use galforge::ic::hydro as h;
+    let (args, ic, what) = match problem {
+        IcProblem::Lattice { gas, side, rho, u } => {
+            let ic = h::uniform_box(&tile_of(&gas)?, gas.n_side, side, rho, u)?;
+            (gas, ic, "uniform periodic box")
+        }
+        IcProblem::Sod { gas } => {
+            let ic = h::sod(&tile_of(&gas)?, gas.n_side, gas.gamma.unwrap_or(1.4))?;
+            (gas, ic, "Sod shock tube (gamma 1.4 unless --gamma)")
+        }
+        IcProblem::Sedov { gas, energy, rho, p0, side, n_hot } => {
+            let g = gas.gamma.unwrap_or(5.0 / 3.0);
+            let ic = h::sedov(&tile_of(&gas)?, gas.n_side, side, rho, energy, p0, n_hot, g)?;
+            (gas, ic, "Sedov-Taylor blast")
+        }
+        IcProblem::Evrard { gas, n } => {
+            let ic = h::evrard(&tile_of(&gas)?, n, 1.0, 1.0)?;
+            (gas, ic, "Evrard collapse (M = R = G = 1, u = 0.05)")
+        }
+        IcProblem::Gresho { gas } => {
+            let ic = h::gresho(&tile_of(&gas)?, gas.n_side, gas.gamma.unwrap_or(5.0 / 3.0))?;
+            (gas, ic, "Gresho-Chan vortex")
+        }
+        IcProblem::Kh { gas, amplitude } => {
+            let kh = h::KhParams { amplitude, ..h::KhParams::default() };
+            let ic = h::kelvin_helmholtz(&tile_of(&gas)?, gas.n_side, gas.gamma.unwrap_or(5.0 / 3.0), &kh)?;
+            (gas, ic, "Kelvin-Helmholtz (McNally et al. 2012)")
+        }
+        other => return Err(SimError::Usage(format!("not a gas problem: {other:?}"))),
+    };
+    if let Some(g) = args.gamma.filter(|g| !(*g > 1.0)) {
+        return Err(SimError::Usage(format!("--gamma = {g}: must be greater than 1")));
+    }
+    write_gas_ic(&args, &ic, what)
+}
+
+fn glass_ic(out: &Path, n_side: usize, iterations: usize, seed: u64) -> Result<()> {
+    if !(4..=256).contains(&n_side) {
+        return Err(SimError::Usage(format!("--n-side = {n_side}: must be between 4 and 256")));
+    }
+    let params = galforge::ic::glass::GlassParams { n_side, iterations, seed, neighbours: 64.0 };
+    let (tile, stats) = galforge::ic::glass::make_glass(&params)?;
+    let n = tile.points.len();
+    let m = 1.0 / n as f64;
+    let p = galforge::ic::hydro::gas_particles(tile.points, vec![galforge::math::Vec3::zeros(); n], vec![m; n], vec![1.0; n]);
+    galforge::ic::write_ics(out, &p, Units::dimensionless(), galforge::math::Vec3::repeat(1.0), true)?;
+    println!(
+        "{}: glass of {n} points in the periodic unit cube; density scatter {:.4} -> {:.4} after {} iterations",
+        out.display(),
+        stats.scatter_initial,
+        stats.scatter_final,
+        stats.iterations
+    );
+    Ok(())
+}
+
 fn ic(problem: IcProblem) -> Result<()> {
     use galforge::ic::spherical::Profile;
     match problem {
+        IcProblem::Glass { out, n_side, iterations, seed } => glass_ic(&out, n_side, iterations, seed),
+        p @ (IcProblem::Lattice { .. }
+        | IcProblem::Sod { .. }
+        | IcProblem::Sedov { .. }
+        | IcProblem::Evrard { .. }
+        | IcProblem::Gresho { .. }
+        | IcProblem::Kh { .. }) => gas_ic(p),
         IcProblem::Plummer { halo } => halo_ic(halo, Profile::Plummer, "Plummer"),
         IcProblem::Hernquist { halo } => halo_ic(halo, Profile::Hernquist, "Hernquist"),
         IcProblem::Nfw { halo, concentration, r_decay } => {

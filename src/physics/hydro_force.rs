@@ -59,7 +59,7 @@ pub struct GasState<'a> {
     pub sound_speed: &'a [f64],
     /// Viscosity coefficient alpha times the Balsara factor of each particle.
     pub visc_alpha: &'a [f64],
-    /// Time bins of every particle (for the neighbours' smallest bin), or empty.
+    /// Time bins of the gas particles for the neighbours' smallest bin (255: ignore), or empty.
     pub time_bin: &'a [u8],
     /// Conduction coefficient alpha_u (0: off).
     pub conduction_alpha: f64,

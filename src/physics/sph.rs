@@ -331,6 +331,12 @@ impl Stage for HydroForce {
         let g = &p.gas;
         let pressure: Vec<f64> = (0..n_gas).map(|i| self.eos.pressure(g.density[i], g.u[i])).collect();
         let c: Vec<f64> = (0..n_gas).map(|i| self.eos.sound_speed(g.density[i], pressure[i])).collect();
+        // the limiter vote looks at inactive neighbours only: active ones get new bins now
+        let inactive_bins: Vec<u8> = if self.limiter.is_some() {
+            (0..n_gas).map(|i| if ctx.active.mask[i] { u8::MAX } else { p.all.time_bin[i] }).collect()
+        } else {
+            vec![]
+        };
         let visc: Vec<f64> = (0..n_gas)
             .map(|i| {
                 let f = if self.hydro.balsara { balsara(g.div_v[i], g.curl_v[i], c[i], g.h[i]) } else { 1.0 };
@@ -348,12 +354,13 @@ impl Stage for HydroForce {
             u: &g.u,
             sound_speed: &c,
             visc_alpha: &visc,
-            time_bin: &p.all.time_bin,
+            time_bin: &inactive_bins,
             conduction_alpha: self.hydro.conduction_alpha,
             form: self.form(),
             period: state.periodic(),
         };
         let rates = with_kernel!(self.hydro.kernel, K => hydro_rates::<K>(&s, &state.tree, targets));
+        drop(s);
         self.min_ngb_bin.resize(n_gas, u8::MAX);
         let p = &mut state.particles;
         for (&i, r) in targets.iter().zip(&rates) {
