@@ -41,6 +41,8 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Analyse snapshots of an SPH test problem against its analytic answer (text, JSON, PNG).
+    Analyze(crate::analysis::analyze::AnalyzeArgs),
     /// Benchmarks of throughput, accuracy and memory.
     Bench {
         #[command(subcommand)]

@@ -49,6 +49,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Analyze(args) => galforge::analysis::analyze::run(&args),
         Command::Ic { problem } => ic(problem),
         Command::Bench { kind } => bench(kind),
     }

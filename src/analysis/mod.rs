@@ -1,5 +1,7 @@
 //! Analysis of snapshots: summaries now; profiles and analytic solutions as the physics lands.
 
+pub mod analyze;
 pub mod info;
+pub mod plot;
 pub mod riemann;
 pub mod sedov;

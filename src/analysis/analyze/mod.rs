@@ -1,0 +1,410 @@
+//! `galforge analyze KIND SNAPSHOT...`: profiles and figures of merit of the SPH test problems
+//! (Sod shock tube, Sedov blast, Gresho vortex, Evrard collapse, Kelvin-Helmholtz growth)
+//! against their analytic answers, as a text table or one JSON object, with optional PNG figures.
+//!
+//! The analysis functions take a [`GasData`] (plain particle arrays) and return result structs,
+//! so they can be called from Rust on run output without HDF5; [`read_gas_snapshot`] reads
+//! the arrays from a snapshot.
+
+pub mod evrard;
+pub mod gresho;
+pub mod kh;
+pub mod sedov;
+pub mod sod;
+
+use crate::error::{Result, SimError};
+use crate::io::ics::{open_hdf5, read_particles};
+use crate::math::Vec3;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// Gas particles as plain arrays (positions in the simulation frame, i.e. Header/Shift removed).
+#[derive(Debug, Clone, Default)]
+pub struct GasData {
+    pub pos: Vec<Vec3>,
+    pub vel: Vec<Vec3>,
+    pub mass: Vec<f64>,
+    /// SPH density.
+    pub rho: Vec<f64>,
+    /// Specific internal energy.
+    pub u: Vec<f64>,
+    /// Smoothing length (kernel support radius).
+    pub h: Vec<f64>,
+}
+
+impl GasData {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// True when there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Pressure of particle i for an ideal gas, P = (gamma - 1) rho u.
+    pub fn pressure(&self, i: usize, gamma: f64) -> f64 {
+        (gamma - 1.0) * self.rho[i] * self.u[i]
+    }
+
+    /// Check that every array has the length of `pos` and that there are particles.
+    pub fn check(&self) -> Result<()> {
+        let n = self.len();
+        if n == 0 {
+            return Err(SimError::Usage("no gas particles to analyse".into()));
+        }
+        let lens = [self.vel.len(), self.mass.len(), self.rho.len(), self.u.len(), self.h.len()];
+        if lens.iter().any(|&l| l != n) {
+            return Err(SimError::Usage(format!("gas arrays differ in length: pos {n}, vel/mass/rho/u/h {lens:?}")));
+        }
+        Ok(())
+    }
+}
+
+/// One snapshot's gas and the header values the analyses need.
+#[derive(Debug, Clone)]
+pub struct GasSnapshot {
+    pub file: PathBuf,
+    pub time: f64,
+    /// Box side lengths (Header/BoxSize: a scalar means a cube).
+    pub box_size: [f64; 3],
+    /// Adiabatic index from /Parameters, if stored.
+    pub gamma: Option<f64>,
+    pub gas: GasData,
+}
+
+/// Read the gas of a snapshot: Coordinates (minus Header/Shift), Velocities, Masses,
+/// InternalEnergy, Density and SmoothingLength are required; BoxSize may be a scalar or 3-vector.
+pub fn read_gas_snapshot(path: &Path) -> Result<GasSnapshot> {
+    let loaded = read_particles(path)?;
+    let p = loaded.particles;
+    let n = p.n_gas;
+    if n == 0 {
+        return Err(SimError::input(path, "no gas particles (/PartType0 is empty or missing)"));
+    }
+    for (name, len) in [("Density", p.gas.density.len()), ("SmoothingLength", p.gas.h.len())] {
+        if len != n {
+            return Err(SimError::input(path, format!("/PartType0/{name}: dataset missing")));
+        }
+    }
+    let file = open_hdf5(path)?;
+    let header = file.group("Header").map_err(|_| SimError::input(path, "no /Header group"))?;
+    let box_size = match header.attr("BoxSize").and_then(|a| a.read_raw::<f64>()) {
+        Ok(v) if v.len() == 1 => [v[0]; 3],
+        Ok(v) if v.len() == 3 => [v[0], v[1], v[2]],
+        Ok(v) => {
+            return Err(SimError::input(path, format!("Header/BoxSize: expected 1 or 3 numbers, found {}", v.len())))
+        }
+        Err(_) => [0.0; 3],
+    };
+    let gamma = read_gamma(&file);
+    Ok(GasSnapshot {
+        file: path.to_path_buf(),
+        time: loaded.header.time,
+        box_size,
+        gamma,
+        gas: GasData {
+            pos: p.all.pos[..n].to_vec(),
+            vel: p.all.vel[..n].to_vec(),
+            mass: p.all.mass[..n].to_vec(),
+            rho: p.gas.density,
+            u: p.gas.u,
+            h: p.gas.h,
+        },
+    })
+}
+
+/// `hydro.gamma` from /Parameters: galforge writes `hydro:gamma` as a string; a numeric or
+/// string `hydro.gamma` is accepted too.
+fn read_gamma(file: &hdf5::File) -> Option<f64> {
+    let g = file.group("Parameters").ok()?;
+    for name in ["hydro:gamma", "hydro.gamma"] {
+        if let Ok(s) = crate::io::h5::read_attr_str(&g, name) {
+            if let Ok(v) = s.trim().parse::<f64>() {
+                return Some(v);
+            }
+        }
+        if let Ok(v) = g.attr(name).and_then(|a| a.read_scalar::<f64>()) {
+            return Some(v);
+        }
+    }
+    None
+}
+
+/// Mean of `v` (NaN when empty).
+pub(crate) fn mean(v: impl IntoIterator<Item = f64>) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for x in v {
+        s += x;
+        n += 1;
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        s / n as f64
+    }
+}
+
+/// `Some(x)` when x is finite.
+pub(crate) fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// Format an optional number for the text tables.
+pub(crate) fn opt(x: Option<f64>) -> String {
+    x.map_or("n/a".into(), |v| format!("{v:.6}"))
+}
+
+/// Test problems `galforge analyze` knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AnalyzeKind {
+    /// Sod shock tube along x against the exact Riemann solution.
+    Sod,
+    /// Sedov-Taylor blast wave at the box centre against the similarity solution.
+    Sedov,
+    /// Gresho-Chan vortex: v_phi(r) and P(r).
+    Gresho,
+    /// Evrard collapse: radial profiles and the energy budget (no analytic answer).
+    Evrard,
+    /// Kelvin-Helmholtz: growth of the seeded mode over several snapshots.
+    Kh,
+}
+
+/// Command-line arguments of `galforge analyze`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct AnalyzeArgs {
+    /// Test problem.
+    #[arg(value_enum)]
+    pub kind: AnalyzeKind,
+    /// Snapshot file(s): one for sod, sedov, gresho, evrard; several for kh.
+    #[arg(required = true)]
+    pub snapshots: Vec<PathBuf>,
+    /// Draw the particles over the analytic curves into this PNG file.
+    #[arg(long, value_name = "FILE.png")]
+    pub plot: Option<PathBuf>,
+    /// evrard: draw the energy components of diagnostics.csv against time into this PNG file.
+    #[arg(long, value_name = "FILE.png")]
+    pub plot_energy: Option<PathBuf>,
+    /// Print exactly one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Adiabatic index (default: hydro.gamma from /Parameters, else 1.4 for sod and 5/3 otherwise).
+    #[arg(long)]
+    pub gamma: Option<f64>,
+    /// sedov, gresho: radial bin width (default 0.01 for sedov, 0.02 for gresho).
+    #[arg(long)]
+    pub bin: Option<f64>,
+    /// evrard: number of log-spaced radial bins (default 30).
+    #[arg(long)]
+    pub bins: Option<usize>,
+    /// kh: start of the fit window in time (default 0.1).
+    #[arg(long)]
+    pub t_min: Option<f64>,
+    /// kh: end of the fit window in time (default 1.0).
+    #[arg(long)]
+    pub t_max: Option<f64>,
+    /// kh: wavenumber of the mode in the theory rate (default 4 pi).
+    #[arg(long)]
+    pub k: Option<f64>,
+    /// kh: velocity jump |U1 - U2| in the theory rate (default 1).
+    #[arg(long)]
+    pub delta_u: Option<f64>,
+    /// kh: density of the outer layers rho1 (default 1).
+    #[arg(long)]
+    pub rho1: Option<f64>,
+    /// kh: density of the stripe rho2 (default 2).
+    #[arg(long)]
+    pub rho2: Option<f64>,
+}
+
+/// Any analysis result, tagged by its kind in JSON.
+#[derive(Debug, Clone, Serialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum Analysis {
+    Sod(sod::SodResult),
+    Sedov(sedov::SedovResult),
+    Gresho(gresho::GreshoResult),
+    Evrard(evrard::EvrardResult),
+    Kh(kh::KhResult),
+}
+
+impl Analysis {
+    /// The text table.
+    pub fn text(&self) -> String {
+        match self {
+            Analysis::Sod(r) => r.text(),
+            Analysis::Sedov(r) => r.text(),
+            Analysis::Gresho(r) => r.text(),
+            Analysis::Evrard(r) => r.text(),
+            Analysis::Kh(r) => r.text(),
+        }
+    }
+}
+
+fn check_options(a: &AnalyzeArgs) -> Result<()> {
+    let k = a.kind;
+    let name = format!("{k:?}").to_lowercase();
+    let bad = |opt: &str| Err(SimError::Usage(format!("analyze {name}: option --{opt} does not apply to {name}")));
+    if k != AnalyzeKind::Kh && a.snapshots.len() != 1 {
+        return Err(SimError::Usage(format!(
+            "analyze {name}: expected one snapshot, got {} (only kh takes several)",
+            a.snapshots.len()
+        )));
+    }
+    let kh_opts = [
+        ("t-min", a.t_min.is_some()),
+        ("t-max", a.t_max.is_some()),
+        ("k", a.k.is_some()),
+        ("delta-u", a.delta_u.is_some()),
+        ("rho1", a.rho1.is_some()),
+        ("rho2", a.rho2.is_some()),
+    ];
+    if k != AnalyzeKind::Kh {
+        if let Some((o, _)) = kh_opts.iter().find(|(_, set)| *set) {
+            return bad(o);
+        }
+    }
+    if a.bin.is_some() && !matches!(k, AnalyzeKind::Sedov | AnalyzeKind::Gresho) {
+        return bad("bin");
+    }
+    if a.bins.is_some() && k != AnalyzeKind::Evrard {
+        return bad("bins");
+    }
+    if a.plot_energy.is_some() && k != AnalyzeKind::Evrard {
+        return bad("plot-energy");
+    }
+    if k == AnalyzeKind::Kh && a.gamma.is_some() {
+        return bad("gamma");
+    }
+    if let Some(g) = a.gamma {
+        if !(g > 1.0) || !g.is_finite() {
+            return Err(SimError::Usage(format!("--gamma {g}: must be a finite number greater than 1")));
+        }
+    }
+    if let Some(b) = a.bin {
+        if !(b > 0.0) || !b.is_finite() {
+            return Err(SimError::Usage(format!("--bin {b}: must be a positive number")));
+        }
+    }
+    if a.bins == Some(0) {
+        return Err(SimError::Usage("--bins 0: need at least one bin".into()));
+    }
+    Ok(())
+}
+
+/// Run `galforge analyze`: analyse, print text or one JSON object, write the figures.
+pub fn run(a: &AnalyzeArgs) -> Result<()> {
+    check_options(a)?;
+    let default_gamma = if a.kind == AnalyzeKind::Sod { 1.4 } else { 5.0 / 3.0 };
+    let mut figures = Vec::new();
+    let single = || -> Result<(PathBuf, GasSnapshot, f64)> {
+        let path = a.snapshots.first().ok_or_else(|| SimError::Usage("no snapshot given".into()))?;
+        let s = read_gas_snapshot(path)?;
+        let gamma = a.gamma.or(s.gamma).unwrap_or(default_gamma);
+        Ok((path.clone(), s, gamma))
+    };
+    let need_box = |s: &GasSnapshot, what: &str| -> Result<()> {
+        if s.box_size.iter().any(|l| !(*l > 0.0)) {
+            return Err(SimError::input(
+                &s.file,
+                format!("Header/BoxSize = {:?}: {what} needs a periodic box", s.box_size),
+            ));
+        }
+        Ok(())
+    };
+    let result = match a.kind {
+        AnalyzeKind::Kh => {
+            let mut modes = Vec::new();
+            for path in &a.snapshots {
+                let s = read_gas_snapshot(path)?;
+                need_box(&s, "kh")?;
+                let m = kh::kh_mode(&s.gas, s.box_size, s.time, &path.display().to_string());
+                modes.push(m.map_err(|e| in_file(path, e))?);
+            }
+            let theory = kh::KhTheory {
+                k: a.k.unwrap_or(4.0 * std::f64::consts::PI),
+                delta_u: a.delta_u.unwrap_or(1.0),
+                rho1: a.rho1.unwrap_or(1.0),
+                rho2: a.rho2.unwrap_or(2.0),
+            };
+            let r = kh::analyze_kh(modes, a.t_min.unwrap_or(0.1), a.t_max.unwrap_or(1.0), theory)?;
+            if let Some(p) = &a.plot {
+                figures.push((p.clone(), kh::figure(&r)));
+            }
+            Analysis::Kh(r)
+        }
+        AnalyzeKind::Sod => {
+            let (path, s, gamma) = single()?;
+            need_box(&s, "sod")?;
+            let r = sod::analyze_sod(&s.gas, s.time, s.box_size[0], gamma).map_err(|e| in_file(&path, e))?;
+            if let Some(p) = &a.plot {
+                figures.push((p.clone(), sod::figure(&s.gas, &r)));
+            }
+            Analysis::Sod(sod::SodResult { file: path.display().to_string(), ..r })
+        }
+        AnalyzeKind::Sedov => {
+            let (path, s, gamma) = single()?;
+            need_box(&s, "sedov")?;
+            let r = sedov::analyze_sedov(&s.gas, s.time, s.box_size, gamma, a.bin.unwrap_or(0.01))
+                .map_err(|e| in_file(&path, e))?;
+            if let Some(p) = &a.plot {
+                figures.push((p.clone(), sedov::figure(&s.gas, s.box_size, &r)));
+            }
+            Analysis::Sedov(sedov::SedovResult { file: path.display().to_string(), ..r })
+        }
+        AnalyzeKind::Gresho => {
+            let (path, s, gamma) = single()?;
+            need_box(&s, "gresho")?;
+            let r = gresho::analyze_gresho(&s.gas, s.time, s.box_size, gamma, a.bin.unwrap_or(0.02))
+                .map_err(|e| in_file(&path, e))?;
+            if let Some(p) = &a.plot {
+                figures.push((p.clone(), gresho::figure(&s.gas, s.box_size, &r)));
+            }
+            Analysis::Gresho(gresho::GreshoResult { file: path.display().to_string(), ..r })
+        }
+        AnalyzeKind::Evrard => {
+            let (path, s, gamma) = single()?;
+            let mut r =
+                evrard::analyze_evrard(&s.gas, s.time, gamma, a.bins.unwrap_or(30)).map_err(|e| in_file(&path, e))?;
+            r.file = path.display().to_string();
+            let csv = match path.parent() {
+                Some(d) if !d.as_os_str().is_empty() => d.join("diagnostics.csv"),
+                _ => PathBuf::from("diagnostics.csv"),
+            };
+            let rows = if csv.exists() { Some(evrard::read_diagnostics(&csv)?) } else { None };
+            if let Some(rows) = &rows {
+                r.energy = evrard::energy_summary(rows, s.time, &csv.display().to_string());
+            }
+            if let Some(p) = &a.plot {
+                figures.push((p.clone(), evrard::figure(&r)));
+            }
+            if let Some(p) = &a.plot_energy {
+                let rows = rows
+                    .ok_or_else(|| SimError::input(&csv, "--plot-energy needs diagnostics.csv beside the snapshot"))?;
+                figures.push((p.clone(), evrard::energy_figure(&rows)));
+            }
+            Analysis::Evrard(r)
+        }
+    };
+    for (path, fig) in &figures {
+        fig.save_png(path)?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&result).map_err(|e| SimError::Usage(e.to_string()))?);
+    } else {
+        print!("{}", result.text());
+        for (path, _) in &figures {
+            println!("figure: {}", path.display());
+        }
+    }
+    Ok(())
+}
+
+/// Attach the snapshot's name to an analysis error about its contents.
+fn in_file(path: &Path, e: SimError) -> SimError {
+    match e {
+        SimError::Usage(msg) => SimError::input(path, msg),
+        other => other,
+    }
+}
