@@ -56,7 +56,7 @@ const FONT: &[(char, [u8; 7])] = &[
     ('S', [0x0F, 0x10, 0x10, 0x0E, 0x01, 0x01, 0x1E]),
     ('T', [0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04]),
     ('U', [0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E]),
-    ('V', [0x11, 0x11, 0x11, 0x11, 0x11, 0x0A, 0x04]),
+    ('V', [0x11, 0x11, 0x11, 0x11, 0x0A, 0x0A, 0x04]),
     ('W', [0x11, 0x11, 0x11, 0x15, 0x15, 0x15, 0x0A]),
     ('X', [0x11, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x11]),
     ('Y', [0x11, 0x11, 0x11, 0x0A, 0x04, 0x04, 0x04]),
@@ -366,13 +366,11 @@ impl Figure {
             let yl = ADVANCE * p.y_label.len() as i64;
             cv.text(&p.y_label, f.left - MARGINS.0 + 6, f.top + (f.height + yl) / 2, BLACK, true);
             cv.text(&p.title, f.left, f.top - glyph_h - 8, BLACK, false);
-            let mut row = 0;
-            for s in p.series.iter().filter(|s| !s.label.is_empty()) {
+            for (row, s) in p.series.iter().filter(|s| !s.label.is_empty()).enumerate() {
                 let tw = ADVANCE * s.label.len() as i64;
-                let j = f.top + 6 + row * (glyph_h + 6);
+                let j = f.top + 6 + row as i64 * (glyph_h + 6);
                 cv.rect(f.left + f.width - tw - 30, j + glyph_h / 2 - 1, 16, 3, s.color, None);
                 cv.text(&s.label, f.left + f.width - tw - 8, j, s.color, false);
-                row += 1;
             }
         }
         cv.data

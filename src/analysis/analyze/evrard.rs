@@ -181,24 +181,45 @@ impl EvrardResult {
     }
 }
 
-/// log10 density, radial velocity and log10 entropy against log10 r of the binned profile.
-pub fn figure(r: &EvrardResult) -> Figure {
+/// log10 density, radial velocity and log10 entropy against log10 r: particles in grey, the
+/// binned profile as a line with its bins marked.
+pub fn figure(gas: &GasData, r: &EvrardResult) -> Figure {
+    let com = Vec3::from(r.centre_of_mass);
+    let g = r.gamma;
+    let d: Vec<Vec3> = gas.pos.iter().map(|x| x - com).collect();
+    let sel: Vec<usize> = (0..gas.len()).filter(|&i| d[i].norm() > 0.0).collect();
+    let pr: Vec<f64> = sel.iter().map(|&i| d[i].norm().log10()).collect();
     let lr: Vec<f64> = r.profile.iter().map(|b| b.r.log10()).collect();
     let title = format!("EVRARD T = {:.3}", r.time);
-    let panel =
-        |name: &str, y: Vec<f64>, c| {
-            Panel::new(&title, "LOG10 r", name)
-                .with(Series::line(lr.clone(), y.clone(), c, 2, ""))
-                .with(Series::points(lr.clone(), y, BLACK, 4, ""))
-        };
+    let panel = |name: &str, particles: Vec<f64>, y: Vec<f64>, c| {
+        Panel::new(&title, "LOG10 r", name)
+            .with(Series::points(pr.clone(), particles, GREY, 1, "particles"))
+            .with(Series::line(lr.clone(), y.clone(), c, 2, "binned"))
+            .with(Series::points(lr.clone(), y, BLACK, 4, ""))
+    };
     Figure::new(
         1500,
         500,
         3,
         vec![
-            panel("LOG10 DENSITY", r.profile.iter().map(|b| b.rho.log10()).collect(), BLUE),
-            panel("V_R", r.profile.iter().map(|b| b.v_r).collect(), RED),
-            panel("LOG10 P/RHO^GAMMA", r.profile.iter().map(|b| b.entropy.log10()).collect(), GREEN),
+            panel(
+                "LOG10 DENSITY",
+                sel.iter().map(|&i| gas.rho[i].log10()).collect(),
+                r.profile.iter().map(|b| b.rho.log10()).collect(),
+                BLUE,
+            ),
+            panel(
+                "V_R",
+                sel.iter().map(|&i| gas.vel[i].dot(&d[i]) / d[i].norm()).collect(),
+                r.profile.iter().map(|b| b.v_r).collect(),
+                RED,
+            ),
+            panel(
+                "LOG10 P/RHO^GAMMA",
+                sel.iter().map(|&i| (gas.pressure(i, g) / gas.rho[i].powf(g)).log10()).collect(),
+                r.profile.iter().map(|b| b.entropy.log10()).collect(),
+                GREEN,
+            ),
         ],
     )
 }

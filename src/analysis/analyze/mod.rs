@@ -377,7 +377,7 @@ pub fn run(a: &AnalyzeArgs) -> Result<()> {
                 r.energy = evrard::energy_summary(rows, s.time, &csv.display().to_string());
             }
             if let Some(p) = &a.plot {
-                figures.push((p.clone(), evrard::figure(&r)));
+                figures.push((p.clone(), evrard::figure(&s.gas, &r)));
             }
             if let Some(p) = &a.plot_energy {
                 let rows = rows
@@ -406,5 +406,128 @@ fn in_file(path: &Path, e: SimError) -> SimError {
     match e {
         SimError::Usage(msg) => SimError::input(path, msg),
         other => other,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::riemann::Riemann;
+    use crate::io::h5;
+
+    /// Write a minimal GADGET-layout file of `gas`; `skip` names a dataset to leave out.
+    fn write(path: &Path, gas: &GasData, time: f64, box_size: &[f64], shift: [f64; 3], skip: &str) {
+        let f = hdf5::File::create(path).unwrap();
+        let hd = h5::group(&f, "Header").unwrap();
+        h5::attr_u64s(&hd, "NumPart_ThisFile", &[gas.len() as u64, 0, 0, 0, 0, 0]).unwrap();
+        h5::attr_f64(&hd, "Time", time).unwrap();
+        if box_size.len() == 1 {
+            h5::attr_f64(&hd, "BoxSize", box_size[0]).unwrap();
+        } else {
+            h5::attr_f64s(&hd, "BoxSize", box_size).unwrap();
+        }
+        h5::attr_f64s(&hd, "Shift", &shift).unwrap();
+        let par = h5::group(&f, "Parameters").unwrap();
+        h5::attr_str(&par, "hydro:gamma", "1.4").unwrap();
+        let g = h5::group(&f, "PartType0").unwrap();
+        let shifted: Vec<Vec3> = gas.pos.iter().map(|x| x + Vec3::from(shift)).collect();
+        h5::dataset_vec3(&g, "Coordinates", &shifted, true).unwrap();
+        h5::dataset_vec3(&g, "Velocities", &gas.vel, false).unwrap();
+        h5::dataset_u64(&g, "ParticleIDs", &(1..=gas.len() as u64).collect::<Vec<_>>()).unwrap();
+        for (name, v) in
+            [("Masses", &gas.mass), ("Density", &gas.rho), ("InternalEnergy", &gas.u), ("SmoothingLength", &gas.h)]
+        {
+            if name != skip {
+                h5::dataset_f64(&g, name, v, true).unwrap();
+            }
+        }
+    }
+
+    /// Particles on the exact Sod solution at t in a tube of length 2.
+    fn sod_gas(t: f64) -> GasData {
+        let rs = Riemann::solve(sod::SOD_LEFT, sod::SOD_RIGHT, 1.4).unwrap();
+        let n = 2000;
+        let mut gas = GasData::default();
+        for k in 0..n {
+            let x = (k as f64 + 0.5) * 2.0 / n as f64;
+            let e = sod::exact_at(&rs, x, 1.0, t);
+            gas.pos.push(Vec3::new(x, 0.05, 0.05));
+            gas.vel.push(Vec3::new(e.u, 0.0, 0.0));
+            gas.mass.push(e.rho * 0.001);
+            gas.rho.push(e.rho);
+            gas.u.push(e.p / (0.4 * e.rho));
+            gas.h.push(0.01);
+        }
+        gas
+    }
+
+    fn args(kind: AnalyzeKind, files: &[&Path]) -> AnalyzeArgs {
+        AnalyzeArgs {
+            kind,
+            snapshots: files.iter().map(|p| p.to_path_buf()).collect(),
+            plot: None,
+            plot_energy: None,
+            json: true,
+            gamma: None,
+            bin: None,
+            bins: None,
+            t_min: None,
+            t_max: None,
+            k: None,
+            delta_u: None,
+            rho1: None,
+            rho2: None,
+        }
+    }
+
+    /// A snapshot with a 3-vector BoxSize and a Shift is read back in the simulation frame with
+    /// gamma from /Parameters; `analyze sod --plot` writes a PNG; missing datasets, missing
+    /// files and wrong arguments give input or usage errors (exit code 2), never a panic.
+    #[test]
+    fn reads_snapshots_and_rejects_bad_input() {
+        let dir = tempfile::tempdir().unwrap();
+        let good = dir.path().join("sod.hdf5");
+        let gas = sod_gas(0.2);
+        write(&good, &gas, 0.2, &[2.0, 0.1, 0.1], [0.5, 0.0, 0.0], "");
+        let s = read_gas_snapshot(&good).unwrap();
+        assert_eq!(s.box_size, [2.0, 0.1, 0.1]);
+        assert_eq!((s.time, s.gamma), (0.2, Some(1.4)));
+        assert!((s.gas.pos[7] - gas.pos[7]).norm() < 1e-12);
+        assert!((s.gas.vel[7].x - gas.vel[7].x).abs() < 1e-6, "velocities stored as f32");
+        let r = sod::analyze_sod(&s.gas, s.time, s.box_size[0], 1.4).unwrap();
+        assert!(r.l1_rho < 1e-12 && r.shock_offset_h.unwrap().abs() < 0.3);
+
+        let cube = dir.path().join("cube.hdf5");
+        write(&cube, &gas, 0.2, &[2.0], [0.0; 3], "");
+        assert_eq!(read_gas_snapshot(&cube).unwrap().box_size, [2.0; 3]);
+
+        let png = dir.path().join("sod.png");
+        let mut a = args(AnalyzeKind::Sod, &[&good]);
+        a.plot = Some(png.clone());
+        run(&a).unwrap();
+        let dec = png::Decoder::new(std::fs::File::open(&png).unwrap()).read_info().unwrap();
+        assert_eq!((dec.info().width, dec.info().height), (1200, 900));
+
+        let no_h = dir.path().join("no_h.hdf5");
+        write(&no_h, &gas, 0.2, &[2.0], [0.0; 3], "SmoothingLength");
+        let e = read_gas_snapshot(&no_h).unwrap_err();
+        assert!(matches!(e, SimError::Input { .. }) && e.to_string().contains("SmoothingLength"), "{e}");
+        let e = run(&args(AnalyzeKind::Sod, &[&dir.path().join("missing.hdf5")])).unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        assert!(e.to_string().contains("missing.hdf5"));
+        let e = run(&args(AnalyzeKind::Sedov, &[&good, &cube])).unwrap_err();
+        assert!(matches!(e, SimError::Usage(_)), "{e}");
+        let mut a = args(AnalyzeKind::Sod, &[&good]);
+        a.t_min = Some(0.2);
+        assert!(matches!(run(&a), Err(SimError::Usage(_))));
+        let mut a = args(AnalyzeKind::Gresho, &[&good]);
+        a.bin = Some(-1.0);
+        assert!(matches!(run(&a), Err(SimError::Usage(_))));
+        // a periodic problem without a box is an input error
+        let nobox = dir.path().join("nobox.hdf5");
+        write(&nobox, &gas, 0.2, &[0.0], [0.0; 3], "");
+        assert!(matches!(run(&args(AnalyzeKind::Sedov, &[&nobox])), Err(SimError::Input { .. })));
+        // kh over several files runs (no fit: every snapshot has the same time)
+        run(&args(AnalyzeKind::Kh, &[&good, &cube])).unwrap();
     }
 }

@@ -89,13 +89,13 @@ pub fn analyze_sedov(gas: &GasData, time: f64, box_size: [f64; 3], gamma: f64, b
     let r_max = 0.5 * box_size.iter().copied().fold(f64::INFINITY, f64::min);
     let nb = ((r_max / bin).floor() as usize).max(1);
     let mut acc = vec![[0.0; 4]; nb];
-    for i in 0..n {
-        let r = d[i].norm();
+    for (i, di) in d.iter().enumerate() {
+        let r = di.norm();
         let k = (r / bin) as usize;
         if k >= nb {
             continue;
         }
-        let v_r = if r > 0.0 { gas.vel[i].dot(&d[i]) / r } else { 0.0 };
+        let v_r = if r > 0.0 { gas.vel[i].dot(di) / r } else { 0.0 };
         let v = [1.0, gas.rho[i], v_r, gas.pressure(i, gamma)];
         for c in 0..4 {
             acc[k][c] += v[c];
