@@ -52,6 +52,7 @@ pub struct EnergySummary {
 /// Profiles and energies of one Evrard snapshot.
 #[derive(Debug, Clone, Serialize)]
 pub struct EvrardResult {
+    /// Snapshot analysed (empty when the analysis is called on arrays from Rust).
     pub file: String,
     pub time: f64,
     pub gamma: f64,

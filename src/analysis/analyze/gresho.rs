@@ -53,6 +53,7 @@ pub struct VortexBin {
 /// Figures of merit of one Gresho snapshot.
 #[derive(Debug, Clone, Serialize)]
 pub struct GreshoResult {
+    /// Snapshot analysed (empty when the analysis is called on arrays from Rust).
     pub file: String,
     pub time: f64,
     pub gamma: f64,

@@ -19,6 +19,8 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 /// Gas particles as plain arrays (positions in the simulation frame, i.e. Header/Shift removed).
+/// Every array must have one entry per particle (analyses that do not use `h` or `u` still
+/// check its length).
 #[derive(Debug, Clone, Default)]
 pub struct GasData {
     pub pos: Vec<Vec3>,
@@ -48,7 +50,8 @@ impl GasData {
         (gamma - 1.0) * self.rho[i] * self.u[i]
     }
 
-    /// Check that every array has the length of `pos` and that there are particles.
+    /// Check that there are particles, that every array has the length of `pos`, and that
+    /// masses and densities are positive.
     pub fn check(&self) -> Result<()> {
         let n = self.len();
         if n == 0 {
@@ -57,6 +60,11 @@ impl GasData {
         let lens = [self.vel.len(), self.mass.len(), self.rho.len(), self.u.len(), self.h.len()];
         if lens.iter().any(|&l| l != n) {
             return Err(SimError::Usage(format!("gas arrays differ in length: pos {n}, vel/mass/rho/u/h {lens:?}")));
+        }
+        for (name, v) in [("Masses", &self.mass), ("Density", &self.rho)] {
+            if let Some(k) = v.iter().position(|x| !(*x > 0.0)) {
+                return Err(SimError::Usage(format!("/PartType0/{name}[{k}] = {}: must be positive", v[k])));
+            }
         }
         Ok(())
     }

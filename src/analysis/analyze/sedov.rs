@@ -32,6 +32,7 @@ pub struct RadialBin {
 /// Figures of merit of one Sedov snapshot.
 #[derive(Debug, Clone, Serialize)]
 pub struct SedovResult {
+    /// Snapshot analysed (empty when the analysis is called on arrays from Rust).
     pub file: String,
     pub time: f64,
     pub gamma: f64,

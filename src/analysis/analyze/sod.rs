@@ -51,6 +51,7 @@ pub struct SodBin {
 /// Figures of merit of one Sod snapshot.
 #[derive(Debug, Clone, Serialize)]
 pub struct SodResult {
+    /// Snapshot analysed (empty when the analysis is called on arrays from Rust).
     pub file: String,
     pub time: f64,
     pub gamma: f64,
@@ -354,5 +355,17 @@ mod tests {
         let r = analyze_sod(&synthetic(0.0, 0.0, 0.01), 0.0, 2.0, 1.4).unwrap();
         assert!(r.l1_rho < 1e-12);
         assert!(r.rho_star_left.measured.is_none());
+    }
+
+    /// Zero densities and arrays of different lengths are errors, not panics.
+    #[test]
+    fn rejects_bad_arrays() {
+        let mut g = synthetic(0.2, 0.0, 0.01);
+        g.rho[3] = 0.0;
+        assert!(matches!(analyze_sod(&g, 0.2, 2.0, 1.4), Err(SimError::Usage(_))));
+        let mut g = synthetic(0.2, 0.0, 0.01);
+        g.h.pop();
+        assert!(matches!(analyze_sod(&g, 0.2, 2.0, 1.4), Err(SimError::Usage(_))));
+        assert!(analyze_sod(&GasData::default(), 0.2, 2.0, 1.4).is_err());
     }
 }
