@@ -290,3 +290,68 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod accuracy {
+    use super::*;
+    use crate::kernel::CubicSpline;
+    use crate::physics::density::{solve_density, DensityParams};
+
+    /// A periodic lattice of unit density with pressure P = 1 + 0.1 sin(2 pi x): every form's
+    /// acceleration matches -dP/dx / rho to the discretisation error.
+    #[test]
+    fn pressure_gradient_gives_the_right_acceleration() {
+        let k = 24;
+        let n = k * k * k;
+        let dx = 1.0 / k as f64;
+        let mut pos = Vec::with_capacity(n);
+        for a in 0..k {
+            for b in 0..k {
+                for c in 0..k {
+                    pos.push(Vec3::new(a as f64 + 0.5, b as f64 + 0.5, c as f64 + 0.5) * dx);
+                }
+            }
+        }
+        let mass = vec![1.0 / n as f64; n];
+        let period = Some(Vec3::repeat(1.0));
+        let params = DensityParams { neighbours: 64.0, tolerance: 1e-10, max_iterations: 100, period };
+        let all: Vec<usize> = (0..n).collect();
+        let zeros = vec![Vec3::zeros(); n];
+        let tree0 = Tree::build(&pos, &mass, &vec![0.0; n], &[], 16);
+        let d = solve_density::<CubicSpline>(&pos, &zeros, &mass, n, &vec![0.1; n], &tree0, &all, &params).unwrap();
+        let rho: Vec<f64> = d.iter().map(|x| x.rho).collect();
+        let h: Vec<f64> = d.iter().map(|x| x.h).collect();
+        let f: Vec<f64> = d.iter().map(|x| x.f_gradh).collect();
+        let tau = 2.0 * std::f64::consts::PI;
+        let pressure: Vec<f64> = pos.iter().map(|x| 1.0 + 0.1 * (tau * x.x).sin()).collect();
+        let tree = Tree::build(&pos, &mass, &vec![0.0; n], &h, 16);
+        let ones = vec![1.0; n];
+        for form in [PressureForm::GradH, PressureForm::Arithmetic, PressureForm::Geometric] {
+            let s = GasState {
+                pos: &pos,
+                vel: &zeros,
+                mass: &mass,
+                rho: &rho,
+                h: &h,
+                pressure: &pressure,
+                f_gradh: &f,
+                u: &ones,
+                sound_speed: &ones,
+                visc_alpha: &vec![0.0; n],
+                time_bin: &[],
+                conduction_alpha: 0.0,
+                form,
+                period,
+            };
+            let rates = hydro_rates::<CubicSpline>(&s, &tree, &all);
+            let mut worst: f64 = 0.0;
+            for i in 0..n {
+                let exact = -0.1 * tau * (tau * pos[i].x).cos() / rho[i];
+                worst = worst.max((rates[i].acc.x - exact).abs());
+                assert!(rates[i].acc.y.abs() < 1e-8 && rates[i].acc.z.abs() < 1e-8);
+            }
+            println!("{form:?}: worst |a_x - exact| = {worst:.3e} of amplitude {:.3}", 0.1 * tau);
+            assert!(worst < 0.05 * 0.1 * tau, "{form:?}: acceleration off by {worst}");
+        }
+    }
+}
