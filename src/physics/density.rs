@@ -68,12 +68,30 @@ pub struct DensityAt {
     pub n_ngb: u32,
 }
 
-/// Kernel sums at particle i for support h over the neighbour list `ngb`: (rho, d rho/dh,
-/// count inside h).
-fn sums<K: Kernel>(pos: &[Vec3], mass: &[f64], i: usize, h: f64, ngb: &[u32], period: Option<Vec3>) -> (f64, f64, u32) {
+/// Candidate neighbours of one particle with their distances, gathered once per radius so that
+/// the Newton iterations only re-evaluate the kernel.
+#[derive(Default)]
+struct Candidates {
+    idx: Vec<u32>,
+    r: Vec<f64>,
+    /// The radius they were gathered within.
+    reach: f64,
+}
+
+impl Candidates {
+    #[allow(clippy::too_many_arguments)]
+    fn gather(&mut self, tree: &Tree, pos: &[Vec3], i: usize, reach: f64, n_gas: usize, period: Option<Vec3>) {
+        tree.ball(pos[i], reach, None, n_gas, period, &mut self.idx);
+        self.r.clear();
+        self.r.extend(self.idx.iter().map(|&j| separation(pos[i], pos[j as usize], period).norm()));
+        self.reach = reach;
+    }
+}
+
+/// Kernel sums for support h over the candidates: (rho, d rho/dh, count inside h).
+fn sums<K: Kernel>(mass: &[f64], c: &Candidates, h: f64) -> (f64, f64, u32) {
     let (mut rho, mut drho, mut n) = (0.0, 0.0, 0);
-    for &j in ngb {
-        let r = separation(pos[i], pos[j as usize], period).norm();
+    for (&j, &r) in c.idx.iter().zip(&c.r) {
         if r < h {
             let m = mass[j as usize];
             rho += m * K::value(r, h);
@@ -171,12 +189,14 @@ pub fn density_of<K: Kernel>(
     let m_sph = params.neighbours * m_mean;
     targets
         .par_iter()
-        .map_init(Vec::new, |ngb, &i| {
-            let keep = |j: u32| (j as usize) < n_gas;
-            let gather = |h: f64, ngb: &mut Vec<u32>| tree.ball(pos[i], h, None, &keep, params.period, ngb);
-            let h = solve_h::<K>(pos, mass, i, h_guess[i], m_sph, params, ngb, &gather)?;
-            gather(h, ngb);
-            let (rho, drho_dh, n_ngb) = sums::<K>(pos, mass, i, h, ngb, params.period);
+        .map_init(Candidates::default, |c, &i| {
+            let gather = |reach: f64, c: &mut Candidates| c.gather(tree, pos, i, reach, n_gas, params.period);
+            let h = solve_h::<K>(mass, i, h_guess[i], m_sph, params, c, &gather)?;
+            if h > c.reach {
+                gather(h, c);
+            }
+            let (rho, drho_dh, n_ngb) = sums::<K>(mass, c, h);
+            let ngb = &c.idx;
             let f_gradh = 1.0 / (1.0 + h / (3.0 * rho) * drho_dh);
             let (div_v, curl_v, shear2) = velocity_derivatives::<K>(pos, vel, mass, i, h, rho, ngb, params.period);
             let r_sign =
@@ -187,27 +207,24 @@ pub fn density_of<K: Kernel>(
 }
 
 /// Newton-Raphson on g(h) = (4 pi / 3) h^3 rho(h) - M_sph with a bisection safeguard.
-#[allow(clippy::too_many_arguments)]
 fn solve_h<K: Kernel>(
-    pos: &[Vec3],
     mass: &[f64],
     i: usize,
     h0: f64,
     m_sph: f64,
     params: &DensityParams,
-    ngb: &mut Vec<u32>,
-    gather: &dyn Fn(f64, &mut Vec<u32>),
+    c: &mut Candidates,
+    gather: &dyn Fn(f64, &mut Candidates),
 ) -> Result<f64> {
     let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
     let mut h = h0;
     // gather a little wider than h so that small Newton steps reuse the list
-    let mut reach = 0.0;
+    c.reach = 0.0;
     for _ in 0..params.max_iterations {
-        if h > reach || h < 0.6 * reach {
-            reach = 1.25 * h;
-            gather(reach, ngb);
+        if h > c.reach || h < 0.6 * c.reach {
+            gather(1.1 * h, c);
         }
-        let (rho, drho, _) = sums::<K>(pos, mass, i, h, ngb, params.period);
+        let (rho, drho, _) = sums::<K>(mass, c, h);
         let g = 4.0 * PI / 3.0 * h * h * h * rho - m_sph;
         let dg = 4.0 * PI * h * h * rho + 4.0 * PI / 3.0 * h * h * h * drho;
         if g < 0.0 {
@@ -247,8 +264,9 @@ pub fn density_brute_force<K: Kernel>(
     h: f64,
     period: Option<Vec3>,
 ) -> (f64, f64) {
-    let all: Vec<u32> = (0..n_gas as u32).collect();
-    let (rho, drho, _) = sums::<K>(pos, mass, i, h, &all, period);
+    let idx: Vec<u32> = (0..n_gas as u32).collect();
+    let r = idx.iter().map(|&j| separation(pos[i], pos[j as usize], period).norm()).collect();
+    let (rho, drho, _) = sums::<K>(mass, &Candidates { idx, r, reach: f64::INFINITY }, h);
     (rho, drho)
 }
 

@@ -99,9 +99,7 @@ pub fn hydro_rates<K: Kernel>(s: &GasState, tree: &Tree, targets: &[usize]) -> V
     targets
         .par_iter()
         .map_init(Vec::new, |ngb, &i| {
-            let keep = |j: u32| (j as usize) < n_gas;
-            let h_of = |j: u32| s.h[j as usize];
-            tree.ball(s.pos[i], s.h[i], Some(&h_of), &keep, s.period, ngb);
+            tree.ball(s.pos[i], s.h[i], Some(s.h), n_gas, s.period, ngb);
             pair_sums::<K>(s, i, ngb)
         })
         .collect()

@@ -6,47 +6,55 @@
 use super::Tree;
 use crate::math::Vec3;
 
-/// Nearest-image separation a - b in a periodic box of sides `period` (None: no wrapping).
+/// Nearest-image separation a - b in a periodic box of sides `period` (None: no wrapping), for
+/// points inside the box (so that one shift by a side suffices).
 #[inline]
 pub fn separation(a: Vec3, b: Vec3, period: Option<Vec3>) -> Vec3 {
     let mut d = a - b;
     if let Some(l) = period {
         for k in 0..3 {
-            d[k] -= l[k] * (d[k] / l[k]).round();
+            let half = 0.5 * l[k];
+            if d[k] > half {
+                d[k] -= l[k];
+            } else if d[k] < -half {
+                d[k] += l[k];
+            }
         }
     }
     d
 }
 
 impl Tree {
-    /// Smallest distance from `x` to the box of node `i` (0 inside), nearest image if periodic.
+    /// Squared smallest distance from `x` to the box of node `i` (0 inside), nearest image if
+    /// periodic.
     #[inline]
-    fn distance_to_node(&self, i: usize, x: Vec3, period: Option<Vec3>) -> f64 {
+    fn distance2_to_node(&self, i: usize, x: Vec3, period: Option<Vec3>) -> f64 {
         let n = &self.nodes[i];
         let d = separation(x, n.centre, period);
         let half = 0.5 * n.side;
         let out = d.map(|c| (c.abs() - half).max(0.0));
-        out.norm()
+        out.norm_squared()
     }
 
-    /// Particles j (as particle indices, pushed to `out` after clearing it) with
-    /// |x - x_j| < radius, or < max(radius, h_j) when `scatter` is true, where `h_j` comes from
-    /// `h_of(j)`; `keep(j)` filters (e.g. gas only).
+    /// Particles j < `n_keep` (as particle indices, pushed to `out` after clearing it, in tree
+    /// order) with |x - x_j| < radius, or < max(radius, h_j) when `scatter` gives the kernel
+    /// radii h_j of particles 0..n_keep.
     pub fn ball(
         &self,
         x: Vec3,
         radius: f64,
-        scatter: Option<&dyn Fn(u32) -> f64>,
-        keep: &dyn Fn(u32) -> bool,
+        scatter: Option<&[f64]>,
+        n_keep: usize,
         period: Option<Vec3>,
         out: &mut Vec<u32>,
     ) {
         out.clear();
+        let r2 = radius * radius;
         let mut i = 0;
         while i < self.nodes.len() {
             let n = &self.nodes[i];
             let reach = if scatter.is_some() { radius.max(n.h_gas_max) } else { radius };
-            if self.distance_to_node(i, x, period) >= reach {
+            if self.distance2_to_node(i, x, period) >= reach * reach {
                 i += n.skip as usize;
                 continue;
             }
@@ -56,38 +64,36 @@ impl Tree {
             }
             for k in n.start as usize..(n.start + n.count) as usize {
                 let j = self.order[k];
-                if !keep(j) {
+                if j as usize >= n_keep {
                     continue;
                 }
-                let r = separation(x, self.pos[k], period).norm();
-                let lim = match scatter {
-                    Some(h) => radius.max(h(j)),
-                    None => radius,
+                let d2 = separation(x, self.pos[k], period).norm_squared();
+                let lim2 = match scatter {
+                    Some(h) => r2.max(h[j as usize] * h[j as usize]),
+                    None => r2,
                 };
-                if r < lim {
+                if d2 < lim2 {
                     out.push(j);
                 }
             }
             i += 1;
         }
-        out.sort_unstable();
     }
 }
 
-/// The exact twin of `Tree::ball`: test every particle.
+/// The exact twin of `Tree::ball`: test every particle (indices increasing).
 pub fn brute_force_ball(
     pos: &[Vec3],
     x: Vec3,
     radius: f64,
-    scatter: Option<&dyn Fn(u32) -> f64>,
-    keep: &dyn Fn(u32) -> bool,
+    scatter: Option<&[f64]>,
+    n_keep: usize,
     period: Option<Vec3>,
 ) -> Vec<u32> {
-    (0..pos.len() as u32)
-        .filter(|&j| keep(j))
+    (0..n_keep.min(pos.len()) as u32)
         .filter(|&j| {
             let r = separation(x, pos[j as usize], period).norm();
-            r < scatter.map_or(radius, |h| radius.max(h(j)))
+            r < scatter.map_or(radius, |h| radius.max(h[j as usize]))
         })
         .collect()
 }
@@ -117,16 +123,15 @@ mod tests {
         let mass = vec![1.0; pos.len()];
         let hs = vec![0.01; pos.len()];
         let tree = Tree::build(&pos, &mass, &hs, &h_gas, 8);
-        let keep = |j: u32| (j as usize) < n_gas;
-        let h_of = |j: u32| h_gas[j as usize];
         let mut out = Vec::new();
         let mut total = 0;
-        for period in [None, Some(Vec3::repeat(1.0))] {
+        for period in [None, Some(Vec3::repeat(1.0)), Some(Vec3::new(1.0, 1.3, 1.7))] {
             for (i, x) in pos.iter().enumerate().step_by(7) {
                 let radius = 0.03 + 0.04 * (i % 5) as f64;
-                for scatter in [None, Some(&h_of as &dyn Fn(u32) -> f64)] {
-                    tree.ball(*x, radius, scatter, &keep, period, &mut out);
-                    let exact = brute_force_ball(&pos, *x, radius, scatter, &keep, period);
+                for scatter in [None, Some(&h_gas[..])] {
+                    tree.ball(*x, radius, scatter, n_gas, period, &mut out);
+                    out.sort_unstable();
+                    let exact = brute_force_ball(&pos, *x, radius, scatter, n_gas, period);
                     assert_eq!(out, exact, "particle {i}, radius {radius}, period {period:?}");
                     total += exact.len();
                 }
