@@ -277,21 +277,29 @@ impl HydroForce {
         }
     }
 
-    /// u, A of gas particle i from its thermal variable predicted to tick `ti`.
-    fn set_predicted_thermal(eos: &Eos, p: &mut Particles, i: usize, ti: u64, tl: &Timeline) {
+    /// u and A of the gas particles in `mask` (all when None) from their thermal variable
+    /// predicted to tick `ti`, like the velocity in `predicted_velocity`.
+    fn set_predicted_thermal(eos: &Eos, p: &mut Particles, mask: Option<&[bool]>, ti: u64, tl: &Timeline) {
         let all = &p.all;
-        let half = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
-        let elapsed = (ti as f64 - all.ti_begin[i] as f64) - half;
         let g = &mut p.gas;
-        let x = (g.thermal[i] + g.thermal_rate[i] * elapsed * tl.tick).max(0.5 * g.thermal[i]);
-        let rho = g.density[i];
-        if eos.integrates_entropy {
-            g.entropy[i] = x;
-            g.u[i] = eos.u_from_entropy(x, rho);
-        } else {
-            g.u[i] = x;
-            g.entropy[i] = eos.entropy_from_u(x, rho);
-        }
+        let (thermal, rate, rho) = (&g.thermal, &g.thermal_rate, &g.density);
+        g.u.par_iter_mut().zip(g.entropy.par_iter_mut()).enumerate().with_min_len(crate::math::PAR_MIN_LEN).for_each(
+            |(i, (u, a))| {
+                if mask.is_some_and(|m| !m[i]) {
+                    return;
+                }
+                let half = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
+                let elapsed = (ti as f64 - all.ti_begin[i] as f64) - half;
+                let x = (thermal[i] + rate[i] * elapsed * tl.tick).max(0.5 * thermal[i]);
+                if eos.integrates_entropy {
+                    *a = x;
+                    *u = eos.u_from_entropy(x, rho[i]);
+                } else {
+                    *u = x;
+                    *a = eos.entropy_from_u(x, rho[i]);
+                }
+            },
+        );
     }
 
     /// Shorten the step of inactive gas particle j so that it ends at the first tick after
@@ -329,15 +337,16 @@ impl Stage for HydroForce {
         let vel = gas_velocities(&state.particles, ctx);
         let p = &state.particles;
         let g = &p.gas;
-        let pressure: Vec<f64> = (0..n_gas).map(|i| self.eos.pressure(g.density[i], g.u[i])).collect();
-        let c: Vec<f64> = (0..n_gas).map(|i| self.eos.sound_speed(g.density[i], pressure[i])).collect();
+        let pressure: Vec<f64> = (0..n_gas).into_par_iter().map(|i| self.eos.pressure(g.density[i], g.u[i])).collect();
+        let c: Vec<f64> = (0..n_gas).into_par_iter().map(|i| self.eos.sound_speed(g.density[i], pressure[i])).collect();
         // the limiter vote looks at inactive neighbours only: active ones get new bins now
         let inactive_bins: Vec<u8> = if self.limiter.is_some() {
-            (0..n_gas).map(|i| if ctx.active.mask[i] { u8::MAX } else { p.all.time_bin[i] }).collect()
+            (0..n_gas).into_par_iter().map(|i| if ctx.active.mask[i] { u8::MAX } else { p.all.time_bin[i] }).collect()
         } else {
             vec![]
         };
         let visc: Vec<f64> = (0..n_gas)
+            .into_par_iter()
             .map(|i| {
                 let f = if self.hydro.balsara { balsara(g.div_v[i], g.curl_v[i], c[i], g.h[i]) } else { 1.0 };
                 g.alpha[i] * f
@@ -392,22 +401,26 @@ impl Stage for HydroForce {
     }
 
     fn limit_bins(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
-        let Some(bins) = self.limiter else { return Ok(()) };
+        let Some(limit) = self.limiter else { return Ok(()) };
         let n_gas = state.particles.n_gas;
         if n_gas == 0 {
             return Ok(());
         }
         let targets = active_gas(ctx, n_gas);
         let p = &state.particles;
+        let bins = &p.all.time_bin[..n_gas];
+        let b_max = bins.par_iter().copied().max().unwrap_or(0);
+        let b_min_active = targets.iter().map(|&i| bins[i]).min().unwrap_or(u8::MAX);
+        if b_max <= b_min_active.saturating_add(limit) {
+            return Ok(()); // no neighbour can sit more than `limit` bins above an active particle
+        }
         let (tree, period) = (&state.tree, state.periodic());
-        // every (neighbour, largest bin it may have) pair of the active gas particles
+        // every (neighbour within h_i, largest bin it may have) pair of the active gas particles
         let pairs: Vec<(u32, u8)> = targets
             .par_iter()
             .map_init(Vec::new, |ngb, &i| {
-                let keep = |j: u32| (j as usize) < n_gas;
-                let h_of = |j: u32| p.gas.h[j as usize];
-                tree.ball(p.all.pos[i], p.gas.h[i], Some(&h_of), &keep, period, ngb);
-                let cap = p.all.time_bin[i].saturating_add(bins);
+                tree.ball(p.all.pos[i], p.gas.h[i], None, n_gas, period, ngb);
+                let cap = p.all.time_bin[i].saturating_add(limit);
                 ngb.iter().filter(|&&j| p.all.time_bin[j as usize] > cap).map(|&j| (j, cap)).collect::<Vec<_>>()
             })
             .flatten()
@@ -450,9 +463,7 @@ impl Stage for HydroForce {
             },
         );
         if opening {
-            for i in (0..n_gas).filter(|&i| mask[i]) {
-                Self::set_predicted_thermal(&self.eos, p, i, ti, tl);
-            }
+            Self::set_predicted_thermal(&self.eos, p, Some(mask), ti, tl);
         }
     }
 
@@ -461,9 +472,7 @@ impl Stage for HydroForce {
         if p.n_gas == 0 || !p.gas.has_sph() || self.eos.kind == EosKind::Isothermal {
             return;
         }
-        for i in 0..p.n_gas {
-            Self::set_predicted_thermal(&self.eos, p, i, ti, tl);
-        }
+        Self::set_predicted_thermal(&self.eos, p, None, ti, tl);
     }
 
     fn permute(&mut self, perm: &[usize]) {
