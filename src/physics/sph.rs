@@ -186,7 +186,7 @@ impl Stage for Density {
             if self.eos.integrates_entropy {
                 let a = if first { g.thermal[i] } else { g.entropy[i] };
                 g.u[i] = self.eos.u_from_entropy(a, g.density[i]);
-                g.entropy[i] = self.eos.entropy_from_u(g.u[i], g.density[i]);
+                g.entropy[i] = a;
             } else {
                 g.entropy[i] = self.eos.entropy_from_u(g.u[i], g.density[i]);
             }

@@ -118,7 +118,8 @@ pub fn analyze_evrard(gas: &GasData, time: f64, gamma: f64, n_bins: usize) -> Re
     })
 }
 
-/// Read time and energies from diagnostics.csv (columns found by the header names).
+/// Read time and energies from diagnostics.csv (columns found by the header names), keeping
+/// the rows where every particle is synchronised.
 pub fn read_diagnostics(path: &Path) -> Result<Vec<EnergyRow>> {
     let text = std::fs::read_to_string(path).map_err(|e| SimError::input(path, format!("cannot read: {e}")))?;
     let mut lines = text.lines();
@@ -130,9 +131,14 @@ pub fn read_diagnostics(path: &Path) -> Result<Vec<EnergyRow>> {
             .ok_or_else(|| SimError::input(path, format!("header has no column `{name}`")))
     };
     let cols = [col("time")?, col("e_kin")?, col("e_pot")?, col("e_therm")?, col("e_total")?];
+    // energies are exact sums only on rows where every particle is synchronised
+    let synced = col("synchronized").ok();
     let mut rows = Vec::new();
     for (n, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
         let f: Vec<&str> = line.split(',').collect();
+        if synced.is_some_and(|c| f.get(c).is_some_and(|s| s.trim() == "0")) {
+            continue;
+        }
         let mut v = [0.0; 5];
         for (k, &c) in cols.iter().enumerate() {
             v[k] = f.get(c).and_then(|s| s.trim().parse::<f64>().ok()).ok_or_else(|| {

@@ -14,7 +14,7 @@ pub const SOD_LEFT: Primitive = Primitive { rho: 1.0, u: 0.0, p: 1.0 };
 /// Right state of the Sod problem.
 pub const SOD_RIGHT: Primitive = Primitive { rho: 0.125, u: 0.0, p: 0.1 };
 /// Plateau windows are shrunk by this many mean smoothing lengths on each side.
-pub const PLATEAU_MARGIN_H: f64 = 2.0;
+pub const PLATEAU_MARGIN_H: f64 = 1.0;
 
 /// A plateau value measured from the particles and its exact value.
 #[derive(Debug, Clone, Copy, Serialize)]

@@ -1,0 +1,202 @@
+//! SPH against analytic answers at CI sizes: Sod (exact Riemann solution), Sedov-Taylor
+//! (similarity solution) with its exact length-scale invariance, Gresho (steady vortex),
+//! Evrard (energy), and conservation of momentum, angular momentum and entropy.
+
+mod common;
+
+use common::*;
+use galforge::math::Vec3;
+use serde_json::Value;
+use std::path::Path;
+
+fn analyze(kind: &str, files: &[&Path]) -> Value {
+    let mut args = vec!["analyze", kind];
+    args.extend(files.iter().map(|p| s(p)));
+    args.push("--json");
+    let out = galforge_ok(&args);
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
+
+fn num(v: &Value, path: &[&str]) -> f64 {
+    let mut x = v;
+    for k in path {
+        x = &x[*k];
+    }
+    x.as_f64().unwrap_or_else(|| panic!("{path:?} is not a number in {v}"))
+}
+
+fn snapshot(dir: &Path, k: usize) -> std::path::PathBuf {
+    dir.join(format!("snapshot_{k:04}.hdf5"))
+}
+
+fn read_f64s(path: &Path, name: &str) -> Vec<f64> {
+    let f = hdf5::File::open(path).expect("snapshot");
+    f.dataset(&format!("PartType0/{name}")).and_then(|d| d.read_raw::<f64>()).expect(name)
+}
+
+/// Sod tube on a glass, gamma = 1.4, t = 0.2: plateaus and shock against the exact solution at
+/// 64 particles per unit length, and the density L1 norm falling from 32 to 64.
+#[test]
+fn sod_matches_the_exact_riemann_solution() {
+    let dir = scratch();
+    let glass = dir.path().join("glass.hdf5");
+    galforge_ok(&["ic", "glass", "--n-side", "16", "--iterations", "60", "--out", s(&glass)]);
+    let mut l1 = vec![];
+    for k in ["32", "64"] {
+        let ics = dir.path().join(format!("sod{k}.hdf5"));
+        let out = dir.path().join(format!("sod{k}"));
+        galforge_ok(&["ic", "sod", "--n-side", k, "--glass", s(&glass), "--out", s(&ics)]);
+        run_with("configs/sod.toml", &ics, &out, &[]);
+        let r = analyze("sod", &[&snapshot(&out, 2)]);
+        println!("n_side {k}: {r}");
+        l1.push(num(&r, &["l1_rho"]));
+        if k == "64" {
+            for (name, tol) in [("p_star", 0.03), ("u_star", 0.03), ("rho_star_left", 0.03), ("rho_star_right", 0.05)] {
+                let dev = num(&r, &[name, "rel_dev"]);
+                assert!(dev.abs() < tol, "{name}: relative deviation {dev}");
+            }
+            let offset = num(&r, &["shock_offset_h"]);
+            assert!(offset.abs() < 2.0, "shock {offset} smoothing lengths from x0 + 1.7522 t");
+        }
+        // total energy: a shock tube conserves it
+        let (h, rows) = read_diagnostics(&out.join("diagnostics.csv"));
+        let e = column(&h, &rows, "e_total");
+        let de = (e[e.len() - 1] - e[0]).abs() / e[0];
+        assert!(de < 1e-3, "n_side {k}: energy changed by {de}");
+    }
+    assert!(l1[1] < 0.8 * l1[0], "L1 of the density must fall with resolution: {l1:?}");
+}
+
+/// Sedov-Taylor blast, 32^3 lattice, t = 0.05 (CI size of the 64^3 run): shock radius and peak
+/// against the similarity solution, energy, and the run repeated with every length times 8
+/// (masses times 512, energy times 512, times times 8) giving the same numbers in scaled units.
+#[test]
+fn sedov_blast_and_exact_scale_invariance() {
+    let dir = scratch();
+    let (ics, out) = (dir.path().join("sedov.hdf5"), dir.path().join("sedov"));
+    galforge_ok(&["ic", "sedov", "--n-side", "32", "--out", s(&ics)]);
+    run_with("configs/sedov.toml", &ics, &out, &[]);
+    let r = analyze("sedov", &[&snapshot(&out, 1)]);
+    println!("{r}");
+    let dev = num(&r, &["r_shock_rel_dev"]);
+    assert!(dev.abs() < 0.05, "shock radius off by {dev}");
+    assert!(num(&r, &["peak_density"]) > 2.0, "binned peak too low");
+    assert!(num(&r, &["l1_rho"]) < 0.25);
+    let (h, rows) = read_diagnostics(&out.join("diagnostics.csv"));
+    let e = column(&h, &rows, "e_total");
+    let de = (e[e.len() - 1] - e[0]) / e[0];
+    println!("energy change {de:.4e}");
+    assert!(de.abs() < 0.025, "energy changed by {de}");
+
+    let (ics8, out8) = (dir.path().join("sedov8.hdf5"), dir.path().join("sedov8"));
+    galforge_ok(&["ic", "sedov", "--n-side", "32", "--box", "8", "--energy", "512", "--out", s(&ics8)]);
+    run_with(
+        "configs/sedov.toml",
+        &ics8,
+        &out8,
+        &["time.t_end=0.4", "time.dt_max=0.04", "time.dt_min=8e-12", "output.times=[0.0, 0.4]"],
+    );
+    let (a, b) = (snapshot(&out, 1), snapshot(&out8, 1));
+    for (name, scale) in [("Coordinates", 8.0), ("Velocities", 1.0), ("Density", 1.0), ("InternalEnergy", 1.0), ("SmoothingLength", 8.0)] {
+        let (x, y) = (read_f64s(&a, name), read_f64s(&b, name));
+        assert_eq!(x.len(), y.len());
+        let norm = x.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let worst = x.iter().zip(&y).map(|(p, q)| (p * scale - q).abs() / scale).fold(0.0, f64::max);
+        println!("{name}: worst scaled difference {worst:.3e} of {norm:.3e}");
+        assert!(worst <= 1e-10 * norm, "{name} differs by {worst} after scaling");
+    }
+}
+
+/// Gresho vortex to t = 0.3: the L1 error of v_phi falls with resolution.
+#[test]
+fn gresho_vortex_converges() {
+    let dir = scratch();
+    let glass = dir.path().join("glass.hdf5");
+    galforge_ok(&["ic", "glass", "--n-side", "16", "--iterations", "60", "--out", s(&glass)]);
+    let mut l1 = vec![];
+    for k in ["16", "32"] {
+        let ics = dir.path().join(format!("g{k}.hdf5"));
+        let out = dir.path().join(format!("g{k}"));
+        galforge_ok(&["ic", "gresho", "--n-side", k, "--glass", s(&glass), "--out", s(&ics)]);
+        run_with("configs/gresho.toml", &ics, &out, &["time.t_end=0.3", "output.times=[0.0, 0.3]"]);
+        let r = analyze("gresho", &[&snapshot(&out, 1)]);
+        println!("n_side {k}: L1(v_phi) = {}", num(&r, &["l1_v_phi"]));
+        l1.push(num(&r, &["l1_v_phi"]));
+    }
+    assert!(l1[1] < 0.85 * l1[0], "L1 of v_phi must fall with resolution: {l1:?}");
+    assert!(l1[1] < 0.1, "vortex lost: {l1:?}");
+}
+
+/// Evrard collapse, N = 1e4, to t = 0.8 (the CI part of the t = 3 run): energy conserved.
+#[test]
+fn evrard_collapse_conserves_energy() {
+    let dir = scratch();
+    let (ics, out) = (dir.path().join("evrard.hdf5"), dir.path().join("evrard"));
+    galforge_ok(&["ic", "evrard", "--n", "10000", "--out", s(&ics)]);
+    run_with("configs/evrard.toml", &ics, &out, &["time.t_end=0.8", "output.times=[0.0, 0.8]"]);
+    let (h, rows) = read_diagnostics(&out.join("diagnostics.csv"));
+    let (e, k) = (column(&h, &rows, "e_total"), column(&h, &rows, "e_kin"));
+    let synced = column(&h, &rows, "synchronized");
+    // energies are exact sums only where every particle is synchronised
+    let worst = e.iter().zip(&synced).filter(|(_, &s)| s == 1.0).map(|(x, _)| (x - e[0]).abs() / e[0].abs()).fold(0.0, f64::max);
+    println!("max |dE/E| = {worst:.3e}, kinetic energy at t = 0.8: {}", k[k.len() - 1]);
+    assert!(worst < 2e-3, "energy changed by {worst}");
+    assert!(k[k.len() - 1] > 0.2, "the sphere must be collapsing");
+    let r = analyze("evrard", &[&snapshot(&out, 1)]);
+    assert!(r["profile"].as_array().is_some_and(|p| p.len() > 10), "{r}");
+}
+
+/// A rotating, lumpy isolated gas cloud with viscosity and conduction off, every particle in one
+/// time bin: linear and angular momentum are conserved to round-off and the entropy of every
+/// particle is exactly constant.
+#[test]
+fn pure_hydro_conserves_momentum_and_entropy() {
+    let dir = scratch();
+    let (ics, out) = (dir.path().join("cloud.hdf5"), dir.path().join("cloud"));
+    let n = 3000;
+    let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract() - 0.5;
+    let pos: Vec<Vec3> = (0..n).map(|k| Vec3::new(f(k, 0.618), f(k, 0.7549), f(k, 0.5698))).collect();
+    let vel: Vec<Vec3> = pos.iter().map(|x| Vec3::new(-x.y, x.x, 0.0) + x * 0.3).collect();
+    let mass = (0..n).map(|k| (1.0 + 0.3 * f(k, 0.91)) / n as f64).collect();
+    let u = (0..n).map(|k| 1.0 + 0.5 * f(k, 0.13)).collect();
+    let p = galforge::ic::hydro::gas_particles(pos, vel, mass, u);
+    galforge::ic::write_ics(&ics, &p, galforge::units::Units::dimensionless(), Vec3::zeros(), false).unwrap();
+    let sets = [
+        "gravity.solver=\"none\"",
+        "hydro.viscosity_alpha=0.0",
+        "time.t_end=0.02",
+        "time.dt_max=0.0005",
+        "output.times=[0.0, 0.02]",
+    ];
+    run_with("configs/evrard.toml", &ics, &out, &sets);
+    let (h, rows) = read_diagnostics(&out.join("diagnostics.csv"));
+    let e = column(&h, &rows, "e_total");
+    assert!(rows.iter().all(|r| r[column_index(&h, "n_active")] == n as f64), "all particles must be active");
+    for name in ["px", "py", "pz", "lx", "ly", "lz"] {
+        let c = column(&h, &rows, name);
+        let drift = (c[c.len() - 1] - c[0]).abs();
+        println!("{name}: {:.6e} -> {:.6e}", c[0], c[c.len() - 1]);
+        assert!(drift < 1e-13, "{name} changed by {drift}");
+    }
+    let de = (e[e.len() - 1] - e[0]).abs() / e[0];
+    println!("energy change {de:.3e} over {} steps", rows.len() - 1);
+    assert!(de < 1e-4, "adiabatic energy error {de}");
+    let (a0, a1) = (read_f64s(&snapshot(&out, 0), "Entropy"), read_f64s(&snapshot(&out, 1), "Entropy"));
+    let ids0 = read_u64s(&snapshot(&out, 0));
+    let ids1 = read_u64s(&snapshot(&out, 1));
+    let by_id = |ids: &[u64], a: &[f64]| {
+        let mut v: Vec<(u64, f64)> = ids.iter().copied().zip(a.iter().copied()).collect();
+        v.sort_by_key(|x| x.0);
+        v
+    };
+    assert_eq!(by_id(&ids0, &a0), by_id(&ids1, &a1), "entropy must stay exactly constant without viscosity");
+}
+
+fn column_index(h: &[String], name: &str) -> usize {
+    h.iter().position(|c| c == name).expect("column")
+}
+
+fn read_u64s(path: &Path) -> Vec<u64> {
+    let f = hdf5::File::open(path).expect("snapshot");
+    f.dataset("PartType0/ParticleIDs").and_then(|d| d.read_raw::<u64>()).expect("ids")
+}
