@@ -95,14 +95,59 @@ pub struct HydroRates {
 /// Pressure-force accelerations and thermal rates of `targets`, with neighbours from the tree
 /// over the gas particles (kernel radii in its `h_gas_max`).
 pub fn hydro_rates<K: Kernel>(s: &GasState, tree: &Tree, targets: &[usize]) -> Vec<HydroRates> {
+    hydro_rates_and_wake::<K>(s, tree, targets, 0.0).0
+}
+
+/// `hydro_rates`, and with `cfl` > 0 also the wake-up requests (j, dt): inactive neighbours j
+/// (those with a bin in `time_bin`) whose Courant step cfl h_j / v_sig_ij with an active
+/// particle is dt (Saitoh & Makino 2009, sec. 3; the signal-velocity condition of Durier &
+/// Dalla Vecchia 2012).
+pub fn hydro_rates_and_wake<K: Kernel>(
+    s: &GasState,
+    tree: &Tree,
+    targets: &[usize],
+    cfl: f64,
+) -> (Vec<HydroRates>, Vec<(u32, f64)>) {
     let n_gas = s.h.len();
-    targets
+    let per: Vec<(HydroRates, Vec<(u32, f64)>)> = targets
         .par_iter()
         .map_init(Vec::new, |ngb, &i| {
             tree.ball(s.pos[i], s.h[i], Some(s.h), n_gas, s.period, ngb);
-            pair_sums::<K>(s, i, ngb)
+            let rates = pair_sums::<K>(s, i, ngb);
+            let mut wake = Vec::new();
+            if cfl > 0.0 {
+                wake_requests(s, i, ngb, cfl, &mut wake);
+            }
+            (rates, wake)
         })
-        .collect()
+        .collect();
+    let mut wake = Vec::new();
+    let rates = per
+        .into_iter()
+        .map(|(r, w)| {
+            wake.extend(w);
+            r
+        })
+        .collect();
+    (rates, wake)
+}
+
+/// Courant steps cfl h_j / v_sig_ij that inactive neighbours j of particle i need.
+fn wake_requests(s: &GasState, i: usize, ngb: &[u32], cfl: f64, out: &mut Vec<(u32, f64)>) {
+    for &j in ngb {
+        let ju = j as usize;
+        if ju == i || s.time_bin.get(ju).is_none_or(|&b| b == u8::MAX) {
+            continue;
+        }
+        let d = separation(s.pos[i], s.pos[ju], s.period);
+        let r = d.norm();
+        if r == 0.0 {
+            continue;
+        }
+        let w = (s.vel[i] - s.vel[ju]).dot(&d) / r;
+        let v_sig = s.sound_speed[i] + s.sound_speed[ju] - 3.0 * w.min(0.0);
+        out.push((j, cfl * s.h[ju] / v_sig));
+    }
 }
 
 /// The sums over the pairs of particle i with the neighbours `ngb` (which must hold every j

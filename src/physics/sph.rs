@@ -18,7 +18,7 @@ use crate::math::Vec3;
 use crate::particles::Particles;
 use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams};
 use crate::physics::eos::Eos;
-use crate::physics::hydro_force::{balsara, hydro_rates, GasState, HydroRates, PressureForm};
+use crate::physics::hydro_force::{balsara, hydro_rates_and_wake, GasState, HydroRates, PressureForm};
 use crate::pipeline::{DtVotes, Stage, State, StepCtx};
 use crate::units::Dims;
 use rayon::prelude::*;
@@ -241,6 +241,9 @@ pub struct HydroForce {
     limiter: Option<u8>,
     /// Smallest neighbour bin of each gas particle at its last force computation.
     min_ngb_bin: Vec<u8>,
+    /// Courant steps (j, dt) that inactive gas particles j need because of an active neighbour
+    /// this step (applied in `limit_bins`).
+    wake_requests: Vec<(u32, f64)>,
 }
 
 impl HydroForce {
@@ -253,6 +256,7 @@ impl HydroForce {
             cfl: t.cfl,
             limiter: t.limiter.then_some(t.limiter_bins),
             min_ngb_bin: vec![],
+            wake_requests: vec![],
         }
     }
 
@@ -323,6 +327,30 @@ impl HydroForce {
     }
 }
 
+impl HydroForce {
+    /// The Saitoh & Makino (2009) bin cap: every gas particle within h_i of an active particle
+    /// i may sit at most `limit` bins above i's new bin; `lower(j, b)` records the caps.
+    fn bin_caps(&self, ctx: &StepCtx, state: &State, limit: u8, lower: &mut dyn FnMut(usize, u8)) {
+        let n_gas = state.particles.n_gas;
+        let targets = active_gas(ctx, n_gas);
+        let p = &state.particles;
+        let (tree, period) = (&state.tree, state.periodic());
+        // every (neighbour within h_i, largest bin it may have) pair of the active gas particles
+        let pairs: Vec<(u32, u8)> = targets
+            .par_iter()
+            .map_init(Vec::new, |ngb, &i| {
+                tree.ball(p.all.pos[i], p.gas.h[i], None, n_gas, period, ngb);
+                let cap = p.all.time_bin[i].saturating_add(limit);
+                ngb.iter().filter(|&&j| p.all.time_bin[j as usize] > cap).map(|&j| (j, cap)).collect::<Vec<_>>()
+            })
+            .flatten()
+            .collect();
+        for &(j, b) in &pairs {
+            lower(j as usize, b);
+        }
+    }
+}
+
 impl Stage for HydroForce {
     fn name(&self) -> &'static str {
         "hydro"
@@ -368,7 +396,10 @@ impl Stage for HydroForce {
             form: self.form(),
             period: state.periodic(),
         };
-        let rates = with_kernel!(self.hydro.kernel, K => hydro_rates::<K>(&s, &state.tree, targets));
+        let cfl = if self.limiter.is_some() { self.cfl } else { 0.0 };
+        let (rates, wake) =
+            with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&s, &state.tree, targets, cfl));
+        self.wake_requests = wake;
         drop(s);
         self.min_ngb_bin.resize(n_gas, u8::MAX);
         let p = &mut state.particles;
@@ -411,26 +442,23 @@ impl Stage for HydroForce {
         let bins = &p.all.time_bin[..n_gas];
         let b_max = bins.par_iter().copied().max().unwrap_or(0);
         let b_min_active = targets.iter().map(|&i| bins[i]).min().unwrap_or(u8::MAX);
-        if b_max <= b_min_active.saturating_add(limit) {
-            return Ok(()); // no neighbour can sit more than `limit` bins above an active particle
-        }
-        let (tree, period) = (&state.tree, state.periodic());
-        // every (neighbour within h_i, largest bin it may have) pair of the active gas particles
-        let pairs: Vec<(u32, u8)> = targets
-            .par_iter()
-            .map_init(Vec::new, |ngb, &i| {
-                tree.ball(p.all.pos[i], p.gas.h[i], None, n_gas, period, ngb);
-                let cap = p.all.time_bin[i].saturating_add(limit);
-                ngb.iter().filter(|&&j| p.all.time_bin[j as usize] > cap).map(|&j| (j, cap)).collect::<Vec<_>>()
-            })
-            .flatten()
-            .collect();
+        let tl = ctx.timeline;
         let mut cap = vec![u8::MAX; 0];
-        if !pairs.is_empty() {
-            cap.resize(n_gas, u8::MAX);
-            for &(j, b) in &pairs {
-                cap[j as usize] = cap[j as usize].min(b);
+        let lower = |cap: &mut Vec<u8>, j: usize, b: u8| {
+            if cap.is_empty() {
+                cap.resize(n_gas, u8::MAX);
             }
+            cap[j] = cap[j].min(b);
+        };
+        // signal-velocity wake-up: an approaching active neighbour shortens j's Courant step
+        for &(j, dt) in &self.wake_requests {
+            let b = tl.bin_for_dt(dt).unwrap_or(0);
+            if b < bins[j as usize] {
+                lower(&mut cap, j as usize, b);
+            }
+        }
+        if b_max > b_min_active.saturating_add(limit) {
+            self.bin_caps(ctx, state, limit, &mut |j, b| lower(&mut cap, j, b));
         }
         let ti = ctx.ti_current;
         let p = &mut state.particles;
