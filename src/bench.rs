@@ -252,3 +252,133 @@ impl GravityBench {
         )
     }
 }
+
+/// Settings of `galforge bench hydro` (also its command-line options).
+#[derive(Debug, Clone, clap::Args)]
+pub struct HydroBenchParams {
+    /// Gas particles (a 16^3 glass tiled to the nearest (16 k)^3 in a periodic cube).
+    #[arg(long, default_value_t = 262_144)]
+    pub n: usize,
+    /// Repetitions of each loop (the fastest is reported).
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
+    /// Seed of the glass.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// What `galforge bench hydro` measures: one density and one force computation for every
+/// particle of a uniform glass (default hydro settings).
+#[derive(Debug, Clone, Serialize)]
+pub struct HydroBench {
+    pub n: usize,
+    pub threads: usize,
+    pub kernel: String,
+    pub neighbours_target: f64,
+    /// Mean neighbours inside h_i found by the density loop.
+    pub neighbours_mean: f64,
+    pub neighbours_min: u32,
+    pub neighbours_max: u32,
+    pub tree_seconds: f64,
+    /// Density loop with h from the previous solve (the usual case in a run).
+    pub density_seconds: f64,
+    pub force_seconds: f64,
+    pub density_updates_per_second: f64,
+    pub force_updates_per_second: f64,
+    /// Density and force loop together.
+    pub step_updates_per_second: f64,
+    pub peak_rss_bytes: u64,
+    pub bytes_per_particle: f64,
+}
+
+impl HydroBench {
+    /// Text report.
+    pub fn text(&self) -> String {
+        format!(
+            "bench hydro: N = {} on a glass, {} threads, {} kernel, {:.0} neighbours (found {:.1}, {}..{})\n  tree {:.3} s, density loop {:.3} s ({:.3e} updates/s), force loop {:.3} s ({:.3e} updates/s)\n  density + force: {:.3e} particle updates/s ({:.3e} per thread); peak memory {:.1} MiB = {:.0} bytes/particle",
+            self.n,
+            self.threads,
+            self.kernel,
+            self.neighbours_target,
+            self.neighbours_mean,
+            self.neighbours_min,
+            self.neighbours_max,
+            self.tree_seconds,
+            self.density_seconds,
+            self.density_updates_per_second,
+            self.force_seconds,
+            self.force_updates_per_second,
+            self.step_updates_per_second,
+            self.step_updates_per_second / self.threads as f64,
+            self.peak_rss_bytes as f64 / 1048576.0,
+            self.bytes_per_particle
+        )
+    }
+}
+
+/// Run the hydro benchmark.
+pub fn hydro(params: &HydroBenchParams) -> Result<HydroBench> {
+    use crate::config::{Boundary, Config};
+    use crate::integrate::timeline::Timeline;
+    use crate::physics::sph::{Density, HydroForce};
+    use crate::pipeline::{ActiveSet, Stage, State, StepCtx};
+    if params.n < 4096 || params.repeat == 0 {
+        return Err(SimError::Usage("bench hydro: --n must be at least 4096 and --repeat at least 1".into()));
+    }
+    let (tile, _) = crate::ic::glass::make_glass(&crate::ic::glass::GlassParams {
+        n_side: 16,
+        iterations: 30,
+        seed: params.seed,
+        neighbours: 64.0,
+    })?;
+    // a whole number of 16^3 tiles per side, so that the periodic box has no seam
+    let per_side = 16 * ((params.n as f64).cbrt() / 16.0).round().max(1.0) as usize;
+    let ic = crate::ic::hydro::uniform_box(&tile, per_side, 1.0, 1.0, 1.0)?;
+    let n = ic.particles.len();
+    let mut cfg = Config::default();
+    cfg.run.boundary = Boundary::Periodic;
+    cfg.gravity.solver = crate::config::GravitySolver::None;
+    let mut state = State::new(ic.particles, Boundary::Periodic, ic.box_size);
+    let units = cfg.units.units();
+    let timeline = Timeline::new(0.0, 1.0, 0.1)?;
+    let active = ActiveSet::all(n);
+    let ctx = StepCtx { time: 0.0, ti_current: 0, units: &units, config: &cfg, active: &active, timeline: &timeline };
+    let mut tree = crate::tree::stage::TreeStage::new(&cfg.tree, &cfg.gravity);
+    let mut density = Density::new(&cfg);
+    let mut force = HydroForce::new(&cfg);
+    let t0 = Instant::now();
+    tree.run(&ctx, &mut state)?;
+    let tree_seconds = t0.elapsed().as_secs_f64();
+    density.run(&ctx, &mut state)?; // first solve from the global guess of h
+    let (mut t_density, mut t_force) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..params.repeat {
+        for a in state.particles.all.acc.iter_mut() {
+            *a = Vec3::zeros();
+        }
+        let t0 = Instant::now();
+        density.run(&ctx, &mut state)?;
+        t_density = t_density.min(t0.elapsed().as_secs_f64());
+        let t0 = Instant::now();
+        force.run(&ctx, &mut state)?;
+        t_force = t_force.min(t0.elapsed().as_secs_f64());
+    }
+    let peak = crate::diagnostics::peak_rss_bytes();
+    let (lo, hi, mean) = density.last_neighbours;
+    Ok(HydroBench {
+        n,
+        threads: rayon::current_num_threads(),
+        kernel: format!("{:?}", cfg.hydro.kernel),
+        neighbours_target: cfg.hydro.neighbours_in_use(),
+        neighbours_mean: mean,
+        neighbours_min: lo,
+        neighbours_max: hi,
+        tree_seconds,
+        density_seconds: t_density,
+        force_seconds: t_force,
+        density_updates_per_second: n as f64 / t_density,
+        force_updates_per_second: n as f64 / t_force,
+        step_updates_per_second: n as f64 / (t_density + t_force),
+        peak_rss_bytes: peak,
+        bytes_per_particle: peak as f64 / n as f64,
+    })
+}

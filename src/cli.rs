@@ -258,4 +258,16 @@ pub enum BenchKind {
         #[arg(long)]
         json: bool,
     },
+    /// Density and force loops of the SPH stages on a uniform periodic glass: neighbours,
+    /// particle updates per second, memory per particle.
+    Hydro {
+        #[command(flatten)]
+        params: crate::bench::HydroBenchParams,
+        /// Worker threads (0 = one per core).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
 }

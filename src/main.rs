@@ -229,16 +229,25 @@ fn ic(problem: IcProblem) -> Result<()> {
     }
 }
 
+/// Print a benchmark result as one JSON object or as its text report.
+fn report<T: serde::Serialize>(r: &T, json: bool, text: impl FnOnce(&T) -> String) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(r).map_err(|e| SimError::Usage(e.to_string()))?);
+    } else {
+        println!("{}", text(r));
+    }
+    Ok(())
+}
+
 fn bench(kind: BenchKind) -> Result<()> {
     match kind {
         BenchKind::Gravity { params, threads, json } => {
             let r = thread_pool(threads)?.install(|| galforge::bench::gravity(&params))?;
-            if json {
-                println!("{}", serde_json::to_string(&r).map_err(|e| SimError::Usage(e.to_string()))?);
-            } else {
-                println!("{}", r.text());
-            }
-            Ok(())
+            report(&r, json, |r| r.text())
+        }
+        BenchKind::Hydro { params, threads, json } => {
+            let r = thread_pool(threads)?.install(|| galforge::bench::hydro(&params))?;
+            report(&r, json, |r| r.text())
         }
     }
 }
