@@ -96,6 +96,7 @@ fn sedov_blast_and_exact_scale_invariance() {
         &out8,
         &["time.t_end=0.4", "time.dt_max=0.04", "time.dt_min=8e-12", "output.times=[0.0, 0.4]"],
     );
+    check_limiter(&snapshot(&out, 1));
     let (a, b) = (snapshot(&out, 1), snapshot(&out8, 1));
     for (name, scale) in [("Coordinates", 8.0), ("Velocities", 1.0), ("Density", 1.0), ("InternalEnergy", 1.0), ("SmoothingLength", 8.0)] {
         let (x, y) = (read_f64s(&a, name), read_f64s(&b, name));
@@ -153,14 +154,8 @@ fn evrard_collapse_conserves_energy() {
 fn pure_hydro_conserves_momentum_and_entropy() {
     let dir = scratch();
     let (ics, out) = (dir.path().join("cloud.hdf5"), dir.path().join("cloud"));
+    cloud_ics(&ics);
     let n = 3000;
-    let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract() - 0.5;
-    let pos: Vec<Vec3> = (0..n).map(|k| Vec3::new(f(k, 0.618), f(k, 0.7549), f(k, 0.5698))).collect();
-    let vel: Vec<Vec3> = pos.iter().map(|x| Vec3::new(-x.y, x.x, 0.0) + x * 0.3).collect();
-    let mass = (0..n).map(|k| (1.0 + 0.3 * f(k, 0.91)) / n as f64).collect();
-    let u = (0..n).map(|k| 1.0 + 0.5 * f(k, 0.13)).collect();
-    let p = galforge::ic::hydro::gas_particles(pos, vel, mass, u);
-    galforge::ic::write_ics(&ics, &p, galforge::units::Units::dimensionless(), Vec3::zeros(), false).unwrap();
     let sets = [
         "gravity.solver=\"none\"",
         "hydro.viscosity_alpha=0.0",
@@ -190,6 +185,67 @@ fn pure_hydro_conserves_momentum_and_entropy() {
         v
     };
     assert_eq!(by_id(&ids0, &a0), by_id(&ids1, &a1), "entropy must stay exactly constant without viscosity");
+}
+
+/// At a synchronised output every gas particle was just given its bin: none may sit more than
+/// two bins above a particle whose kernel holds it (Saitoh & Makino 2009).
+fn check_limiter(path: &Path) {
+    let f = hdf5::File::open(path).expect("snapshot");
+    let g = f.group("PartType0").unwrap();
+    let pos: Vec<Vec3> = g
+        .dataset("Coordinates")
+        .and_then(|d| d.read_raw::<f64>())
+        .unwrap()
+        .chunks_exact(3)
+        .map(|c| Vec3::new(c[0], c[1], c[2]))
+        .collect();
+    let h = read_f64s(path, "SmoothingLength");
+    let bins: Vec<u64> = g.dataset("TimeBin").and_then(|d| d.read_raw::<u64>()).unwrap();
+    let n = pos.len();
+    let tree = galforge::tree::Tree::build(&pos, &vec![1.0; n], &vec![0.0; n], &h, 16);
+    let (mut ngb, mut spread) = (Vec::new(), 0u64);
+    for i in 0..n {
+        tree.ball(pos[i], h[i], None, n, Some(Vec3::repeat(1.0)), &mut ngb);
+        for &j in &ngb {
+            assert!(bins[j as usize] <= bins[i] + 2, "particle {j} sits {} bins above its neighbour {i}", bins[j as usize] - bins[i]);
+        }
+        spread = spread.max(bins[i]);
+    }
+    let lowest = bins.iter().min().unwrap();
+    println!("time bins {lowest}..{spread}");
+    assert!(spread > lowest + 2, "the blast must spread the bins for this check to mean something");
+}
+
+/// The isothermal equation of state keeps every particle's internal energy.
+#[test]
+fn isothermal_gas_keeps_its_internal_energy() {
+    let dir = scratch();
+    let (ics, out) = (dir.path().join("cloud.hdf5"), dir.path().join("cloud"));
+    cloud_ics(&ics);
+    let sets = ["gravity.solver=\"none\"", "hydro.eos=\"isothermal\"", "time.t_end=0.05", "output.times=[0.0, 0.05]"];
+    run_with("configs/evrard.toml", &ics, &out, &sets);
+    let by_id = |k: usize| {
+        let p = snapshot(&out, k);
+        let mut v: Vec<(u64, f64)> = read_u64s(&p).into_iter().zip(read_f64s(&p, "InternalEnergy")).collect();
+        v.sort_by_key(|x| x.0);
+        v
+    };
+    let (a, b) = (by_id(0), by_id(1));
+    assert_eq!(a, b, "isothermal gas must keep u");
+    let moved = read_f64s(&snapshot(&out, 1), "Velocities").iter().map(|v| v.abs()).fold(0.0, f64::max);
+    assert!(moved > 0.1, "the cloud must move");
+}
+
+/// A rotating, expanding, lumpy gas cloud of 3000 particles (unequal masses and energies).
+fn cloud_ics(path: &Path) {
+    let n = 3000;
+    let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract() - 0.5;
+    let pos: Vec<Vec3> = (0..n).map(|k| Vec3::new(f(k, 0.618), f(k, 0.7549), f(k, 0.5698))).collect();
+    let vel: Vec<Vec3> = pos.iter().map(|x| Vec3::new(-x.y, x.x, 0.0) + x * 0.3).collect();
+    let mass = (0..n).map(|k| (1.0 + 0.3 * f(k, 0.91)) / n as f64).collect();
+    let u = (0..n).map(|k| 1.0 + 0.5 * f(k, 0.13)).collect();
+    let p = galforge::ic::hydro::gas_particles(pos, vel, mass, u);
+    galforge::ic::write_ics(path, &p, galforge::units::Units::dimensionless(), Vec3::zeros(), false).unwrap();
 }
 
 fn column_index(h: &[String], name: &str) -> usize {

@@ -503,10 +503,65 @@ impl Stage for HydroForce {
         Self::set_predicted_thermal(&self.eos, p, None, ti, tl);
     }
 
+    fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {
+        let p = &state.particles;
+        let bins: Vec<u64> = p.all.time_bin[..p.n_gas].iter().map(|&b| b as u64).collect();
+        vec![FieldData {
+            name: "TimeBin".into(),
+            ptype: 0,
+            dims: Dims::NONE,
+            description: "Time bin: the step is 2^bin ticks of the integer timeline".into(),
+            values: Values::U64(bins.into()),
+        }]
+    }
+
     fn permute(&mut self, perm: &[usize]) {
         if !self.min_ngb_bin.is_empty() {
             let n = self.min_ngb_bin.len();
             crate::particles::permute_vec(&mut self.min_ngb_bin, &perm[..n]);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cd_stage() -> Density {
+        let mut cfg = Config::default();
+        cfg.hydro.viscosity = ViscosityKind::CullenDehnen;
+        cfg.hydro.viscosity_alpha = 2.0;
+        cfg.hydro.viscosity_alpha_min = 0.05;
+        Density::new(&cfg)
+    }
+
+    /// Cullen & Dehnen (2010): a strengthening compression (d(div v)/dt < 0, no shear, R = -1)
+    /// raises alpha at once to alpha_max h^2 A / (v_sig^2 + h^2 A) (eq. 14); without a source
+    /// alpha decays exponentially on tau = h / (2 l v_sig) (eq. 13) to alpha_min.
+    #[test]
+    fn cullen_dehnen_rises_in_shocks_and_decays_elsewhere() {
+        let s = cd_stage();
+        let d = DensityAt { h: 0.1, div_v: -20.0, r_sign: -1.0, shear2: 0.0, ..DensityAt::default() };
+        // div v went from -10 to -20 in 0.01: A = xi * 1000 with xi = 1
+        let a = s.cullen_dehnen(&d, -10.0, 0.05, 1.0, 0.01);
+        let h2a = 0.01 * 1000.0;
+        assert!((a - 2.0 * h2a / (1.0 + h2a)).abs() < 1e-12, "alpha = {a}");
+        // pure shear: xi -> 0, no source; decay from 1.5 over one tau
+        let d = DensityAt { h: 0.1, div_v: 0.0, r_sign: 1.0, shear2: 100.0, ..DensityAt::default() };
+        let tau = 0.1 / (2.0 * 0.05 * 1.0);
+        let a = s.cullen_dehnen(&d, 0.0, 1.5, 1.0, tau);
+        assert!((a - 1.5 * (-1f64).exp()).abs() < 1e-12, "alpha = {a}");
+        // never below alpha_min
+        let a = s.cullen_dehnen(&d, 0.0, 0.06, 1.0, 100.0 * tau);
+        assert_eq!(a, 0.05);
+    }
+
+    /// A compressive but weakening flow (d(div v)/dt > 0) gives no source either.
+    #[test]
+    fn cullen_dehnen_ignores_relaxing_compression() {
+        let s = cd_stage();
+        let d = DensityAt { h: 0.1, div_v: -5.0, r_sign: -1.0, shear2: 0.0, ..DensityAt::default() };
+        let a = s.cullen_dehnen(&d, -10.0, 1.0, 1.0, 1e-6);
+        assert!(a < 1.0 && a > 0.99, "alpha = {a}");
     }
 }
