@@ -2,9 +2,9 @@
 
 use clap::Parser;
 use galforge::cli::{BenchKind, Cli, Command, GasIcArgs, HaloArgs, IcProblem, IcUnits};
-use galforge::ic::hydro::{HydroIc, Tile};
 use galforge::config::Config;
 use galforge::error::{Result, SimError};
+use galforge::ic::hydro::{HydroIc, Tile};
 use galforge::simulation::Simulation;
 use galforge::units::Units;
 use std::path::{Path, PathBuf};
@@ -136,6 +136,18 @@ fn write_gas_ic(args: &GasIcArgs, ic: &HydroIc, what: &str) -> Result<()> {
 
 fn gas_ic(problem: IcProblem) -> Result<()> {
     use galforge::ic::hydro as h;
+    let gamma = match &problem {
+        IcProblem::Lattice { gas, .. }
+        | IcProblem::Sod { gas }
+        | IcProblem::Sedov { gas, .. }
+        | IcProblem::Evrard { gas, .. }
+        | IcProblem::Gresho { gas }
+        | IcProblem::Kh { gas, .. } => gas.gamma,
+        _ => None,
+    };
+    if let Some(g) = gamma.filter(|g| g.is_nan() || *g <= 1.0) {
+        return Err(SimError::Usage(format!("--gamma = {g}: must be greater than 1")));
+    }
     let (args, ic, what) = match problem {
         IcProblem::Lattice { gas, side, rho, u } => {
             let ic = h::uniform_box(&tile_of(&gas)?, gas.n_side, side, rho, u)?;
@@ -147,7 +159,8 @@ fn gas_ic(problem: IcProblem) -> Result<()> {
         }
         IcProblem::Sedov { gas, energy, rho, p0, side, n_hot } => {
             let g = gas.gamma.unwrap_or(5.0 / 3.0);
-            let ic = h::sedov(&tile_of(&gas)?, gas.n_side, side, rho, energy, p0, n_hot, g)?;
+            let blast = h::SedovParams { per_side: gas.n_side, side, rho, energy, p0, n_hot, gamma: g };
+            let ic = h::sedov(&tile_of(&gas)?, &blast)?;
             (gas, ic, "Sedov-Taylor blast")
         }
         IcProblem::Evrard { gas, n } => {
@@ -165,9 +178,6 @@ fn gas_ic(problem: IcProblem) -> Result<()> {
         }
         other => return Err(SimError::Usage(format!("not a gas problem: {other:?}"))),
     };
-    if let Some(g) = args.gamma.filter(|g| !(*g > 1.0)) {
-        return Err(SimError::Usage(format!("--gamma = {g}: must be greater than 1")));
-    }
     write_gas_ic(&args, &ic, what)
 }
 
@@ -179,7 +189,12 @@ fn glass_ic(out: &Path, n_side: usize, iterations: usize, seed: u64) -> Result<(
     let (tile, stats) = galforge::ic::glass::make_glass(&params)?;
     let n = tile.points.len();
     let m = 1.0 / n as f64;
-    let p = galforge::ic::hydro::gas_particles(tile.points, vec![galforge::math::Vec3::zeros(); n], vec![m; n], vec![1.0; n]);
+    let p = galforge::ic::hydro::gas_particles(
+        tile.points,
+        vec![galforge::math::Vec3::zeros(); n],
+        vec![m; n],
+        vec![1.0; n],
+    );
     galforge::ic::write_ics(out, &p, Units::dimensionless(), galforge::math::Vec3::repeat(1.0), true)?;
     println!(
         "{}: glass of {n} points in the periodic unit cube; density scatter {:.4} -> {:.4} after {} iterations",

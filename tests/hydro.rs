@@ -98,7 +98,9 @@ fn sedov_blast_and_exact_scale_invariance() {
     );
     check_limiter(&snapshot(&out, 1));
     let (a, b) = (snapshot(&out, 1), snapshot(&out8, 1));
-    for (name, scale) in [("Coordinates", 8.0), ("Velocities", 1.0), ("Density", 1.0), ("InternalEnergy", 1.0), ("SmoothingLength", 8.0)] {
+    for (name, scale) in
+        [("Coordinates", 8.0), ("Velocities", 1.0), ("Density", 1.0), ("InternalEnergy", 1.0), ("SmoothingLength", 8.0)]
+    {
         let (x, y) = (read_f64s(&a, name), read_f64s(&b, name));
         assert_eq!(x.len(), y.len());
         let norm = x.iter().map(|v| v.abs()).fold(0.0, f64::max);
@@ -139,7 +141,12 @@ fn evrard_collapse_conserves_energy() {
     let (e, k) = (column(&h, &rows, "e_total"), column(&h, &rows, "e_kin"));
     let synced = column(&h, &rows, "synchronized");
     // energies are exact sums only where every particle is synchronised
-    let worst = e.iter().zip(&synced).filter(|(_, &s)| s == 1.0).map(|(x, _)| (x - e[0]).abs() / e[0].abs()).fold(0.0, f64::max);
+    let worst = e
+        .iter()
+        .zip(&synced)
+        .filter(|(_, &s)| s == 1.0)
+        .map(|(x, _)| (x - e[0]).abs() / e[0].abs())
+        .fold(0.0, f64::max);
     println!("max |dE/E| = {worst:.3e}, kinetic energy at t = 0.8: {}", k[k.len() - 1]);
     assert!(worst < 2e-3, "energy changed by {worst}");
     assert!(k[k.len() - 1] > 0.2, "the sphere must be collapsing");
@@ -207,7 +214,11 @@ fn check_limiter(path: &Path) {
     for i in 0..n {
         tree.ball(pos[i], h[i], None, n, Some(Vec3::repeat(1.0)), &mut ngb);
         for &j in &ngb {
-            assert!(bins[j as usize] <= bins[i] + 2, "particle {j} sits {} bins above its neighbour {i}", bins[j as usize] - bins[i]);
+            assert!(
+                bins[j as usize] <= bins[i] + 2,
+                "particle {j} sits {} bins above its neighbour {i}",
+                bins[j as usize] - bins[i]
+            );
         }
         spread = spread.max(bins[i]);
     }

@@ -32,7 +32,8 @@ fn write_read_round_trip_is_exact_up_to_shift() {
     let tmp = scratch();
     let path = tmp.path().join("ics.hdf5");
     let p = sample_particles(5, 7);
-    galforge::ic::write_ics(&path, &p, galforge::units::Units::galactic(), galforge::math::Vec3::zeros(), false).unwrap();
+    galforge::ic::write_ics(&path, &p, galforge::units::Units::galactic(), galforge::math::Vec3::zeros(), false)
+        .unwrap();
     let back = read_particles(&path).unwrap();
     let q = back.particles;
     assert_eq!(q.n_gas, 5);
@@ -211,7 +212,8 @@ fn periodic_snapshots() -> (tempfile::TempDir, Vec<std::path::PathBuf>) {
     for x in &mut p.all.pos {
         *x = x.map(|c| (c + 2.0).rem_euclid(4.0));
     }
-    galforge::ic::write_ics(&ics, &p, galforge::units::Units::dimensionless(), galforge::math::Vec3::repeat(4.0), true).unwrap();
+    galforge::ic::write_ics(&ics, &p, galforge::units::Units::dimensionless(), galforge::math::Vec3::repeat(4.0), true)
+        .unwrap();
     let out = tmp.path().join("out");
     run_with(
         "configs/kepler.toml",

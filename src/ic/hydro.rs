@@ -123,11 +123,30 @@ pub fn sod(tile: &Tile, per_unit: usize, gamma: f64) -> Result<HydroIc> {
     Ok(HydroIc { particles, box_size: Vec3::new(2.0, w, w) })
 }
 
+/// Parameters of the Sedov-Taylor set-up.
+#[derive(Debug, Clone, Copy)]
+pub struct SedovParams {
+    /// Particles per box side.
+    pub per_side: usize,
+    /// Box side.
+    pub side: f64,
+    /// Background density.
+    pub rho: f64,
+    /// Explosion energy.
+    pub energy: f64,
+    /// Background pressure.
+    pub p0: f64,
+    /// Particles sharing the energy.
+    pub n_hot: usize,
+    pub gamma: f64,
+}
+
 /// Sedov-Taylor blast: a uniform periodic cube of side `side`, density `rho`, background
-/// pressure `p0`, with energy `e` in the `n_hot` particles nearest the centre, shared in
+/// pressure `p0`, with energy `energy` in the `n_hot` particles nearest the centre, shared in
 /// proportion to the cubic-spline kernel W(r, h_b) with h_b the distance to the (n_hot + 1)-th
 /// nearest particle (so the explosion is smoothed by the kernel).
-pub fn sedov(tile: &Tile, per_side: usize, side: f64, rho: f64, e: f64, p0: f64, n_hot: usize, gamma: f64) -> Result<HydroIc> {
+pub fn sedov(tile: &Tile, s: &SedovParams) -> Result<HydroIc> {
+    let SedovParams { per_side, side, rho, energy: e, p0, n_hot, gamma } = *s;
     check_positive("e", e)?;
     if !(p0 >= 0.0) {
         return Err(SimError::Usage(format!("--p0 = {p0}: must be non-negative")));
@@ -271,8 +290,10 @@ pub fn kelvin_helmholtz(tile: &Tile, per_side: usize, gamma: f64, kh: &KhParams)
     let n = pos.len();
     let volume = lz / n as f64;
     let rho: Vec<f64> = pos.iter().map(|x| kh_profile(x.y, kh.rho1, kh.rho2, kh.l)).collect();
-    let vel =
-        pos.iter().map(|x| Vec3::new(kh_profile(x.y, kh.u1, kh.u2, kh.l), kh.amplitude * (4.0 * PI * x.x).sin(), 0.0)).collect();
+    let vel = pos
+        .iter()
+        .map(|x| Vec3::new(kh_profile(x.y, kh.u1, kh.u2, kh.l), kh.amplitude * (4.0 * PI * x.x).sin(), 0.0))
+        .collect();
     let mass = rho.iter().map(|r| r * volume).collect();
     let u = rho.iter().map(|r| kh.pressure / ((gamma - 1.0) * r)).collect();
     let particles = gas_particles(pos, vel, mass, u);
@@ -299,7 +320,8 @@ mod tests {
 
     #[test]
     fn sedov_energy_is_e_plus_background() {
-        let ic = sedov(&Tile::lattice(1), 16, 1.0, 1.0, 1.0, 1e-6, 32, 5.0 / 3.0).unwrap();
+        let s = SedovParams { per_side: 16, side: 1.0, rho: 1.0, energy: 1.0, p0: 1e-6, n_hot: 32, gamma: 5.0 / 3.0 };
+        let ic = sedov(&Tile::lattice(1), &s).unwrap();
         let p = &ic.particles;
         let e: f64 = (0..p.len()).map(|i| p.all.mass[i] * p.gas.u[i]).sum();
         let background = 1e-6 / (2.0 / 3.0);

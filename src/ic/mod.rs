@@ -8,10 +8,10 @@ pub mod spherical;
 
 use crate::error::{Result, SimError};
 use crate::io::snapshot::{core_fields, counts, write_snapshot, SnapshotMeta};
+use crate::math::Vec3;
 use crate::particles::Particles;
 use crate::simulation::OutputFrame;
 use crate::units::Units;
-use crate::math::Vec3;
 use std::path::Path;
 
 /// A GSL Mersenne-Twister generator seeded with `seed` (reproducible on every platform).

@@ -113,7 +113,10 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         config_toml,
         particles,
         period: Vec3::new(frame[6], frame[7], frame[8]),
-        frame: OutputFrame { box_size: Vec3::new(frame[0], frame[1], frame[2]), shift: Vec3::new(frame[3], frame[4], frame[5]) },
+        frame: OutputFrame {
+            box_size: Vec3::new(frame[0], frame[1], frame[2]),
+            shift: Vec3::new(frame[3], frame[4], frame[5]),
+        },
         clock: Clock {
             ti_current: clock[0],
             step: clock[1],

@@ -296,7 +296,8 @@ mod tests {
         let n = pos.len();
         let mass = vec![1.0 / n as f64; n];
         let tree = Tree::build(pos, &mass, &vec![0.0; n], &[], 16);
-        let params = DensityParams { neighbours, tolerance: 1e-6, max_iterations: 100, period: Some(Vec3::repeat(1.0)) };
+        let params =
+            DensityParams { neighbours, tolerance: 1e-6, max_iterations: 100, period: Some(Vec3::repeat(1.0)) };
         let h0 = vec![0.05; n];
         let targets: Vec<usize> = (0..n).collect();
         (solve_density::<K>(pos, vel, &mass, n, &h0, &tree, &targets, &params).unwrap(), mass)

@@ -13,6 +13,7 @@
 //!   notes, "Symmetrization of the pressure term", arithmetic mean; SH02 eq. 3 and 5).
 //! - `Geometric`: the same with 2 sqrt(P_i P_j) / (rho_i rho_j) in place of the bracket
 //!   (lecture notes, geometric mean).
+//!
 //! The "entropy" formulation uses `Arithmetic` forces with A integrated (no du/dt); the
 //! "energy" formulation uses `Arithmetic` or `Geometric` forces and integrates u.
 //!

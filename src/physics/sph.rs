@@ -400,7 +400,6 @@ impl Stage for HydroForce {
         let (rates, wake) =
             with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&s, &state.tree, targets, cfl));
         self.wake_requests = wake;
-        drop(s);
         self.min_ngb_bin.resize(n_gas, u8::MAX);
         let p = &mut state.particles;
         for (&i, r) in targets.iter().zip(&rates) {
