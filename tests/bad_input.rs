@@ -143,6 +143,9 @@ fn bad_configs_name_file_and_key() {
     expect_config_error("[time]\ndt_max = 0\n", &["bad.toml", "time.dt_max", "0"]);
     expect_config_error("[external]\nkind = \"plummer\"\n", &["bad.toml", "external.kind", "plummer"]);
     expect_config_error("[units]\nsystem = \"custom\"\nlength_cm = -1\n", &["units.length_cm", "-1"]);
+    expect_config_error("[hydro]\nformulation = \"magic\"\n", &["bad.toml", "hydro.formulation", "magic"]);
+    expect_config_error("[hydro]\nneighbours = 3\n", &["bad.toml", "hydro.neighbours", "3"]);
+    expect_config_error("[timestep]\ncfl = 3\n", &["bad.toml", "timestep.cfl", "3"]);
 }
 
 #[test]
@@ -156,6 +159,21 @@ fn missing_config_and_bad_override() {
     let o = galforge(&["check", "configs/kepler.toml", "--set", "nodot=3"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("section.key=value"));
+}
+
+#[test]
+fn bad_ic_options_exit_2() {
+    for (args, needle) in [
+        (vec!["ic", "sedov", "--gamma", "0.5", "--out", "/tmp/galforge-never.hdf5"], "--gamma"),
+        (vec!["ic", "sod", "--n-side", "7", "--out", "/tmp/galforge-never.hdf5"], "--n-side"),
+        (vec!["ic", "sod", "--glass", "/nonexistent/glass.hdf5", "--out", "/tmp/galforge-never.hdf5"], "glass.hdf5"),
+    ] {
+        let o = galforge(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle) && err.lines().count() == 1, "{args:?}: {err}");
+    }
+    assert!(!Path::new("/tmp/galforge-never.hdf5").exists());
 }
 
 #[test]
