@@ -46,6 +46,22 @@ impl Tile {
         (self.points.len() as f64).cbrt()
     }
 
+    /// Fill a periodic box [lo, lo + size) with whole copies of the tile scaled by `scale`;
+    /// every side must hold a whole number of tiles, else the periodic images would not match.
+    pub fn fill_periodic(&self, lo: Vec3, size: Vec3, scale: f64) -> Result<Vec<Vec3>> {
+        for k in 0..3 {
+            let reps = size[k] / scale;
+            if (reps - reps.round()).abs() > 1e-9 * reps.max(1.0) || reps.round() < 1.0 {
+                return Err(SimError::Usage(format!(
+                    "the box side {} along axis {k} holds {reps:.4} tiles of the glass ({} points per side): use a glass whose side divides the particle count per side (e.g. --n-side 8 for the thin boxes of sod, gresho and kh)",
+                    size[k],
+                    self.per_side().round()
+                )));
+            }
+        }
+        Ok(self.fill(lo, size, scale))
+    }
+
     /// Fill the box [lo, lo + size) with copies of the tile scaled by `scale` (the tile side),
     /// keeping the points that fall inside.
     pub fn fill(&self, lo: Vec3, size: Vec3, scale: f64) -> Vec<Vec3> {
@@ -93,7 +109,7 @@ fn check_positive(name: &str, v: f64) -> Result<()> {
 pub fn uniform_box(tile: &Tile, per_side: usize, side: f64, rho: f64, u: f64) -> Result<HydroIc> {
     check_positive("box", side)?;
     check_positive("rho", rho)?;
-    let pos = tile.fill(Vec3::zeros(), Vec3::repeat(side), side * tile.per_side() / per_side as f64);
+    let pos = tile.fill_periodic(Vec3::zeros(), Vec3::repeat(side), side * tile.per_side() / per_side as f64)?;
     let n = pos.len();
     let m = rho * side.powi(3) / n as f64;
     let particles = gas_particles(pos, vec![Vec3::zeros(); n], vec![m; n], vec![u; n]);
@@ -112,9 +128,9 @@ pub fn sod(tile: &Tile, per_unit: usize, gamma: f64) -> Result<HydroIc> {
     let dx = 1.0 / per_unit as f64;
     let w = 16.0 * dx;
     let tile_scale = dx * tile.per_side();
-    let mut pos = tile.fill(Vec3::zeros(), Vec3::new(1.0, w, w), tile_scale);
+    let mut pos = tile.fill_periodic(Vec3::zeros(), Vec3::new(1.0, w, w), tile_scale)?;
     let n_left = pos.len();
-    pos.extend(tile.fill(Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, w, w), 2.0 * tile_scale));
+    pos.extend(tile.fill_periodic(Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, w, w), 2.0 * tile_scale)?);
     let n = pos.len();
     let m = w * w / n_left as f64;
     let (u_left, u_right) = (1.0 / ((gamma - 1.0) * 1.0), 0.1 / ((gamma - 1.0) * 0.125));
@@ -213,7 +229,7 @@ pub fn gresho(tile: &Tile, per_side: usize, gamma: f64) -> Result<HydroIc> {
     }
     let dx = 1.0 / per_side as f64;
     let lz = 8.0 * dx;
-    let pos = tile.fill(Vec3::zeros(), Vec3::new(1.0, 1.0, lz), dx * tile.per_side());
+    let pos = tile.fill_periodic(Vec3::zeros(), Vec3::new(1.0, 1.0, lz), dx * tile.per_side())?;
     let n = pos.len();
     let m = lz / n as f64;
     let mut vel = Vec::with_capacity(n);
@@ -286,7 +302,7 @@ pub fn kelvin_helmholtz(tile: &Tile, per_side: usize, gamma: f64, kh: &KhParams)
     }
     let dx = 1.0 / per_side as f64;
     let lz = 8.0 * dx;
-    let pos = tile.fill(Vec3::zeros(), Vec3::new(1.0, 1.0, lz), dx * tile.per_side());
+    let pos = tile.fill_periodic(Vec3::zeros(), Vec3::new(1.0, 1.0, lz), dx * tile.per_side())?;
     let n = pos.len();
     let volume = lz / n as f64;
     let rho: Vec<f64> = pos.iter().map(|x| kh_profile(x.y, kh.rho1, kh.rho2, kh.l)).collect();
