@@ -221,6 +221,9 @@ pub struct TimestepConfig {
     pub limiter: bool,
     /// Largest bin difference the limiter allows between neighbours (2 = a factor 4). Default 2.
     pub limiter_bins: u8,
+    /// Where the thermal variable falls (P dV cooling in the energy formulation, conduction,
+    /// radiative cooling), dt = eta_thermal X / |dX/dt| with X = u or A. Default 0.25.
+    pub eta_thermal: f64,
 }
 
 impl Default for TimestepConfig {
@@ -232,6 +235,7 @@ impl Default for TimestepConfig {
             cfl: 0.2,
             limiter: true,
             limiter_bins: 2,
+            eta_thermal: 0.25,
         }
     }
 }
@@ -645,6 +649,7 @@ impl Config {
         if t.cfl > 1.0 {
             return Err(format!("key `timestep.cfl` = {}: must be at most 1", t.cfl));
         }
+        positive("timestep.eta_thermal", t.eta_thermal)?;
         if t.limiter_bins == 0 {
             return Err("key `timestep.limiter_bins` = 0: must be at least 1".into());
         }

@@ -238,6 +238,7 @@ pub struct HydroForce {
     hydro: HydroConfig,
     eos: Eos,
     cfl: f64,
+    eta_thermal: f64,
     limiter: Option<u8>,
     /// Smallest neighbour bin of each gas particle at its last force computation.
     min_ngb_bin: Vec<u8>,
@@ -254,6 +255,7 @@ impl HydroForce {
             hydro: cfg.hydro.clone(),
             eos: Eos::new(&cfg.hydro),
             cfl: t.cfl,
+            eta_thermal: t.eta_thermal,
             limiter: t.limiter.then_some(t.limiter_bins),
             min_ngb_bin: vec![],
             wake_requests: vec![],
@@ -420,6 +422,13 @@ impl Stage for HydroForce {
         let mask = &ctx.active.mask[..n_gas];
         let cfl = self.cfl;
         votes.vote_each(mask, "cfl", |i| if i < n_gas { cfl * g.h[i] / g.v_sig[i] } else { f64::INFINITY });
+        // a falling thermal variable may not lose more than a fraction eta_thermal per step
+        let eta = self.eta_thermal;
+        let thermal = |i: usize| match (g.thermal.get(i), g.thermal_rate.get(i)) {
+            (Some(&x), Some(&r)) if r < 0.0 => eta * x / -r,
+            _ => f64::INFINITY,
+        };
+        votes.vote_each(mask, "thermal", thermal);
         if let Some(bins) = self.limiter {
             let tl = ctx.timeline;
             let limit = |i: usize| match self.min_ngb_bin.get(i) {
