@@ -2,6 +2,7 @@
 
 pub mod analyze;
 pub mod info;
+pub mod kh_linear;
 pub mod plot;
 pub mod riemann;
 pub mod sedov;

@@ -34,17 +34,30 @@ pub struct KhTheory {
     pub delta_u: f64,
     pub rho1: f64,
     pub rho2: f64,
+    /// Width L of the smoothed layers (McNally et al. eqs. 1-3); 0 for a vortex sheet.
+    pub layer: f64,
 }
 
 impl KhTheory {
-    /// The McNally et al. problem: k = 4 pi, |U1 - U2| = 1, rho1 = 1, rho2 = 2.
+    /// The McNally et al. problem: k = 4 pi, |U1 - U2| = 1, rho1 = 1, rho2 = 2, L = 0.025.
     pub fn mcnally() -> Self {
-        Self { k: 4.0 * PI, delta_u: 1.0, rho1: 1.0, rho2: 2.0 }
+        Self { k: 4.0 * PI, delta_u: 1.0, rho1: 1.0, rho2: 2.0, layer: 0.025 }
     }
 
     /// Vortex-sheet growth rate sigma = k |dU| sqrt(rho1 rho2) / (rho1 + rho2).
-    pub fn rate(&self) -> f64 {
+    pub fn sheet_rate(&self) -> f64 {
         self.k * self.delta_u.abs() * (self.rho1 * self.rho2).sqrt() / (self.rho1 + self.rho2)
+    }
+
+    /// Linear growth rate of the smoothed layer (`crate::analysis::kh_linear`), or of the
+    /// vortex sheet when `layer` is 0.
+    pub fn rate(&self) -> Result<f64> {
+        if self.layer > 0.0 {
+            let du = 0.5 * self.delta_u.abs();
+            crate::analysis::kh_linear::growth_rate(self.k, self.rho1, self.rho2, du, -du, self.layer)
+        } else {
+            Ok(self.sheet_rate())
+        }
     }
 }
 
@@ -134,9 +147,11 @@ pub fn analyze_kh(mut modes: Vec<KhMode>, t_min: f64, t_max: f64, theory: KhTheo
     let t: Vec<f64> = modes.iter().map(|m| m.time).collect();
     let a: Vec<f64> = modes.iter().map(|m| m.amplitude).collect();
     let fit = fit_growth(&t, &a, t_min, t_max);
-    let rate_theory = theory.rate();
-    let mut note = String::from(
-        "theory: vortex sheet sigma = k |U1 - U2| sqrt(rho1 rho2) / (rho1 + rho2); a smoothed interface grows more slowly",
+    let rate_theory = theory.rate()?;
+    let mut note = format!(
+        "theory: incompressible linear growth of the smoothed layer (width {}) from the variable-density Rayleigh equation; the vortex sheet would give {:.5}",
+        theory.layer,
+        theory.sheet_rate()
     );
     if fit.is_none() {
         note += &format!("; fewer than two snapshots in {t_min} <= t <= {t_max}: no fit");
@@ -237,9 +252,9 @@ mod tests {
     /// recovers the rate to 1e-10, the theory rate is 4 pi sqrt(2) / 3, and the ratio is 1.
     #[test]
     fn growth_fit_recovers_exponential() {
-        let th = KhTheory::mcnally();
+        let th = KhTheory { layer: 0.0, ..KhTheory::mcnally() };
         let sigma = 4.0 * PI * 2f64.sqrt() / 3.0;
-        assert!((th.rate() - sigma).abs() < 1e-12);
+        assert!((th.rate().unwrap() - sigma).abs() < 1e-12);
         let modes: Vec<KhMode> = (0..40)
             .rev()
             .map(|k| {

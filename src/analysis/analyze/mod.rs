@@ -224,6 +224,9 @@ pub struct AnalyzeArgs {
     /// kh: density of the stripe rho2 (default 2).
     #[arg(long)]
     pub rho2: Option<f64>,
+    /// kh: width L of the smoothed layers in the theory rate (default 0.025; 0 = vortex sheet).
+    #[arg(long)]
+    pub layer: Option<f64>,
 }
 
 /// Any analysis result, tagged by its kind in JSON.
@@ -267,6 +270,7 @@ fn check_options(a: &AnalyzeArgs) -> Result<()> {
         ("delta-u", a.delta_u.is_some()),
         ("rho1", a.rho1.is_some()),
         ("rho2", a.rho2.is_some()),
+        ("layer", a.layer.is_some()),
     ];
     if k != AnalyzeKind::Kh {
         if let Some((o, _)) = kh_opts.iter().find(|(_, set)| *set) {
@@ -335,6 +339,7 @@ pub fn run(a: &AnalyzeArgs) -> Result<()> {
                 delta_u: a.delta_u.unwrap_or(1.0),
                 rho1: a.rho1.unwrap_or(1.0),
                 rho2: a.rho2.unwrap_or(2.0),
+                layer: a.layer.unwrap_or(0.025),
             };
             let r = kh::analyze_kh(modes, a.t_min.unwrap_or(0.1), a.t_max.unwrap_or(1.0), theory)?;
             if let Some(p) = &a.plot {
@@ -485,6 +490,7 @@ mod tests {
             delta_u: None,
             rho1: None,
             rho2: None,
+            layer: None,
         }
     }
 
