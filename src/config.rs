@@ -222,7 +222,8 @@ pub struct TimestepConfig {
     /// Largest bin difference the limiter allows between neighbours (2 = a factor 4). Default 2.
     pub limiter_bins: u8,
     /// Where the thermal variable falls (P dV cooling in the energy formulation, conduction,
-    /// radiative cooling), dt = eta_thermal X / |dX/dt| with X = u or A. Default 0.25.
+    /// radiative cooling), dt = eta_thermal X / |dX/dt| with X = u or A, but not below a tenth
+    /// of the Courant step. Default 0.25.
     pub eta_thermal: f64,
 }
 

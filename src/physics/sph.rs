@@ -422,10 +422,12 @@ impl Stage for HydroForce {
         let mask = &ctx.active.mask[..n_gas];
         let cfl = self.cfl;
         votes.vote_each(mask, "cfl", |i| if i < n_gas { cfl * g.h[i] / g.v_sig[i] } else { f64::INFINITY });
-        // a falling thermal variable may not lose more than a fraction eta_thermal per step
+        // a falling thermal variable may not lose more than a fraction eta_thermal per step;
+        // the vote never goes below a tenth of the Courant step, where the kick's floor (half
+        // the value) takes over (cold gas next to hot gas in the symmetrised energy equation)
         let eta = self.eta_thermal;
         let thermal = |i: usize| match (g.thermal.get(i), g.thermal_rate.get(i)) {
-            (Some(&x), Some(&r)) if r < 0.0 => eta * x / -r,
+            (Some(&x), Some(&r)) if r < 0.0 => (eta * x / -r).max(0.1 * cfl * g.h[i] / g.v_sig[i]),
             _ => f64::INFINITY,
         };
         votes.vote_each(mask, "thermal", thermal);
