@@ -259,6 +259,39 @@ fn cloud_ics(path: &Path) {
     galforge::ic::write_ics(path, &p, galforge::units::Units::dimensionless(), Vec3::zeros(), false).unwrap();
 }
 
+/// Gas and dark matter in one self-gravitating run (the SPH stages see only the gas, the
+/// timestep votes cover every particle): it runs, and energy is conserved.
+#[test]
+fn gas_and_dark_matter_evolve_together() {
+    let dir = scratch();
+    let (ics, out) = (dir.path().join("mixed.hdf5"), dir.path().join("mixed"));
+    let n = 3000;
+    let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract() - 0.5;
+    let gas = {
+        let pos: Vec<Vec3> = (0..n).map(|k| Vec3::new(f(k, 0.618), f(k, 0.7549), f(k, 0.5698))).collect();
+        galforge::ic::hydro::gas_particles(pos, vec![Vec3::zeros(); n], vec![0.5 / n as f64; n], vec![0.05; n])
+    };
+    let mut dm = galforge::particles::Particles {
+        n_gas: 0,
+        all: galforge::particles::Common::with_len(n),
+        gas: galforge::particles::Gas::with_len(0),
+    };
+    for k in 0..n {
+        dm.all.pos[k] = Vec3::new(f(k, 0.3819), f(k, 0.2451), f(k, 0.4302)) * 1.5;
+        dm.all.mass[k] = 0.5 / n as f64;
+        dm.all.id[k] = (n + k + 1) as u64;
+    }
+    let p = gas.concat(dm);
+    galforge::ic::write_ics(&ics, &p, galforge::units::Units::dimensionless(), Vec3::zeros(), false).unwrap();
+    run_with("configs/evrard.toml", &ics, &out, &["time.t_end=0.1", "output.times=[0.0, 0.1]"]);
+    let (h, rows) = read_diagnostics(&out.join("diagnostics.csv"));
+    let (e, synced) = (column(&h, &rows, "e_total"), column(&h, &rows, "synchronized"));
+    let last = synced.iter().rposition(|&s| s == 1.0).unwrap();
+    let de = ((e[last] - e[0]) / e[0]).abs();
+    println!("energy change {de:.3e}");
+    assert!(de < 2e-3, "energy changed by {de}");
+}
+
 fn column_index(h: &[String], name: &str) -> usize {
     h.iter().position(|c| c == name).expect("column")
 }

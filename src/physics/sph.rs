@@ -9,7 +9,7 @@
 //! time.
 
 use crate::config::{Config, EosKind, Formulation, HydroConfig, KernelKind, Symmetrization, ViscosityKind};
-use crate::error::Result;
+use crate::error::{Result, SimError};
 use crate::integrate::kick_drift::predicted_velocity;
 use crate::integrate::timeline::Timeline;
 use crate::io::fields::{FieldData, Values};
@@ -140,6 +140,13 @@ impl Stage for Density {
         }
         let first = !state.particles.gas.has_sph();
         if first {
+            if (n_gas as f64) < 2.0 * self.params.neighbours {
+                return Err(SimError::Usage(format!(
+                    "hydro: {n_gas} gas particles cannot give every particle hydro.neighbours = {} neighbours; use at least {} gas particles, fewer neighbours, or hydro.solver = \"none\"",
+                    self.params.neighbours,
+                    (2.0 * self.params.neighbours).ceil()
+                )));
+            }
             self.initialise(&mut state.particles);
         }
         let targets = active_gas(ctx, n_gas);
@@ -419,7 +426,7 @@ impl Stage for HydroForce {
         if n_gas == 0 || !g.has_sph() {
             return;
         }
-        let mask = &ctx.active.mask[..n_gas];
+        let mask = &ctx.active.mask;
         let cfl = self.cfl;
         votes.vote_each(mask, "cfl", |i| if i < n_gas { cfl * g.h[i] / g.v_sig[i] } else { f64::INFINITY });
         // a falling thermal variable may not lose more than a fraction eta_thermal per step;
