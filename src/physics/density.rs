@@ -81,9 +81,13 @@ struct Candidates {
 impl Candidates {
     #[allow(clippy::too_many_arguments)]
     fn gather(&mut self, tree: &Tree, pos: &[Vec3], i: usize, reach: f64, n_gas: usize, period: Option<Vec3>) {
-        tree.ball(pos[i], reach, None, n_gas, period, &mut self.idx);
+        self.idx.clear();
         self.r.clear();
-        self.r.extend(self.idx.iter().map(|&j| separation(pos[i], pos[j as usize], period).norm()));
+        let (idx, r) = (&mut self.idx, &mut self.r);
+        tree.visit_ball(pos[i], reach, None, n_gas, period, |j, r2| {
+            idx.push(j);
+            r.push(r2.sqrt());
+        });
         self.reach = reach;
     }
 }

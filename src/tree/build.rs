@@ -28,7 +28,8 @@ impl Tree {
         drop(keys);
         let leaf_size = leaf_size.max(1);
         let nodes = if n == 0 { vec![] } else { build_subtree(&sorted_keys, 0, n, 0, leaf_size) };
-        let mut tree = Tree { nodes, order, slot: vec![], pos: vec![], mass: vec![], h_soft: vec![], leaf_size };
+        let mut tree =
+            Tree { nodes, order, slot: vec![], pos: vec![], mass: vec![], h_soft: vec![], leaf_size, search: vec![] };
         tree.set_slots();
         tree.refresh(pos, mass, h_soft, h_gas);
         tree

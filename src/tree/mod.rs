@@ -49,6 +49,27 @@ pub struct Node {
     pub leaf: bool,
 }
 
+/// What the neighbour search reads of a node, packed apart from the multipoles so that a walk
+/// touches a third of the memory: the per-axis bounding box of the node's particles (tighter
+/// than the gravity walk's cube), the largest gas kernel radius, and the node's links.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SearchNode {
+    /// Centre of the bounding box.
+    pub centre: [f64; 3],
+    /// Half extents of the bounding box along each axis.
+    pub half: [f64; 3],
+    /// Largest gas kernel radius inside.
+    pub h_gas_max: f64,
+    /// First entry in `Tree::order`.
+    pub start: u32,
+    /// Number of particles.
+    pub count: u32,
+    /// Subtree size (see `Node::skip`).
+    pub skip: u32,
+    /// 1 for a leaf.
+    pub leaf: u32,
+}
+
 /// The octree and the particle data it holds in tree order.
 #[derive(Debug, Clone, Default)]
 pub struct Tree {
@@ -66,6 +87,8 @@ pub struct Tree {
     pub h_soft: Vec<f64>,
     /// Largest number of particles in a leaf.
     pub leaf_size: usize,
+    /// The nodes as the neighbour search reads them (same indices as `nodes`).
+    pub search: Vec<SearchNode>,
 }
 
 impl Tree {
@@ -107,6 +130,7 @@ impl Tree {
     /// Bytes held by the tree (nodes and its copies of particle data).
     pub fn bytes(&self) -> usize {
         self.nodes.capacity() * std::mem::size_of::<Node>()
+            + self.search.capacity() * std::mem::size_of::<SearchNode>()
             + (self.order.capacity() + self.slot.capacity()) * 4
             + self.pos.capacity() * std::mem::size_of::<Vec3>()
             + (self.mass.capacity() + self.h_soft.capacity()) * 8

@@ -1,7 +1,7 @@
 //! Node moments: mass, centre of mass, traceless quadrupole, bounding box, largest softening
 //! and gas kernel radius, recomputed bottom-up from the particles (a "refresh").
 
-use super::{Node, Tree};
+use super::{Node, SearchNode, Tree};
 use crate::math::Vec3;
 use rayon::prelude::*;
 
@@ -69,6 +69,23 @@ impl Tree {
             }
             bounds[i] = self.merge_children(i, &bounds);
         }
+        self.search = self
+            .nodes
+            .iter()
+            .zip(&bounds)
+            .map(|(n, b)| {
+                let (c, h) = ((b.lo + b.hi) * 0.5, (b.hi - b.lo) * 0.5);
+                SearchNode {
+                    centre: [c.x, c.y, c.z],
+                    half: [h.x, h.y, h.z],
+                    h_gas_max: n.h_gas_max,
+                    start: n.start,
+                    count: n.count,
+                    skip: n.skip,
+                    leaf: n.leaf as u32,
+                }
+            })
+            .collect();
     }
 
     /// Recompute only the nodes' largest gas kernel radii from `h_gas` (indexed by particle),
@@ -91,6 +108,9 @@ impl Tree {
                 c += self.nodes[c].skip as usize;
             }
             self.nodes[i].h_gas_max = hg;
+        }
+        for (s, n) in self.search.iter_mut().zip(&self.nodes) {
+            s.h_gas_max = n.h_gas_max;
         }
     }
 

@@ -25,15 +25,17 @@ pub fn separation(a: Vec3, b: Vec3, period: Option<Vec3>) -> Vec3 {
 }
 
 impl Tree {
-    /// Squared smallest distance from `x` to the box of node `i` (0 inside), nearest image if
-    /// periodic.
+    /// Squared smallest distance from `x` to the bounding box of node `n` (0 inside), nearest
+    /// image if periodic.
     #[inline]
-    fn distance2_to_node(&self, i: usize, x: Vec3, period: Option<Vec3>) -> f64 {
-        let n = &self.nodes[i];
-        let d = separation(x, n.centre, period);
-        let half = 0.5 * n.side;
-        let out = d.map(|c| (c.abs() - half).max(0.0));
-        out.norm_squared()
+    fn distance2_to_node(n: &super::SearchNode, x: Vec3, period: Option<Vec3>) -> f64 {
+        let d = separation(x, Vec3::from(n.centre), period);
+        let mut s = 0.0;
+        for k in 0..3 {
+            let o = (d[k].abs() - n.half[k]).max(0.0);
+            s += o * o;
+        }
+        s
     }
 
     /// Particles j < `n_keep` (as particle indices, pushed to `out` after clearing it, in tree
@@ -49,16 +51,30 @@ impl Tree {
         out: &mut Vec<u32>,
     ) {
         out.clear();
+        self.visit_ball(x, radius, scatter, n_keep, period, |j, _| out.push(j));
+    }
+
+    /// `ball` that calls `found(j, r^2)` for every neighbour j at squared distance r^2.
+    pub fn visit_ball(
+        &self,
+        x: Vec3,
+        radius: f64,
+        scatter: Option<&[f64]>,
+        n_keep: usize,
+        period: Option<Vec3>,
+        mut found: impl FnMut(u32, f64),
+    ) {
         let r2 = radius * radius;
         let mut i = 0;
-        while i < self.nodes.len() {
-            let n = &self.nodes[i];
+        let nodes = &self.search;
+        while i < nodes.len() {
+            let n = &nodes[i];
             let reach = if scatter.is_some() { radius.max(n.h_gas_max) } else { radius };
-            if self.distance2_to_node(i, x, period) >= reach * reach {
+            if Self::distance2_to_node(n, x, period) >= reach * reach {
                 i += n.skip as usize;
                 continue;
             }
-            if !n.leaf {
+            if n.leaf == 0 {
                 i += 1;
                 continue;
             }
@@ -73,7 +89,7 @@ impl Tree {
                     None => r2,
                 };
                 if d2 < lim2 {
-                    out.push(j);
+                    found(j, d2);
                 }
             }
             i += 1;
