@@ -185,3 +185,36 @@ fn wall_clock_checkpoints_are_written() {
     assert!(dir.join("restart.hdf5").exists());
     assert!(!dir.join("restart.hdf5.tmp").exists(), "no temporary file is left behind");
 }
+
+/// An SPH run (Sedov blast, hierarchical bins, limiter wake-ups, re-sorts) stopped twice and
+/// restarted gives the same snapshots and diagnostics bit for bit: the SPH arrays, the thermal
+/// variable and its rate, and the smoothing lengths all survive the checkpoint.
+#[test]
+fn sph_stop_and_restart_is_bit_identical() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ics.hdf5");
+    galforge_ok(&["ic", "sedov", "--n-side", "16", "--out", s(&ics)]);
+    let (dir, full) = (tmp.path().join("out"), tmp.path().join("full"));
+    let base = |extra: &[&str]| {
+        let mut v: Vec<String> = ["run", "configs/sedov.toml", "--set"].iter().map(|x| x.to_string()).collect();
+        v.push(format!("ics.file={}", s(&ics)));
+        for x in ["output.dir", "time.t_end", "output.times", "run.reorder_every"]
+            .iter()
+            .zip([s(&dir), "0.03", "[0.0, 0.01, 0.02, 0.03]", "8"])
+        {
+            v.push("--set".into());
+            v.push(format!("{}={}", x.0, x.1));
+        }
+        v.extend(extra.iter().map(|x| x.to_string()));
+        v
+    };
+    run(&base(&[]), &[]);
+    std::fs::rename(&dir, &full).unwrap();
+    run(&base(&["--set", "run.stop_after_steps=20"]), &[]);
+    assert!(dir.join("restart.hdf5").exists());
+    assert!(!dir.join("snapshot_0003.hdf5").exists(), "the first leg must stop before t_end");
+    run(&base(&["--set", "run.stop_after_steps=25", "--restart"]), &[]);
+    run(&base(&["--restart"]), &[]);
+    let n = assert_same_content(&full, &dir);
+    assert!(n >= 5, "compared {n} files");
+}
