@@ -54,3 +54,37 @@ fn agree(solver: &str, n: &str) {
         assert!(a == b, "{name} differs between 1 and 2 threads");
     }
 }
+
+/// The SPH stages too: a Sedov blast (density, forces, limiter, wake-ups) on 1 and 2 threads.
+#[test]
+fn one_and_two_threads_agree_bit_for_bit_sph() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ics.hdf5");
+    galforge_ok(&["ic", "sedov", "--n-side", "16", "--out", s(&ics)]);
+    let dir = tmp.path().join("out");
+    let mut dirs = vec![];
+    for threads in ["1", "2"] {
+        galforge_ok(&[
+            "run",
+            "configs/sedov.toml",
+            "--threads",
+            threads,
+            "--set",
+            &format!("ics.file={}", s(&ics)),
+            "--set",
+            &format!("output.dir={}", s(&dir)),
+            "--set",
+            "time.t_end=0.02",
+            "--set",
+            "output.times=[0.0, 0.02]",
+        ]);
+        let kept = tmp.path().join(format!("t{threads}"));
+        std::fs::rename(&dir, &kept).unwrap();
+        dirs.push(kept);
+    }
+    for name in ["snapshot_0001.hdf5", "diagnostics.csv"] {
+        let a = std::fs::read(dirs[0].join(name)).unwrap();
+        let b = std::fs::read(dirs[1].join(name)).unwrap();
+        assert!(a == b, "{name} differs between 1 and 2 threads");
+    }
+}
