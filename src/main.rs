@@ -13,6 +13,12 @@ use std::sync::Arc;
 
 fn main() {
     return_large_blocks_to_the_system();
+    // `galforge analyze ... | head` ends quietly, as command-line tools do, instead of
+    // panicking on the closed pipe
+    // SAFETY: setting a signal disposition before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     if let Err(e) = dispatch(cli) {
         eprintln!("error: {e}");
