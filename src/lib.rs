@@ -1,16 +1,18 @@
 //! # galforge
 //!
 //! A hybrid N-body/SPH code for isolated galaxy formation and for studies of how the SPH
-//! formulation shapes the answer. Collisionless dark matter moves under self-gravity; gas will
-//! be evolved with SPH and radiative cooling as later modules land.
+//! formulation shapes the answer. Collisionless dark matter moves under self-gravity; gas is
+//! evolved with SPH (three formulations); radiative cooling lands as the next module.
 //!
 //! ## One step
 //! ```text
 //!  snapshots due before the next sync point (drift + predicted velocities)
-//!  drift all particles to the next sync point of the integer timeline
+//!  drift all particles to the next sync point of the integer timeline; stages predict
+//!    their quantities (gas density, h, A or u) for every particle
 //!  active set = particles whose power-of-two step ends now
-//!  forces: Pipeline stages in order (gravity, external potential, ...)
-//!  second half-kick (active) -> timestep votes -> new bins -> first half-kick (active)
+//!  forces: Pipeline stages in order (tree, density, hydro, gravity, external potential)
+//!  second half-kick (active; v and the stages' variables) -> timestep votes -> new bins ->
+//!    limiter (bin caps, wake-ups of inactive gas) -> first half-kick (active)
 //!  diagnostics row, log line, snapshots due now, Peano-Hilbert re-sort, checkpoint
 //! ```
 //!
@@ -20,11 +22,14 @@
 //! - [`particles`]: struct-of-arrays storage, gas first; space-filling-curve reorder.
 //! - [`pipeline`]: the `Stage` trait, step context, timers.
 //! - [`tree`]: the octree (Peano-Hilbert build, refresh, multipoles, gravity walk) and its stage.
-//! - [`physics`]: stages (gravity by tree or direct summation with spline softening, external potentials).
+//! - [`physics`]: stages (SPH density and forces, equation of state, gravity by tree or direct
+//!   summation with spline softening, external potentials).
+//! - [`kernel`]: SPH kernels (cubic spline, Wendland C2 and C4).
 //! - [`integrate`]: integer timeline, kicks and drifts, timestep bins.
 //! - [`io`]: snapshot fields, HDF5 snapshots, initial-condition reading, checkpoints.
-//! - [`ic`]: initial-condition generators.
-//! - [`analysis`]: snapshot summaries.
+//! - [`ic`]: initial-condition generators (halos, orbits, gas test problems, glass).
+//! - [`analysis`]: snapshot summaries, analytic solutions (Riemann, Sedov-Taylor, KH linear
+//!   theory), `galforge analyze` and PNG figures.
 //! - [`simulation`]: the run loop. [`diagnostics`]: conserved quantities and the log.
 
 // `!(x > 0.0)` is used on purpose: unlike `x <= 0.0` it also rejects NaN.

@@ -5,8 +5,8 @@
 //! d rho / d h, the grad-h factor f_i = [1 + h_i / (3 rho_i) d rho_i / d h_i]^-1 (SH02 eq. 8),
 //! and div v, curl v from the standard SPH estimates with the kernel of h_i.
 //!
-//! The neighbour search uses the shared tree; `density_brute_force` is the exact twin.
-//! (Groundwork for the SPH issue: not yet a pipeline stage.)
+//! The neighbour search uses the shared tree; `density_brute_force` is the exact twin. The
+//! `density` stage in `physics::sph` drives it.
 
 use crate::error::{Result, SimError};
 use crate::kernel::Kernel;
