@@ -198,10 +198,12 @@ fn sph_stop_and_restart_is_bit_identical() {
     let base = |extra: &[&str]| {
         let mut v: Vec<String> = ["run", "configs/sedov.toml", "--set"].iter().map(|x| x.to_string()).collect();
         v.push(format!("ics.file={}", s(&ics)));
-        for x in ["output.dir", "time.t_end", "output.times", "run.reorder_every"]
-            .iter()
-            .zip([s(&dir), "0.03", "[0.0, 0.01, 0.02, 0.03]", "8"])
-        {
+        for x in ["output.dir", "time.t_end", "output.times", "run.reorder_every"].iter().zip([
+            s(&dir),
+            "0.03",
+            "[0.0, 0.01, 0.02, 0.03]",
+            "8",
+        ]) {
             v.push("--set".into());
             v.push(format!("{}={}", x.0, x.1));
         }

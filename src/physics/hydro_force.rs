@@ -266,6 +266,23 @@ mod tests {
         };
         let rates = hydro_rates::<K>(&s, &tree, &all);
         let label = format!("{} {form:?} alpha {alpha} alpha_u {conduction}", K::NAME);
+        // the exact twin: the same pair sums over every particle instead of the tree's list
+        let everyone: Vec<u32> = (0..n as u32).collect();
+        for i in (0..n).step_by(37) {
+            let slow = pair_sums::<K>(&s, i, &everyone);
+            let fast = &rates[i];
+            let scale = fast.acc.norm().max(1.0);
+            assert!((slow.acc - fast.acc).norm() < 1e-10 * scale, "{label}: tree vs all pairs at {i}");
+            for (a, b) in [
+                (slow.du_adiabatic, fast.du_adiabatic),
+                (slow.du_visc, fast.du_visc),
+                (slow.du_cond, fast.du_cond),
+                (slow.drho_dt, fast.drho_dt),
+            ] {
+                assert!((a - b).abs() < 1e-10 * a.abs().max(1.0), "{label}: rate at {i}: {a} vs {b}");
+            }
+            assert_eq!(slow.v_sig, fast.v_sig);
+        }
         let p_total: Vec3 = (0..n).map(|i| rates[i].acc * mass[i]).sum();
         let p_scale: f64 = (0..n).map(|i| rates[i].acc.norm() * mass[i]).sum();
         assert!(p_total.norm() < 1e-12 * p_scale, "{label}: momentum rate {:.3e} of {p_scale:.3e}", p_total.norm());
