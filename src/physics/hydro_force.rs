@@ -69,9 +69,15 @@ pub struct GasState<'a> {
     pub period: Option<Vec3>,
 }
 
-/// Balsara (1995) shear limiter F = |div v| / (|div v| + |curl v| + 1e-4 c / h).
+/// Balsara (1995) shear limiter F = |div v| / (|div v| + |curl v| + 1e-4 c / h); 0 for cold gas
+/// at rest, where every term vanishes.
 pub fn balsara(div_v: f64, curl_v: f64, c: f64, h: f64) -> f64 {
-    div_v.abs() / (div_v.abs() + curl_v + 1e-4 * c / h)
+    let d = div_v.abs() + curl_v + 1e-4 * c / h;
+    if d > 0.0 {
+        div_v.abs() / d
+    } else {
+        0.0
+    }
 }
 
 /// Rates of one particle.
