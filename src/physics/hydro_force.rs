@@ -97,6 +97,8 @@ pub struct HydroRates {
     pub v_sig: f64,
     /// Smallest time bin among the neighbours (255 when none or bins not given).
     pub min_ngb_bin: u8,
+    /// Largest time bin among the inactive neighbours (0 when none or bins not given).
+    pub max_ngb_bin: u8,
 }
 
 /// Pressure-force accelerations and thermal rates of `targets`, with neighbours from the tree
@@ -175,6 +177,9 @@ pub fn pair_sums<K: Kernel>(s: &GasState, i: usize, ngb: &[u32]) -> HydroRates {
         }
         if let Some(&b) = s.time_bin.get(j) {
             out.min_ngb_bin = out.min_ngb_bin.min(b);
+            if b != u8::MAX {
+                out.max_ngb_bin = out.max_ngb_bin.max(b);
+            }
         }
         let e = d / r;
         let (dw_i, dw_j) = (K::dw_dr(r, hi), K::dw_dr(r, s.h[j]));

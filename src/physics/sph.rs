@@ -249,6 +249,8 @@ pub struct HydroForce {
     limiter: Option<u8>,
     /// Smallest neighbour bin of each gas particle at its last force computation.
     min_ngb_bin: Vec<u8>,
+    /// Largest inactive-neighbour bin of each gas particle at its last force computation.
+    max_ngb_bin: Vec<u8>,
     /// Courant steps (j, dt) that inactive gas particles j need because of an active neighbour
     /// this step (applied in `limit_bins`).
     wake_requests: Vec<(u32, f64)>,
@@ -265,6 +267,7 @@ impl HydroForce {
             eta_thermal: t.eta_thermal,
             limiter: t.limiter.then_some(t.limiter_bins),
             min_ngb_bin: vec![],
+            max_ngb_bin: vec![],
             wake_requests: vec![],
         }
     }
@@ -341,8 +344,24 @@ impl HydroForce {
     /// i may sit at most `limit` bins above i's new bin; `lower(j, b)` records the caps.
     fn bin_caps(&self, ctx: &StepCtx, state: &State, limit: u8, lower: &mut dyn FnMut(usize, u8)) {
         let n_gas = state.particles.n_gas;
-        let targets = active_gas(ctx, n_gas);
+        let active = active_gas(ctx, n_gas);
         let p = &state.particles;
+        // On a step that moves at least an eighth of the gas every active particle caps its
+        // neighbours, active ones included. On the many small steps only active particles with
+        // an inactive neighbour (seen by the force loop) too far above their new bin search;
+        // caps between two particles active together then follow on the smaller one's next
+        // step, when the other is inactive and is woken.
+        let restricted: Vec<usize>;
+        let targets = if 8 * active.len() >= n_gas {
+            active
+        } else {
+            restricted = active
+                .iter()
+                .copied()
+                .filter(|&i| self.max_ngb_bin.get(i).is_some_and(|&b| b > p.all.time_bin[i].saturating_add(limit)))
+                .collect();
+            &restricted[..]
+        };
         let (tree, period) = (&state.tree, state.periodic());
         // every (neighbour within h_i, largest bin it may have) pair of the active gas particles
         let pairs: Vec<(u32, u8)> = targets
@@ -410,12 +429,14 @@ impl Stage for HydroForce {
             with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&s, &state.tree, targets, cfl));
         self.wake_requests = wake;
         self.min_ngb_bin.resize(n_gas, u8::MAX);
+        self.max_ngb_bin.resize(n_gas, 0);
         let p = &mut state.particles;
         for (&i, r) in targets.iter().zip(&rates) {
             p.all.acc[i] += r.acc;
             p.gas.thermal_rate[i] = self.thermal_rate(r, p.gas.density[i]);
             p.gas.v_sig[i] = r.v_sig;
             self.min_ngb_bin[i] = r.min_ngb_bin;
+            self.max_ngb_bin[i] = r.max_ngb_bin;
         }
         Ok(())
     }
