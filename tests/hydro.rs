@@ -39,8 +39,7 @@ fn read_f64s(path: &Path, name: &str) -> Vec<f64> {
 #[test]
 fn sod_matches_the_exact_riemann_solution() {
     let dir = scratch();
-    let glass = dir.path().join("glass.hdf5");
-    galforge_ok(&["ic", "glass", "--n-side", "8", "--iterations", "60", "--out", s(&glass)]);
+    let glass = glass_tile(dir.path());
     let mut l1 = vec![];
     for k in ["32", "64"] {
         let ics = dir.path().join(format!("sod{k}.hdf5"));
@@ -114,8 +113,7 @@ fn sedov_blast_and_exact_scale_invariance() {
 #[test]
 fn gresho_vortex_converges() {
     let dir = scratch();
-    let glass = dir.path().join("glass.hdf5");
-    galforge_ok(&["ic", "glass", "--n-side", "8", "--iterations", "60", "--out", s(&glass)]);
+    let glass = glass_tile(dir.path());
     let mut l1 = vec![];
     for k in ["16", "32"] {
         let ics = dir.path().join(format!("g{k}.hdf5"));
@@ -290,6 +288,13 @@ fn gas_and_dark_matter_evolve_together() {
     let de = ((e[last] - e[0]) / e[0]).abs();
     println!("energy change {de:.3e}");
     assert!(de < 2e-3, "energy changed by {de}");
+}
+
+/// An 8^3 periodic glass in `dir`, the tile of the thin boxes.
+fn glass_tile(dir: &Path) -> std::path::PathBuf {
+    let glass = dir.join("glass.hdf5");
+    galforge_ok(&["ic", "glass", "--n-side", "8", "--iterations", "60", "--out", s(&glass)]);
+    glass
 }
 
 fn column_index(h: &[String], name: &str) -> usize {

@@ -218,18 +218,25 @@ pub fn evrard(tile: &Tile, n: usize, m: f64, r: f64) -> Result<HydroIc> {
     Ok(HydroIc { particles, box_size: Vec3::zeros() })
 }
 
+/// Points of `tile` filling the thin periodic slab [0, 1)^2 x [0, lz) of the Gresho and
+/// Kelvin-Helmholtz problems at `per_side` points per unit length, lz = 8 spacings (enough
+/// that the kernel support stays below lz / 2); returns the points and lz.
+fn thin_slab(tile: &Tile, per_side: usize) -> Result<(Vec<Vec3>, f64)> {
+    if per_side < 8 {
+        return Err(SimError::Usage(format!("--n-side = {per_side}: must be at least 8")));
+    }
+    let dx = 1.0 / per_side as f64;
+    let lz = 8.0 * dx;
+    Ok((tile.fill_periodic(Vec3::zeros(), Vec3::new(1.0, 1.0, lz), dx * tile.per_side())?, lz))
+}
+
 /// Gresho & Chan (1990) vortex: a periodic slab [0, 1)^2 x [0, lz) of density 1 with
 /// v_phi = 5 s (s < 0.2), 2 - 5 s (0.2 <= s < 0.4), 0 beyond, about the axis (0.5, 0.5), and
 /// the pressure that balances it, P = 5 + 12.5 s^2, 9 + 12.5 s^2 - 20 s + 4 ln(5 s),
 /// 3 + 4 ln 2 (Springel 2010, MNRAS 401, 791, sec. 8.4). `per_side` particles per unit length,
 /// lz = 8 spacings.
 pub fn gresho(tile: &Tile, per_side: usize, gamma: f64) -> Result<HydroIc> {
-    if per_side < 8 {
-        return Err(SimError::Usage(format!("--n-side = {per_side}: must be at least 8")));
-    }
-    let dx = 1.0 / per_side as f64;
-    let lz = 8.0 * dx;
-    let pos = tile.fill_periodic(Vec3::zeros(), Vec3::new(1.0, 1.0, lz), dx * tile.per_side())?;
+    let (pos, lz) = thin_slab(tile, per_side)?;
     let n = pos.len();
     let m = lz / n as f64;
     let mut vel = Vec::with_capacity(n);
@@ -297,12 +304,7 @@ fn kh_profile(y: f64, f1: f64, f2: f64, l: f64) -> f64 {
 /// v_y = amplitude sin(4 pi x). Particles sit on a uniform tile with masses proportional to
 /// the local density, so the smooth profile is represented exactly.
 pub fn kelvin_helmholtz(tile: &Tile, per_side: usize, gamma: f64, kh: &KhParams) -> Result<HydroIc> {
-    if per_side < 8 {
-        return Err(SimError::Usage(format!("--n-side = {per_side}: must be at least 8")));
-    }
-    let dx = 1.0 / per_side as f64;
-    let lz = 8.0 * dx;
-    let pos = tile.fill_periodic(Vec3::zeros(), Vec3::new(1.0, 1.0, lz), dx * tile.per_side())?;
+    let (pos, lz) = thin_slab(tile, per_side)?;
     let n = pos.len();
     let volume = lz / n as f64;
     let rho: Vec<f64> = pos.iter().map(|x| kh_profile(x.y, kh.rho1, kh.rho2, kh.l)).collect();
