@@ -1,4 +1,4 @@
-//! The command line (clap derive): run, ic, info, check.
+//! The command line (clap derive): run, ic, info, check, tables, analyze, bench.
 
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -47,6 +47,11 @@ pub enum Command {
     Bench {
         #[command(subcommand)]
         kind: BenchKind,
+    },
+    /// Regenerate the data tables galforge ships in tables/.
+    Tables {
+        #[command(subcommand)]
+        kind: TablesKind,
     },
     /// Validate a configuration without running it.
     Check {
@@ -269,5 +274,24 @@ pub enum BenchKind {
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
+    },
+}
+
+/// Tables `galforge tables` writes.
+#[derive(Debug, Subcommand)]
+pub enum TablesKind {
+    /// The cooling tables: primordial H + He in CIE computed from the KWH96 rates, and the
+    /// Wiersma et al. (2009) CIE table with metals converted to galforge's layout.
+    Cooling {
+        /// Directory to write cooling_primordial_cie.hdf5 and cooling_cie_metals_w09.hdf5 into.
+        #[arg(long, default_value = "tables")]
+        out: PathBuf,
+        /// The Wiersma et al. (2009) z_collis.hdf5 to convert (default: the copy in galforge's
+        /// tables/sources/).
+        #[arg(long, value_name = "FILE")]
+        wiersma: Option<PathBuf>,
+        /// Hydrogen mass fraction X.
+        #[arg(long, default_value_t = 0.76)]
+        hydrogen_fraction: f64,
     },
 }

@@ -25,6 +25,7 @@ pub struct Config {
     pub tree: TreeConfig,
     pub hydro: HydroConfig,
     pub external: ExternalConfig,
+    pub cooling: CoolingConfig,
 }
 
 /// Boundary conditions of the computational volume.
@@ -532,6 +533,61 @@ impl Default for ExternalConfig {
     }
 }
 
+/// Radiative cooling model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum CoolingModel {
+    /// No radiative cooling.
+    #[default]
+    None,
+    /// Lambda / n_H^2 = `lambda_cgs` at every temperature above the floor, fixed mu = `mu`.
+    ConstantLambda,
+    /// Primordial H + He in collisional ionisation equilibrium (KWH96 rates), from `table`.
+    PrimordialCie,
+    /// Wiersma et al. (2009) CIE H + He plus metal lines scaled by `metallicity_solar`, from `table`.
+    CieMetals,
+}
+
+/// `[cooling]`: radiative cooling in the first-law term.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CoolingConfig {
+    /// "none", "constant-lambda", "primordial-cie" or "cie-metals". Default "none".
+    pub model: CoolingModel,
+    /// HDF5 cooling table. Default "" = the model's table in galforge's tables/ directory
+    /// (tables/cooling_primordial_cie.hdf5 or tables/cooling_cie_metals_w09.hdf5), or in
+    /// $GALFORGE_TABLES when that is set. A relative path is taken from the working directory.
+    pub table: PathBuf,
+    /// Lambda / n_H^2 of the constant-lambda model [erg cm^3 s^-1]. Default 1e-23.
+    pub lambda_cgs: f64,
+    /// Mean molecular weight of the constant-lambda model (for T from u). Default 0.59.
+    pub mu: f64,
+    /// Hydrogen mass fraction X (n_H = X rho / m_p); a table must have been computed for it.
+    /// Default 0.76.
+    pub hydrogen_fraction: f64,
+    /// Redshift of the CMB for Compton cooling (primordial-cie). Default 0.
+    pub redshift: f64,
+    /// Metallicity Z / Z_sun scaling the metal-line part of cie-metals. Default 1.
+    pub metallicity_solar: f64,
+    /// Temperature floor [K]: no gas cools below it. Default 1e4.
+    pub t_min_kelvin: f64,
+}
+
+impl Default for CoolingConfig {
+    fn default() -> Self {
+        Self {
+            model: CoolingModel::None,
+            table: PathBuf::new(),
+            lambda_cgs: 1e-23,
+            mu: 0.59,
+            hydrogen_fraction: 0.76,
+            redshift: 0.0,
+            metallicity_solar: 1.0,
+            t_min_kelvin: 1e4,
+        }
+    }
+}
+
 impl Config {
     /// Read `path`, apply `overrides` ("section.key=value"), parse strictly and validate.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self> {
@@ -615,7 +671,8 @@ impl Config {
             return Err("key `gravity.solver`: self-gravity in a periodic box needs Ewald summation, which galforge does not have yet; use run.boundary = \"vacuum\" or gravity.solver = \"none\"".into());
         }
         self.validate_hydro()?;
-        self.validate_external()
+        self.validate_external()?;
+        self.validate_cooling()
     }
 
     fn validate_hydro(&self) -> std::result::Result<(), String> {
@@ -653,6 +710,35 @@ impl Config {
         positive("timestep.eta_thermal", t.eta_thermal)?;
         if t.limiter_bins == 0 {
             return Err("key `timestep.limiter_bins` = 0: must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    fn validate_cooling(&self) -> std::result::Result<(), String> {
+        let c = &self.cooling;
+        if c.model == CoolingModel::None {
+            return Ok(());
+        }
+        if self.hydro.solver != HydroSolver::Sph {
+            return Err("key `cooling.model`: radiative cooling needs hydro.solver = \"sph\"".into());
+        }
+        if self.hydro.eos != EosKind::Ideal {
+            return Err("key `cooling.model`: radiative cooling needs hydro.eos = \"ideal\"".into());
+        }
+        positive("cooling.lambda_cgs", c.lambda_cgs)?;
+        positive("cooling.mu", c.mu)?;
+        if !(c.hydrogen_fraction > 0.0 && c.hydrogen_fraction <= 1.0) {
+            return Err(format!("key `cooling.hydrogen_fraction` = {}: must lie in (0, 1]", c.hydrogen_fraction));
+        }
+        non_negative("cooling.redshift", c.redshift)?;
+        non_negative("cooling.metallicity_solar", c.metallicity_solar)?;
+        positive("cooling.t_min_kelvin", c.t_min_kelvin)?;
+        let t_cmb = crate::physics::cooling::rates::T_CMB0_K * (1.0 + c.redshift);
+        if c.t_min_kelvin <= t_cmb {
+            return Err(format!(
+                "key `cooling.t_min_kelvin` = {}: must be above the CMB temperature {t_cmb:.3} K at cooling.redshift (Compton heating is not modelled)",
+                c.t_min_kelvin
+            ));
         }
         Ok(())
     }

@@ -1,7 +1,7 @@
 //! Thin binary: parse the command line, dispatch, map errors to exit codes.
 
 use clap::Parser;
-use galforge::cli::{BenchKind, Cli, Command, GasIcArgs, HaloArgs, IcProblem, IcUnits};
+use galforge::cli::{BenchKind, Cli, Command, GasIcArgs, HaloArgs, IcProblem, IcUnits, TablesKind};
 use galforge::config::Config;
 use galforge::error::{Result, SimError};
 use galforge::ic::hydro::{HydroIc, Tile};
@@ -43,7 +43,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Run { config, set, restart, threads } => run(&config, &set, restart, threads),
         Command::Check { config, set } => {
             let cfg = Config::load(&config, &set)?;
-            let stages = galforge::pipeline::Pipeline::from_config(&cfg).names();
+            let stages = galforge::pipeline::Pipeline::from_config(&cfg)?.names();
             println!("{}: valid ({} stages: {})", config.display(), stages.len(), stages.join(", "));
             Ok(())
         }
@@ -58,6 +58,9 @@ fn dispatch(cli: Cli) -> Result<()> {
         }
         Command::Analyze(args) => galforge::analysis::analyze::run(&args),
         Command::Ic { problem } => ic(problem),
+        Command::Tables { kind: TablesKind::Cooling { out, wiersma, hydrogen_fraction } } => {
+            tables_cooling(&out, wiersma, hydrogen_fraction)
+        }
         Command::Bench { kind } => bench(kind),
     }
 }
@@ -85,6 +88,18 @@ fn run(config: &Path, set: &[String], restart: Option<Option<PathBuf>>, threads:
     };
     sim.set_stop_flag(stop);
     pool.install(|| sim.run())?;
+    Ok(())
+}
+
+fn tables_cooling(out: &std::path::Path, wiersma: Option<std::path::PathBuf>, x: f64) -> Result<()> {
+    use galforge::physics::cooling::table;
+    if !(x > 0.0 && x <= 1.0) {
+        return Err(SimError::Usage(format!("--hydrogen-fraction {x}: must lie in (0, 1]")));
+    }
+    let source = wiersma.unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tables").join(table::WIERSMA_SOURCE));
+    for p in table::write_all(out, &source, x)? {
+        println!("wrote {}", p.display());
+    }
     Ok(())
 }
 

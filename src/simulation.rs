@@ -158,7 +158,7 @@ impl Simulation {
         let t = &config.time;
         let timeline = Timeline::new(t.t_begin, t.t_end, t.dt_max)?;
         let output_ticks = output_schedule(&config, &timeline);
-        let pipeline = Pipeline::from_config(&config);
+        let pipeline = Pipeline::from_config(&config)?;
         let n = state.particles.len();
         Ok(Self {
             units,
@@ -427,6 +427,7 @@ impl Simulation {
         let (p, tl) = (&self.state.particles, &self.timeline);
         let mut c = diagnostics::measure(p, |i| predicted_velocity(p, i, ti, tl));
         c.e_pot = self.pipeline.potential_energy(&self.state);
+        c.e_rad = self.pipeline.radiated_energy(&self.state);
         let n_active = self.active.len();
         let synced = n_active == self.state.particles.len();
         let (step, time) = (self.clock.step, self.time());

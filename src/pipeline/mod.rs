@@ -11,10 +11,11 @@ pub mod timers;
 pub use context::{ActiveSet, DtVotes, State, StepCtx};
 pub use timers::Timers;
 
-use crate::config::{Config, ExternalKind, GravitySolver, HydroSolver};
+use crate::config::{Config, CoolingModel, ExternalKind, GravitySolver, HydroSolver};
 use crate::error::Result;
 use crate::integrate::timeline::Timeline;
 use crate::io::fields::FieldData;
+use crate::physics::cooling::Cooling;
 use crate::physics::sph::{Density, HydroForce};
 use crate::physics::{external::ExternalPotential, gravity::Gravity};
 use crate::tree::stage::TreeStage;
@@ -38,6 +39,11 @@ pub trait Stage: Send {
     }
     /// This stage's contribution to the potential energy [internal energy].
     fn potential_energy(&self, _state: &State) -> f64 {
+        0.0
+    }
+    /// Energy this stage has removed from the gas since the start (radiative cooling)
+    /// [internal energy].
+    fn radiated_energy(&self, _state: &State) -> f64 {
         0.0
     }
     /// Private state (and any shared state it owns, such as the tree) to keep in a checkpoint.
@@ -68,8 +74,9 @@ pub struct Pipeline {
 
 impl Pipeline {
     /// Build the stages the configuration asks for, in the order of DESIGN.md: tree, density,
-    /// Jeans guard, hydro forces, gravity, external potential, cooling.
-    pub fn from_config(cfg: &Config) -> Self {
+    /// Jeans guard, hydro forces, gravity, external potential, cooling. Fails when a stage
+    /// cannot read its data (a cooling table).
+    pub fn from_config(cfg: &Config) -> Result<Self> {
         let mut stages: Vec<Box<dyn Stage>> = Vec::new();
         let hydro = cfg.hydro.solver == HydroSolver::Sph;
         if cfg.gravity.solver == GravitySolver::Tree || hydro {
@@ -85,7 +92,10 @@ impl Pipeline {
         if cfg.external.kind != ExternalKind::None {
             stages.push(Box::new(ExternalPotential::new(&cfg.external, &cfg.timestep)));
         }
-        Self { stages }
+        if cfg.cooling.model != CoolingModel::None {
+            stages.push(Box::new(Cooling::new(cfg)?));
+        }
+        Ok(Self { stages })
     }
 
     /// Names of the stages in order.
@@ -147,6 +157,11 @@ impl Pipeline {
     /// Total potential energy over the stages.
     pub fn potential_energy(&self, state: &State) -> f64 {
         self.stages.iter().map(|s| s.potential_energy(state)).sum()
+    }
+
+    /// Total radiated energy over the stages.
+    pub fn radiated_energy(&self, state: &State) -> f64 {
+        self.stages.iter().map(|s| s.radiated_energy(state)).sum()
     }
 
     /// Checkpoint data of every stage, keyed by stage name.

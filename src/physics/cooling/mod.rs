@@ -1,0 +1,254 @@
+//! Radiative cooling: Lambda(u, rho) from tables (or constant) in the first-law term.
+//!
+//! - `rates`: the KWH96 primordial rates and CIE abundances;
+//! - `table`: the HDF5 table layout, the primordial table galforge computes and the
+//!   Wiersma et al. (2009) conversion;
+//! - `lambda`: the run's cooling function and its exact (Townsend 2009) integration;
+//! - this file: the `cooling` stage.
+//!
+//! The stage works in the kicks, operator-split around the hydrodynamics: each half-kick of a
+//! gas particle first applies the hydro rate of the thermal variable (the hydro stage), then
+//! cools the particle isochorically at its current density for the same half step, exactly.
+//! A full step is thus cool(dt/2) . hydro KDK . cool(dt/2) in the order the kicks meet it,
+//! whatever the time bin. The change enters A in the entropy formulations (at fixed density,
+//! A = (gamma - 1) u / rho^(gamma - 1)) and u in the energy formulation. The opening half adds
+//! its mean cooling rate to the particle's thermal rate, so inactive particles are predicted
+//! (and woken by the limiter) with their cooling included; the next force computation resets
+//! that rate. Every particle's radiated energy m (u_before - u_after) is summed for the
+//! diagnostics.
+
+pub mod lambda;
+pub mod rates;
+pub mod table;
+
+use crate::config::{Config, CoolingModel};
+use crate::error::{Result, SimError};
+use crate::integrate::timeline::Timeline;
+use crate::io::fields::{FieldData, Values};
+use crate::math::ordered_sum;
+use crate::particles::permute_vec;
+use crate::physics::eos::Eos;
+use crate::pipeline::{Stage, StageArrays, State, StepCtx};
+use crate::units::{Dims, M_PROTON_CGS};
+use lambda::{CollapseParams, CoolingFunction};
+use rayon::prelude::*;
+use std::path::PathBuf;
+use table::CoolingTable;
+
+/// Conversions between internal units and cgs for the cooling rates.
+#[derive(Debug, Clone, Copy)]
+struct CgsFactors {
+    /// erg g^-1 per internal specific energy.
+    u: f64,
+    /// g cm^-3 per internal density.
+    rho: f64,
+    /// s per internal time.
+    time: f64,
+}
+
+/// The radiative cooling stage.
+pub struct Cooling {
+    function: CoolingFunction,
+    eos: Eos,
+    cgs: CgsFactors,
+    /// Hydrogen mass fraction X.
+    x: f64,
+    /// Energy each gas particle has radiated since the start [internal energy].
+    radiated: Vec<f64>,
+}
+
+/// The table file a config names, or the model's default.
+pub fn table_path(cfg: &Config) -> PathBuf {
+    let c = &cfg.cooling;
+    if !c.table.as_os_str().is_empty() {
+        return c.table.clone();
+    }
+    let name = if c.model == CoolingModel::CieMetals { table::METALS_FILE } else { table::PRIMORDIAL_FILE };
+    table::default_table_dir().join(name)
+}
+
+/// The run's cooling function from its config (reads the table for the tabulated models).
+pub fn cooling_function(cfg: &Config) -> Result<CoolingFunction> {
+    let c = &cfg.cooling;
+    let gamma = cfg.hydro.gamma;
+    if c.model == CoolingModel::ConstantLambda {
+        return Ok(CoolingFunction::constant(c.lambda_cgs, c.mu, c.hydrogen_fraction, gamma, c.t_min_kelvin));
+    }
+    let path = table_path(cfg);
+    let t = CoolingTable::read(&path)?;
+    let want = if c.model == CoolingModel::CieMetals { "cie-metals" } else { "primordial-cie" };
+    if t.model != want {
+        return Err(SimError::input(
+            &path,
+            format!("table model is `{}` but cooling.model = \"{want}\" needs a `{want}` table", t.model),
+        ));
+    }
+    if (t.hydrogen_fraction - c.hydrogen_fraction).abs() > 1e-9 {
+        return Err(SimError::input(
+            &path,
+            format!(
+                "table was computed for hydrogen fraction {} but cooling.hydrogen_fraction = {}",
+                t.hydrogen_fraction, c.hydrogen_fraction
+            ),
+        ));
+    }
+    let p = CollapseParams {
+        gamma,
+        redshift: c.redshift,
+        metallicity_solar: c.metallicity_solar,
+        t_min_kelvin: c.t_min_kelvin,
+    };
+    CoolingFunction::from_table(&t, &p).map_err(|m| SimError::input(&path, m))
+}
+
+impl Cooling {
+    /// The stage for `cfg` (reads and checks the table).
+    pub fn new(cfg: &Config) -> Result<Self> {
+        let units = cfg.units.units();
+        let cgs = CgsFactors {
+            u: units.cgs_factor(Dims::SPECIFIC_ENERGY),
+            rho: units.cgs_factor(Dims::DENSITY),
+            time: units.time_s(),
+        };
+        Ok(Self {
+            function: cooling_function(cfg)?,
+            eos: Eos::new(&cfg.hydro),
+            cgs,
+            x: cfg.cooling.hydrogen_fraction,
+            radiated: vec![],
+        })
+    }
+
+    /// Hydrogen number density [cm^-3] of internal density `rho`.
+    fn n_h(&self, rho: f64) -> f64 {
+        self.x * rho * self.cgs.rho / M_PROTON_CGS
+    }
+
+    /// Specific energy after cooling for `dt` [internal] from `u` at density `rho` [internal].
+    pub fn cool_internal(&self, u: f64, rho: f64, dt: f64) -> f64 {
+        let c = &self.cgs;
+        self.function.cool(u * c.u, self.n_h(rho), rho * c.rho, dt * c.time) / c.u
+    }
+
+    /// du/dt from cooling at u and rho [internal specific energy / internal time].
+    fn du_dt(&self, u: f64, rho: f64) -> f64 {
+        let c = &self.cgs;
+        let n_h = self.n_h(rho);
+        if u * c.u <= self.function.u_floor() {
+            return 0.0;
+        }
+        -n_h * n_h / (rho * c.rho) * self.function.lambda(u * c.u, n_h) * c.time / c.u
+    }
+}
+
+impl Stage for Cooling {
+    fn name(&self) -> &'static str {
+        "cooling"
+    }
+
+    fn run(&mut self, _ctx: &StepCtx, state: &mut State) -> Result<()> {
+        self.radiated.resize(state.particles.n_gas, 0.0);
+        Ok(())
+    }
+
+    fn half_kick(&mut self, state: &mut State, mask: &[bool], tl: &Timeline, _ti: u64, opening: bool) {
+        let p = &mut state.particles;
+        let n_gas = p.n_gas;
+        if n_gas == 0 || !p.gas.has_sph() {
+            return;
+        }
+        self.radiated.resize(n_gas, 0.0);
+        let (all, g) = (&p.all, &mut p.gas);
+        let this = &*self;
+        let (eos, entropy) = (&this.eos, this.eos.integrates_entropy);
+        let updates: Vec<(f64, f64)> = (0..n_gas)
+            .into_par_iter()
+            .with_min_len(crate::math::PAR_MIN_LEN)
+            .map(|i| {
+                if !mask[i] {
+                    return (g.thermal[i], 0.0);
+                }
+                let rho = g.density[i];
+                let x = g.thermal[i];
+                let u = if entropy { eos.u_from_entropy(x, rho) } else { x };
+                let half = 0.5 * tl.dt_of_bin(all.time_bin[i]);
+                let u_new = this.cool_internal(u, rho, half);
+                let x_new = if entropy { eos.entropy_from_u(u_new, rho) } else { u_new };
+                (x_new, all.mass[i] * (u - u_new))
+            })
+            .collect();
+        let half_dt = |i: usize| 0.5 * tl.dt_of_bin(all.time_bin[i]);
+        for (i, &(x_new, e)) in updates.iter().enumerate() {
+            if !mask[i] {
+                continue;
+            }
+            if opening && half_dt(i) > 0.0 {
+                g.thermal_rate[i] += (x_new - g.thermal[i]) / half_dt(i);
+            }
+            g.thermal[i] = x_new;
+            self.radiated[i] += e;
+        }
+    }
+
+    fn radiated_energy(&self, _state: &State) -> f64 {
+        ordered_sum(self.radiated.len(), |i| self.radiated[i])
+    }
+
+    fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {
+        let p = &state.particles;
+        let g = &p.gas;
+        if p.n_gas == 0 || !g.has_sph() {
+            return vec![];
+        }
+        let c = &self.cgs;
+        let n = p.n_gas;
+        let t: Vec<f64> = (0..n).into_par_iter().map(|i| self.function.temperature(g.u[i] * c.u)).collect();
+        let ne: Vec<f64> = (0..n).into_par_iter().map(|i| self.function.electron_abundance(g.u[i] * c.u)).collect();
+        let rate: Vec<f64> = (0..n).into_par_iter().map(|i| self.du_dt(g.u[i], g.density[i])).collect();
+        let radiated = if self.radiated.len() == n { self.radiated.clone() } else { vec![0.0; n] };
+        let f = |name: &str, dims: Dims, desc: &str, v: Vec<f64>| FieldData {
+            name: name.into(),
+            ptype: 0,
+            dims,
+            description: desc.into(),
+            values: Values::F64(v.into()),
+        };
+        vec![
+            f("Temperature", Dims::NONE, "Gas temperature [K] from u and the ionisation state of the cooling table", t),
+            f("ElectronAbundance", Dims::NONE, "n_e / n_H of the cooling table at the particle's u", ne),
+            f(
+                "CoolingRate",
+                Dims::new(-1, 0, 3),
+                "Radiative du/dt at the particle's u and density (negative: cooling)",
+                rate,
+            ),
+            f("RadiatedEnergy", Dims::new(0, 1, 2), "Energy the particle has radiated since the start", radiated),
+        ]
+    }
+
+    fn permute(&mut self, perm: &[usize]) {
+        if !self.radiated.is_empty() {
+            let n = self.radiated.len();
+            permute_vec(&mut self.radiated, &perm[..n]);
+        }
+    }
+
+    fn save(&self, _state: &State) -> StageArrays {
+        vec![("radiated".into(), self.radiated.clone())]
+    }
+
+    fn restore(&mut self, arrays: StageArrays, state: &mut State) -> Result<()> {
+        for (name, a) in arrays {
+            if name == "radiated" {
+                if !a.is_empty() && a.len() != state.particles.n_gas {
+                    return Err(SimError::Physics {
+                        stage: "cooling",
+                        msg: format!("checkpoint has {} radiated energies for {} gas particles", a.len(), state.particles.n_gas),
+                    });
+                }
+                self.radiated = a;
+            }
+        }
+        Ok(())
+    }
+}
