@@ -192,6 +192,38 @@ pub enum IcProblem {
         #[arg(long, default_value_t = 0.01)]
         amplitude: f64,
     },
+    /// Rotating, hydrostatic, isothermal gas halo (rho ~ r^-2 inside r_vir) for a singular
+    /// isothermal external potential of circular velocity v_c, in galactic units: the "cooling
+    /// halo with spin" disk-formation test.
+    CoolingHalo {
+        /// Output file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Number of gas particles.
+        #[arg(long, default_value_t = 10_000)]
+        n: usize,
+        /// Seed of the random draws.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Circular velocity of the halo [km/s] (use the same value as external.v_circ).
+        #[arg(long, default_value_t = 200.0, allow_negative_numbers = true)]
+        v_circ: f64,
+        /// Hubble constant [km/s/Mpc]; r_vir = v_c / (10 H0 sqrt(Omega_m)).
+        #[arg(long, default_value_t = 70.0, allow_negative_numbers = true)]
+        h0: f64,
+        /// Matter density parameter.
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        omega_m: f64,
+        /// Gas fraction of the mass inside r_vir, in (0, 1].
+        #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
+        baryon_fraction: f64,
+        /// Spin parameter lambda (Peebles 1969) of the gas.
+        #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
+        spin: f64,
+        /// Adiabatic index (use the same value as hydro.gamma).
+        #[arg(long, default_value_t = 5.0 / 3.0, allow_negative_numbers = true)]
+        gamma: f64,
+    },
     /// Plummer (1911) sphere sampled from its isotropic distribution function.
     Plummer {
         #[command(flatten)]

@@ -187,6 +187,32 @@ fn gas_ic(problem: IcProblem) -> Result<()> {
     write_gas_ic(&args, &ic, what)
 }
 
+/// `galforge ic cooling-halo`: write the halo in galactic units and print its figures.
+fn cooling_halo_ic(out: &Path, params: &galforge::ic::cooling_halo::CoolingHaloParams) -> Result<()> {
+    use galforge::ic::cooling_halo as ch;
+    let (p, s) = ch::make(params)?;
+    let units = Units::galactic();
+    galforge::ic::write_ics(out, &p, units, galforge::math::Vec3::zeros(), false)?;
+    let mu = 0.59;
+    println!(
+        "{}: rotating isothermal gas halo, {} gas particles of mass {:.4e} [1e10 Msun], for v_c = {} km/s\n  r_vir = {:.4} kpc, M_gas = {:.4e} [1e10 Msun] (halo {:.4e}), u = {:.4e} (km/s)^2, T = {:.4e} K (mu = {mu})\n  J_z = {:.4e} [1e10 Msun kpc km/s] (target {:.4e}), lambda = {:.5} (target {})",
+        out.display(),
+        p.len(),
+        s.particle_mass,
+        params.v_circ,
+        s.r_vir,
+        s.m_gas,
+        s.m_halo,
+        s.u,
+        ch::temperature(s.u, params.gamma, mu, units),
+        s.j_measured.z,
+        s.j_target,
+        s.lambda_measured,
+        params.spin
+    );
+    Ok(())
+}
+
 fn glass_ic(out: &Path, n_side: usize, iterations: usize, seed: u64) -> Result<()> {
     if !(4..=256).contains(&n_side) {
         return Err(SimError::Usage(format!("--n-side = {n_side}: must be between 4 and 256")));
@@ -222,6 +248,21 @@ fn ic(problem: IcProblem) -> Result<()> {
         | IcProblem::Evrard { .. }
         | IcProblem::Gresho { .. }
         | IcProblem::Kh { .. }) => gas_ic(p),
+        IcProblem::CoolingHalo { out, n, seed, v_circ, h0, omega_m, baryon_fraction, spin, gamma } => {
+            let g = Units::galactic().g_internal;
+            let params = galforge::ic::cooling_halo::CoolingHaloParams {
+                n,
+                seed,
+                v_circ,
+                h0,
+                omega_m,
+                baryon_fraction,
+                spin,
+                gamma,
+                g,
+            };
+            cooling_halo_ic(&out, &params)
+        }
         IcProblem::Plummer { halo } => halo_ic(halo, Profile::Plummer, "Plummer"),
         IcProblem::Hernquist { halo } => halo_ic(halo, Profile::Hernquist, "Hernquist"),
         IcProblem::Nfw { halo, concentration, r_decay } => {

@@ -167,6 +167,18 @@ fn bad_ic_options_exit_2() {
         (vec!["ic", "sedov", "--gamma", "0.5", "--out", "/tmp/galforge-never.hdf5"], "--gamma"),
         (vec!["ic", "sod", "--n-side", "7", "--out", "/tmp/galforge-never.hdf5"], "--n-side"),
         (vec!["ic", "sod", "--glass", "/nonexistent/glass.hdf5", "--out", "/tmp/galforge-never.hdf5"], "glass.hdf5"),
+        (vec!["ic", "cooling-halo", "--n", "0", "--out", "/tmp/galforge-never.hdf5"], "--n = 0"),
+        (vec!["ic", "cooling-halo", "--spin", "-0.1", "--out", "/tmp/galforge-never.hdf5"], "--spin"),
+        (
+            vec!["ic", "cooling-halo", "--baryon-fraction", "1.5", "--out", "/tmp/galforge-never.hdf5"],
+            "--baryon-fraction",
+        ),
+        (
+            vec!["ic", "cooling-halo", "--baryon-fraction", "0", "--out", "/tmp/galforge-never.hdf5"],
+            "--baryon-fraction",
+        ),
+        (vec!["ic", "cooling-halo", "--v-circ", "0", "--out", "/tmp/galforge-never.hdf5"], "--v-circ"),
+        (vec!["ic", "cooling-halo", "--v-circ", "-200", "--out", "/tmp/galforge-never.hdf5"], "--v-circ"),
     ] {
         let o = galforge(&args);
         let err = String::from_utf8_lossy(&o.stderr);

@@ -134,3 +134,20 @@ fn plummer_sphere_matches_analytic_answers() {
 fn nfw_halo_matches_analytic_answers() {
     check("nfw", Profile::nfw(10.0), &["--concentration", "10"], 0.002);
 }
+
+/// `galforge ic cooling-halo` writes the gas halo in galactic units, centred on the origin.
+#[test]
+fn cooling_halo_ic_writes_the_gas_halo() {
+    let tmp = scratch();
+    let out = tmp.path().join("cooling_halo.hdf5");
+    let o = galforge_ok(&["ic", "cooling-halo", "--n", "2000", "--seed", "5", "--out", s(&out)]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("r_vir = 285.7143 kpc"), "{text}");
+    let p = read_particles(&out).unwrap().particles;
+    assert_eq!((p.len(), p.n_gas), (2000, 2000));
+    let g = galforge::units::Units::galactic().g_internal;
+    let m_gas = 0.2 * 200.0 * 200.0 * (2000.0 / 7.0) / g;
+    assert!((p.all.mass.iter().sum::<f64>() / m_gas - 1.0).abs() < 1e-12);
+    assert!(p.gas.u.iter().all(|&u| (u / 30_000.0 - 1.0).abs() < 1e-14));
+    assert!(p.all.pos.iter().all(|x| x.norm() < 2000.0 / 7.0 + 1e-9));
+}
