@@ -53,8 +53,18 @@ pub struct Cooling {
     cgs: CgsFactors,
     /// Hydrogen mass fraction X.
     x: f64,
-    /// Energy each gas particle has radiated since the start [internal energy].
+    /// Energy each gas particle has radiated since the start, counting the whole opening
+    /// half of its current step [internal energy].
     radiated: Vec<f64>,
+    /// The part of `radiated` that belongs to the opening half of the current step, still in
+    /// the future at the step's start: the diagnostics count radiated - pending, which at a
+    /// sync point is the energy radiated up to that time.
+    pending: Vec<f64>,
+    /// Mean radiated power of the opening half [internal energy per tick], for the limiter's
+    /// wake-up (which shifts the half-kicked thermal variable by its rate times the shift).
+    power: Vec<f64>,
+    /// (ti_begin, bin) of each particle at its last opening kick.
+    opened: Vec<(u64, u8)>,
 }
 
 /// The table file a config names, or the model's default.
@@ -116,7 +126,18 @@ impl Cooling {
             cgs,
             x: cfg.cooling.hydrogen_fraction,
             radiated: vec![],
+            pending: vec![],
+            power: vec![],
+            opened: vec![],
         })
+    }
+
+    /// Give the per-particle books `n` entries (new entries zero).
+    fn resize(&mut self, n: usize) {
+        self.radiated.resize(n, 0.0);
+        self.pending.resize(n, 0.0);
+        self.power.resize(n, 0.0);
+        self.opened.resize(n, (0, 0));
     }
 
     /// Hydrogen number density [cm^-3] of internal density `rho`.
@@ -147,7 +168,30 @@ impl Stage for Cooling {
     }
 
     fn run(&mut self, _ctx: &StepCtx, state: &mut State) -> Result<()> {
-        self.radiated.resize(state.particles.n_gas, 0.0);
+        self.resize(state.particles.n_gas);
+        Ok(())
+    }
+
+    /// Book the wake-ups of the hydro limiter (which runs before this stage): a woken
+    /// particle's half-kicked thermal variable was shifted by its rate, cooling included, times
+    /// the move of its step's midpoint, so its booked radiated energy moves by its mean power
+    /// times the same shift.
+    fn limit_bins(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
+        let all = &state.particles.all;
+        self.resize(state.particles.n_gas);
+        for j in (0..self.opened.len()).filter(|&j| !ctx.active.mask[j]) {
+            let now = (all.ti_begin[j], all.time_bin[j]);
+            let (begin, bin) = self.opened[j];
+            if now == (begin, bin) || self.power[j] == 0.0 {
+                self.opened[j] = now;
+                continue;
+            }
+            let mid = |b: u64, bin: u8| b as f64 + 0.5 * Timeline::ticks_of_bin(bin) as f64;
+            let shift = mid(now.0, now.1) - mid(begin, bin);
+            self.radiated[j] += self.power[j] * shift;
+            self.pending[j] += self.power[j] * shift;
+            self.opened[j] = now;
+        }
         Ok(())
     }
 
@@ -157,7 +201,7 @@ impl Stage for Cooling {
         if n_gas == 0 || !p.gas.has_sph() {
             return;
         }
-        self.radiated.resize(n_gas, 0.0);
+        self.resize(n_gas);
         let (all, g) = (&p.all, &mut p.gas);
         let this = &*self;
         let (eos, entropy) = (&this.eos, this.eos.integrates_entropy);
@@ -187,11 +231,19 @@ impl Stage for Cooling {
             }
             g.thermal[i] = x_new;
             self.radiated[i] += e;
+            if opening {
+                let half_ticks = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
+                self.pending[i] = e;
+                self.power[i] = e / half_ticks;
+                self.opened[i] = (all.ti_begin[i], all.time_bin[i]);
+            } else {
+                self.pending[i] = 0.0;
+            }
         }
     }
 
     fn radiated_energy(&self, _state: &State) -> f64 {
-        ordered_sum(self.radiated.len(), |i| self.radiated[i])
+        ordered_sum(self.radiated.len(), |i| self.radiated[i] - self.pending[i])
     }
 
     fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {
@@ -227,28 +279,43 @@ impl Stage for Cooling {
     }
 
     fn permute(&mut self, perm: &[usize]) {
-        if !self.radiated.is_empty() {
-            let n = self.radiated.len();
-            permute_vec(&mut self.radiated, &perm[..n]);
+        let n = self.radiated.len();
+        if n > 0 {
+            let perm = &perm[..n];
+            permute_vec(&mut self.radiated, perm);
+            permute_vec(&mut self.pending, perm);
+            permute_vec(&mut self.power, perm);
+            permute_vec(&mut self.opened, perm);
         }
     }
 
     fn save(&self, _state: &State) -> StageArrays {
-        vec![("radiated".into(), self.radiated.clone())]
+        vec![
+            ("radiated".into(), self.radiated.clone()),
+            ("pending".into(), self.pending.clone()),
+            ("power".into(), self.power.clone()),
+        ]
     }
 
     fn restore(&mut self, arrays: StageArrays, state: &mut State) -> Result<()> {
+        let n_gas = state.particles.n_gas;
         for (name, a) in arrays {
-            if name == "radiated" {
-                if !a.is_empty() && a.len() != state.particles.n_gas {
-                    return Err(SimError::Physics {
-                        stage: "cooling",
-                        msg: format!("checkpoint has {} radiated energies for {} gas particles", a.len(), state.particles.n_gas),
-                    });
-                }
-                self.radiated = a;
+            if !a.is_empty() && a.len() != n_gas {
+                return Err(SimError::Physics {
+                    stage: "cooling",
+                    msg: format!("checkpoint array `{name}` has {} entries for {n_gas} gas particles", a.len()),
+                });
+            }
+            match name.as_str() {
+                "radiated" => self.radiated = a,
+                "pending" => self.pending = a,
+                "power" => self.power = a,
+                _ => {}
             }
         }
+        self.resize(n_gas);
+        let all = &state.particles.all;
+        self.opened = (0..n_gas).map(|i| (all.ti_begin[i], all.time_bin[i])).collect();
         Ok(())
     }
 }

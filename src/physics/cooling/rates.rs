@@ -150,6 +150,59 @@ pub fn primordial_cie(t: f64, n_h: f64, z: f64, x: f64) -> (f64, f64, f64) {
     (cooling_terms(t, &n, n_h, z).total(), n.e, n.mean_molecular_weight(x))
 }
 
+/// Temperature [K] of primordial CIE gas with specific energy `u` [erg g^-1], solving
+/// u = k T / ((gamma - 1) mu(T) m_p) with the equilibrium mu(T) by Brent's method (GSL),
+/// between 1 K and 1e10 K. The independent twin of the table's T(u) interpolation.
+pub fn temperature_of_u(u: f64, gamma: f64, x: f64) -> Option<f64> {
+    use crate::units::{K_BOLTZMANN_CGS, M_PROTON_CGS};
+    let u_of = |ln_t: f64| {
+        let t = ln_t.exp();
+        K_BOLTZMANN_CGS * t / ((gamma - 1.0) * Abundances::cie(t, x).mean_molecular_weight(x) * M_PROTON_CGS)
+    };
+    let f = move |ln_t: f64| (u_of(ln_t) / u).ln();
+    rgsl::error::set_error_handler_off();
+    let mut s = rgsl::RootFSolver::new(rgsl::RootFSolverType::brent())?;
+    s.set(f, 0.0, 10.0 * std::f64::consts::LN_10).ok()?;
+    for _ in 0..200 {
+        s.iterate().ok()?;
+        if rgsl::roots::test_interval(s.x_lower(), s.x_upper(), 0.0, 1e-14) == rgsl::Value::Success {
+            break;
+        }
+    }
+    Some(s.root().exp())
+}
+
+/// Isochoric cooling of primordial CIE gas evaluated straight from the rates (no table): u(t)
+/// [erg g^-1] at each of `times` [s] (increasing) from `u0`, at hydrogen density `n_h`
+/// [cm^-3], mass density `rho` [g cm^-3] and redshift `z`, never below the specific energy
+/// `u_floor`. Classical RK4 with steps of 1e-4 of the local cooling time: the high-accuracy
+/// reference for the table and its exact integration.
+pub fn isochoric_reference(u0: f64, n_h: f64, rho: f64, z: f64, gamma: f64, x: f64, u_floor: f64, times: &[f64]) -> Vec<f64> {
+    let rate = |u: f64| -> f64 {
+        if u <= u_floor {
+            return 0.0;
+        }
+        let t = temperature_of_u(u, gamma, x).unwrap_or(f64::NAN);
+        -n_h * n_h / rho * primordial_cie(t, n_h, z, x).0
+    };
+    let (mut u, mut t) = (u0, 0.0);
+    let mut out = Vec::with_capacity(times.len());
+    for &t_out in times {
+        while t < t_out && u > u_floor {
+            let r = rate(u);
+            let h = (1e-4 * u / -r).min(t_out - t);
+            let k2 = rate((u + 0.5 * h * r).max(u_floor));
+            let k3 = rate((u + 0.5 * h * k2).max(u_floor));
+            let k4 = rate((u + h * k3).max(u_floor));
+            u = (u + h / 6.0 * (r + 2.0 * k2 + 2.0 * k3 + k4)).max(u_floor);
+            t += h;
+        }
+        t = t.max(t_out);
+        out.push(u);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -202,6 +255,18 @@ mod tests {
         // fully ionised: mu = 4 / (8 - 5 Y) with Y = 1 - X
         let mu = Abundances::cie(1e8, X).mean_molecular_weight(X);
         assert!((mu - 4.0 / (8.0 - 5.0 * (1.0 - X))).abs() < 1e-6, "{mu}");
+    }
+
+    #[test]
+    fn temperature_of_u_inverts_u_of_t() {
+        use crate::units::{K_BOLTZMANN_CGS, M_PROTON_CGS};
+        for log_t in [2.0, 4.1, 4.25, 4.7, 6.0, 8.5] {
+            let t = 10f64.powf(log_t);
+            let mu = Abundances::cie(t, X).mean_molecular_weight(X);
+            let u = K_BOLTZMANN_CGS * t / ((2.0 / 3.0) * mu * M_PROTON_CGS);
+            let back = temperature_of_u(u, 5.0 / 3.0, X).unwrap();
+            assert!((back / t - 1.0).abs() < 1e-10, "log T {log_t}: {back}");
+        }
     }
 
     #[test]

@@ -1,0 +1,115 @@
+//! Radiative cooling against answers computed without the code under test: the committed table
+//! against `galforge tables cooling`, and isochoric cooling of a uniform box (the whole run:
+//! SPH, kicks, the cooling stage) against an RK4 integration of du/dt = -n_H^2 Lambda / rho
+//! evaluated straight from the KWH96 rates.
+
+mod common;
+
+use common::*;
+use galforge::physics::cooling::rates;
+use galforge::units::{Units, K_BOLTZMANN_CGS, M_PROTON_CGS};
+
+const X: f64 = 0.76;
+const GAMMA: f64 = 5.0 / 3.0;
+const N_H: f64 = 10.0;
+
+#[test]
+fn committed_tables_are_what_the_command_writes() {
+    let dir = scratch();
+    galforge_ok(&["tables", "cooling", "--out", s(dir.path())]);
+    for name in ["cooling_primordial_cie.hdf5", "cooling_cie_metals_w09.hdf5"] {
+        let fresh = std::fs::read(dir.path().join(name)).unwrap();
+        let committed = std::fs::read(root().join("tables").join(name)).unwrap();
+        assert!(fresh == committed, "tables/{name} differs from what `galforge tables cooling` writes");
+    }
+}
+
+/// u [erg/g] of primordial CIE gas at temperature t, from the rates.
+fn u_of_t(t: f64) -> f64 {
+    K_BOLTZMANN_CGS * t / ((GAMMA - 1.0) * rates::Abundances::cie(t, X).mean_molecular_weight(X) * M_PROTON_CGS)
+}
+
+/// Isochoric cooling of an 8^3 lattice at n_H = 10 cm^-3 from T0, with steps of 0.01 to 10
+/// initial cooling times: the temperature of every step matches the reference to 1%, and
+/// thermal + radiated energy is constant.
+fn isochoric(t0: f64) {
+    let units = Units::galactic();
+    let rho_cgs = N_H * M_PROTON_CGS / X;
+    let u0 = u_of_t(t0);
+    let u_floor = u_of_t(1e4);
+    let t_cool = u0 * rho_cgs / (N_H * N_H * rates::primordial_cie(t0, N_H, 0.0, X).0);
+    let t_end_s = 10.24 * t_cool;
+    let to_int = |t_s: f64| t_s / units.time_s();
+    let dir = scratch();
+    let ics = dir.path().join("box.hdf5");
+    let rho_int = rho_cgs / units.cgs_factor(galforge::units::Dims::DENSITY);
+    let u_int = u0 / units.cgs_factor(galforge::units::Dims::SPECIFIC_ENERGY);
+    let (rho_arg, u_arg) = (format!("{rho_int:.17e}"), format!("{u_int:.17e}"));
+    galforge_ok(&["ic", "lattice", "--n-side", "8", "--box", "100", "--rho", &rho_arg, "--u", &u_arg, "--out", s(&ics)]);
+    // the reference temperature every 0.001 t_cool
+    let n_ref = 10240;
+    let times: Vec<f64> = (0..=n_ref).map(|k| k as f64 * t_end_s / n_ref as f64).collect();
+    let t_ref: Vec<f64> = rates::isochoric_reference(u0, N_H, rho_cgs, 0.0, GAMMA, X, u_floor, &times)
+        .iter()
+        .map(|&u| rates::temperature_of_u(u, GAMMA, X).unwrap())
+        .collect();
+    // T_ref at time t [s], and the time [s] at which T_ref first falls to temperature t_k
+    let temp_at = |t: f64| {
+        let x = (t / t_end_s * n_ref as f64).clamp(0.0, n_ref as f64 - 1e-9);
+        let j = x.floor() as usize;
+        t_ref[j] + (x - j as f64) * (t_ref[j + 1] - t_ref[j])
+    };
+    let time_at = |tk: f64| match t_ref.windows(2).position(|w| w[1] <= tk) {
+        Some(j) if t_ref[j] > tk => {
+            let w = (t_ref[j] / tk).ln() / (t_ref[j] / t_ref[j + 1]).ln();
+            (j as f64 + w) * t_end_s / n_ref as f64
+        }
+        Some(j) => j as f64 * t_end_s / n_ref as f64,
+        None => f64::INFINITY,
+    };
+    for k in [10u32, 7, 3, 0] {
+        let out = dir.path().join(format!("run{k}"));
+        let t_end = format!("time.t_end={:.17e}", to_int(t_end_s));
+        let dt_max = format!("time.dt_max={:.17e}", to_int(t_end_s) / f64::from(1u32 << k));
+        let times_set = format!("output.times=[{:.17e}]", to_int(t_end_s));
+        run_with("configs/cooling_box.toml", &ics, &out, &[&t_end, &dt_max, &times_set]);
+        let (h, rows) = read_diagnostics(&out.join("diagnostics.csv"));
+        let (time, e_th, e_rad) = (column(&h, &rows, "time"), column(&h, &rows, "e_therm"), column(&h, &rows, "e_rad"));
+        let mass = e_th[0] / u_int;
+        // each step's temperature matches the reference at that time, or (where T falls
+        // by orders of magnitude within a small fraction of a cooling time, below the H peak)
+        // the reference reaches that temperature at that time
+        let (mut worst, mut worst_t, mut worst_time): (f64, f64, f64) = (0.0, 0.0, 0.0);
+        for r in 1..rows.len() {
+            let u = e_th[r] / mass * units.cgs_factor(galforge::units::Dims::SPECIFIC_ENERGY);
+            let t_s = time[r] * units.time_s();
+            let t_run = rates::temperature_of_u(u, GAMMA, X).unwrap();
+            let by_temperature = (t_run / temp_at(t_s) - 1.0).abs();
+            let by_time = if t_run > 1.0001e4 { (time_at(t_run) / t_s - 1.0).abs() } else { by_temperature };
+            worst_t = worst_t.max(by_temperature);
+            worst_time = worst_time.max(by_time);
+            worst = worst.max(by_temperature.min(by_time));
+            let total = e_th[r] + e_rad[r];
+            // not round-off: the smoothing lengths are solved to 1e-4 each step, and the
+            // lattice density then moves by ~1e-6, which changes u = A rho^(gamma-1)/(gamma-1)
+            assert!((total / e_th[0] - 1.0).abs() < 1e-5, "thermal + radiated {total} vs {}", e_th[0]);
+        }
+        let dt_tc = 10.24 / f64::from(1u32 << k);
+        println!(
+            "T0 = {t0:e} K, dt = {dt_tc} t_cool: {} steps, worst error {worst:.3e} (in T at equal times {worst_t:.3e}, in time at equal T {worst_time:.3e})",
+            rows.len() - 1
+        );
+        assert!(worst < 0.01, "T0 {t0:e}, dt {dt_tc} t_cool: temperature off by {worst:.3e}");
+        assert!(rows.len() > (1usize << k), "the run took {} steps for 2^{k}", rows.len());
+    }
+}
+
+#[test]
+fn isochoric_cooling_from_1e6_kelvin() {
+    isochoric(1e6);
+}
+
+#[test]
+fn isochoric_cooling_from_1e7_kelvin() {
+    isochoric(1e7);
+}
