@@ -333,7 +333,8 @@ impl HydroForce {
         let shift = ((begin_new as f64 + 0.5 * t_new as f64) - (begin_old as f64 + 0.5 * t_old as f64)) * tl.tick;
         let a = p.all.acc[j];
         p.all.vel[j] += a * shift;
-        p.gas.thermal[j] += p.gas.thermal_rate[j] * shift;
+        // never below half its value, as in the kicks
+        p.gas.thermal[j] = (p.gas.thermal[j] + p.gas.thermal_rate[j] * shift).max(0.5 * p.gas.thermal[j]);
         p.all.time_bin[j] = b;
         p.all.ti_begin[j] = begin_new;
     }
@@ -603,3 +604,4 @@ mod tests {
         assert!(a < 1.0 && a > 0.99, "alpha = {a}");
     }
 }
+

@@ -205,6 +205,8 @@ impl Stage for Cooling {
         let (all, g) = (&p.all, &mut p.gas);
         let this = &*self;
         let (eos, entropy) = (&this.eos, this.eos.integrates_entropy);
+        let u_floor = this.function.u_floor() / this.cgs.u;
+        // per particle: the new thermal variable and the energy radiated
         let updates: Vec<(f64, f64)> = (0..n_gas)
             .into_par_iter()
             .with_min_len(crate::math::PAR_MIN_LEN)
@@ -216,7 +218,9 @@ impl Stage for Cooling {
                 let x = g.thermal[i];
                 let u = if entropy { eos.u_from_entropy(x, rho) } else { x };
                 let half = 0.5 * tl.dt_of_bin(all.time_bin[i]);
-                let u_new = this.cool_internal(u, rho, half);
+                // the floor holds after every kick: gas that the hydro took below it (adiabatic
+                // expansion) is raised to it, booked as negative radiated energy
+                let u_new = this.cool_internal(u, rho, half).max(u_floor);
                 let x_new = if entropy { eos.entropy_from_u(u_new, rho) } else { u_new };
                 (x_new, all.mass[i] * (u - u_new))
             })
@@ -240,6 +244,26 @@ impl Stage for Cooling {
                 self.pending[i] = 0.0;
             }
         }
+    }
+
+    /// Keep the predicted u (and A) of drifted particles at or above the floor: the linear
+    /// prediction from the step's mean cooling rate would undershoot where the gas reached the
+    /// floor early in the step. Only the predicted values change, not the half-kicked ones.
+    fn drift(&mut self, state: &mut State, _tl: &Timeline, _ti: u64, _dt: f64) {
+        let g = &mut state.particles.gas;
+        if !g.has_sph() {
+            return;
+        }
+        let u_floor = self.function.u_floor() / self.cgs.u;
+        let eos = &self.eos;
+        g.u.par_iter_mut().zip(g.entropy.par_iter_mut()).zip(g.density.par_iter()).with_min_len(crate::math::PAR_MIN_LEN).for_each(
+            |((u, a), &rho)| {
+                if *u < u_floor {
+                    *u = u_floor;
+                    *a = eos.entropy_from_u(u_floor, rho);
+                }
+            },
+        );
     }
 
     fn radiated_energy(&self, _state: &State) -> f64 {
@@ -319,3 +343,4 @@ impl Stage for Cooling {
         Ok(())
     }
 }
+
