@@ -2,7 +2,7 @@
 //!
 //! A hybrid N-body/SPH code for isolated galaxy formation and for studies of how the SPH
 //! formulation shapes the answer. Collisionless dark matter moves under self-gravity; gas is
-//! evolved with SPH (three formulations); radiative cooling lands as the next module.
+//! evolved with SPH (three formulations) and cools radiatively (tabulated Lambda(u, rho)).
 //!
 //! ## One step
 //! ```text
@@ -10,9 +10,11 @@
 //!  drift all particles to the next sync point of the integer timeline; stages predict
 //!    their quantities (gas density, h, A or u) for every particle
 //!  active set = particles whose power-of-two step ends now
-//!  forces: Pipeline stages in order (tree, density, hydro, gravity, external potential)
-//!  second half-kick (active; v and the stages' variables) -> timestep votes -> new bins ->
-//!    limiter (bin caps, wake-ups of inactive gas) -> first half-kick (active)
+//!  forces: Pipeline stages in order (tree, density, hydro, gravity, external potential,
+//!    cooling)
+//!  second half-kick (active; v and the stages' variables, then radiative cooling over the
+//!    half step) -> timestep votes -> new bins -> limiter (bin caps, wake-ups of inactive
+//!    gas) -> first half-kick (active; hydro rate, then cooling)
 //!  diagnostics row, log line, snapshots due now, Peano-Hilbert re-sort, checkpoint
 //! ```
 //!
@@ -23,7 +25,8 @@
 //! - [`pipeline`]: the `Stage` trait, step context, timers.
 //! - [`tree`]: the octree (Peano-Hilbert build, refresh, multipoles, gravity walk) and its stage.
 //! - [`physics`]: stages (SPH density and forces, equation of state, gravity by tree or direct
-//!   summation with spline softening, external potentials).
+//!   summation with spline softening, external potentials, radiative cooling with its tables
+//!   and exact integration).
 //! - [`kernel`]: SPH kernels (cubic spline, Wendland C2 and C4).
 //! - [`integrate`]: integer timeline, kicks and drifts, timestep bins.
 //! - [`io`]: snapshot fields, HDF5 snapshots, initial-condition reading, checkpoints.

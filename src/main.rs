@@ -96,7 +96,8 @@ fn tables_cooling(out: &std::path::Path, wiersma: Option<std::path::PathBuf>, x:
     if !(x > 0.0 && x <= 1.0) {
         return Err(SimError::Usage(format!("--hydrogen-fraction {x}: must lie in (0, 1]")));
     }
-    let source = wiersma.unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tables").join(table::WIERSMA_SOURCE));
+    let source = wiersma
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tables").join(table::WIERSMA_SOURCE));
     for p in table::write_all(out, &source, x)? {
         println!("wrote {}", p.display());
     }

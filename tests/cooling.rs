@@ -6,9 +6,9 @@
 mod common;
 
 use common::*;
-use std::path::Path;
 use galforge::physics::cooling::rates;
 use galforge::units::{Units, K_BOLTZMANN_CGS, M_PROTON_CGS};
+use std::path::Path;
 
 const X: f64 = 0.76;
 const GAMMA: f64 = 5.0 / 3.0;
@@ -46,11 +46,25 @@ fn isochoric(t0: f64) {
     let rho_int = rho_cgs / units.cgs_factor(galforge::units::Dims::DENSITY);
     let u_int = u0 / units.cgs_factor(galforge::units::Dims::SPECIFIC_ENERGY);
     let (rho_arg, u_arg) = (format!("{rho_int:.17e}"), format!("{u_int:.17e}"));
-    galforge_ok(&["ic", "lattice", "--n-side", "8", "--box", "100", "--rho", &rho_arg, "--u", &u_arg, "--out", s(&ics)]);
+    galforge_ok(&[
+        "ic",
+        "lattice",
+        "--n-side",
+        "8",
+        "--box",
+        "100",
+        "--rho",
+        &rho_arg,
+        "--u",
+        &u_arg,
+        "--out",
+        s(&ics),
+    ]);
     // the reference temperature every 0.001 t_cool
     let n_ref = 10240;
+    let gas = rates::IsochoricGas { n_h: N_H, rho: rho_cgs, redshift: 0.0, gamma: GAMMA, x: X, u_floor };
     let times: Vec<f64> = (0..=n_ref).map(|k| k as f64 * t_end_s / n_ref as f64).collect();
-    let t_ref: Vec<f64> = rates::isochoric_reference(u0, N_H, rho_cgs, 0.0, GAMMA, X, u_floor, &times)
+    let t_ref: Vec<f64> = rates::isochoric_reference(&gas, u0, &times)
         .iter()
         .map(|&u| rates::temperature_of_u(u, GAMMA, X).unwrap())
         .collect();
@@ -148,9 +162,15 @@ fn bad_or_missing_tables_give_one_line() {
     drop(f);
     let primordial = root().join("tables/cooling_primordial_cie.hdf5");
     let cases: Vec<(String, Vec<&str>)> = vec![
-        ("model = \"primordial-cie\"\ntable = \"/nonexistent/t.hdf5\"".into(), vec!["/nonexistent/t.hdf5", "not found"]),
+        (
+            "model = \"primordial-cie\"\ntable = \"/nonexistent/t.hdf5\"".into(),
+            vec!["/nonexistent/t.hdf5", "not found"],
+        ),
         (format!("model = \"primordial-cie\"\ntable = \"{}\"", s(&text)), vec!["table.hdf5", "not a readable HDF5"]),
-        (format!("model = \"primordial-cie\"\ntable = \"{}\"", s(&empty)), vec!["empty.hdf5", "attribute `Model` missing"]),
+        (
+            format!("model = \"primordial-cie\"\ntable = \"{}\"", s(&empty)),
+            vec!["empty.hdf5", "attribute `Model` missing"],
+        ),
         (
             format!("model = \"cie-metals\"\ntable = \"{}\"", s(&primordial)),
             vec!["cooling_primordial_cie.hdf5", "cie-metals"],
@@ -164,7 +184,10 @@ fn bad_or_missing_tables_give_one_line() {
     for (section, needles) in cases {
         expect_cooling_error(&format!("[cooling]\n{section}\n"), &needles);
     }
-    expect_cooling_error("[hydro]\nsolver = \"none\"\n[cooling]\nmodel = \"constant-lambda\"\n", &["cooling.model", "hydro.solver"]);
+    expect_cooling_error(
+        "[hydro]\nsolver = \"none\"\n[cooling]\nmodel = \"constant-lambda\"\n",
+        &["cooling.model", "hydro.solver"],
+    );
 }
 
 fn read_gas(path: &Path, name: &str) -> Vec<f64> {
@@ -195,7 +218,8 @@ fn cooling_halo_conserves_energy_with_radiation_in_every_formulation() {
         let rel_budget = worst / (e_th[0] + e_kin[0]);
         let snap = out.join("snapshot_0001.hdf5");
         let (t, m) = (read_gas(&snap, "Temperature"), read_gas(&snap, "Masses"));
-        let shift: Vec<f64> = hdf5::File::open(&snap).unwrap().group("Header").unwrap().attr("Shift").unwrap().read_raw().unwrap();
+        let shift: Vec<f64> =
+            hdf5::File::open(&snap).unwrap().group("Header").unwrap().attr("Shift").unwrap().read_raw().unwrap();
         let pos: Vec<f64> = read_gas(&snap, "Coordinates").iter().enumerate().map(|(k, x)| x - shift[k % 3]).collect();
         let vel = read_gas(&snap, "Velocities");
         let (mut m_cold, mut l_cold) = (0.0, 0.0);

@@ -604,4 +604,3 @@ mod tests {
         assert!(a < 1.0 && a > 0.99, "alpha = {a}");
     }
 }
-

@@ -106,8 +106,11 @@ impl CoolingFunction {
         let zm = p.metallicity_solar;
         let field = |inh: usize, it: usize| -> (f64, f64, f64) {
             let b = &table.base;
-            let (mut l, mut ne, mut mu) =
-                (z_blend(&b.lambda, inh, it, true), z_blend(&b.electron_abundance, inh, it, false), z_blend(&b.mu, inh, it, false));
+            let (mut l, mut ne, mut mu) = (
+                z_blend(&b.lambda, inh, it, true),
+                z_blend(&b.electron_abundance, inh, it, false),
+                z_blend(&b.mu, inh, it, false),
+            );
             if let Some(m) = &table.solar_metals {
                 l += zm * z_blend(&m.lambda, inh, it, false).max(0.0);
                 ne += zm * (z_blend(&m.electron_abundance, inh, it, false) - ne);
@@ -123,7 +126,10 @@ impl CoolingFunction {
                 ln_lambda.push(l.max(LAMBDA_MIN_CGS).ln());
                 if inh == 0 {
                     if mu <= 0.0 {
-                        return Err(format!("mean molecular weight {mu} at log T = {} is not positive", table.log_t[it]));
+                        return Err(format!(
+                            "mean molecular weight {mu} at log T = {} is not positive",
+                            table.log_t[it]
+                        ));
                     }
                     let t = 10f64.powf(table.log_t[it]);
                     ln_u.push((K_BOLTZMANN_CGS * t / ((p.gamma - 1.0) * mu * M_PROTON_CGS)).ln());
@@ -140,11 +146,18 @@ impl CoolingFunction {
             }
         }
         if let Some(k) = ln_u.windows(2).position(|w| w[1] <= w[0]) {
-            return Err(format!("T / mu does not increase between log T = {} and {}", table.log_t[k], table.log_t[k + 1]));
+            return Err(format!(
+                "T / mu does not increase between log T = {} and {}",
+                table.log_t[k],
+                table.log_t[k + 1]
+            ));
         }
         let t_lo = 10f64.powf(table.log_t[0]);
         if p.t_min_kelvin < t_lo {
-            return Err(format!("cooling.t_min_kelvin = {} lies below the table's lowest temperature {t_lo} K", p.t_min_kelvin));
+            return Err(format!(
+                "cooling.t_min_kelvin = {} lies below the table's lowest temperature {t_lo} K",
+                p.t_min_kelvin
+            ));
         }
         let ln_t: Vec<f64> = table.log_t.iter().map(|&l| l * std::f64::consts::LN_10).collect();
         let ln_nh = table.log_nh.iter().map(|&l| l * std::f64::consts::LN_10).collect();
@@ -159,7 +172,8 @@ impl CoolingFunction {
         let y = rates::helium_per_hydrogen(x);
         let ne = ((1.0 + 4.0 * y) / mu - 1.0 - y).max(0.0);
         let ln_t: Vec<f64> = vec![0.0, 12.0 * std::f64::consts::LN_10];
-        let ln_u = ln_t.iter().map(|&lt| (K_BOLTZMANN_CGS * lt.exp() / ((gamma - 1.0) * mu * M_PROTON_CGS)).ln()).collect();
+        let ln_u =
+            ln_t.iter().map(|&lt| (K_BOLTZMANN_CGS * lt.exp() / ((gamma - 1.0) * mu * M_PROTON_CGS)).ln()).collect();
         let mut f = Self {
             ln_u,
             ln_t,

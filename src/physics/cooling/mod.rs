@@ -256,14 +256,16 @@ impl Stage for Cooling {
         }
         let u_floor = self.function.u_floor() / self.cgs.u;
         let eos = &self.eos;
-        g.u.par_iter_mut().zip(g.entropy.par_iter_mut()).zip(g.density.par_iter()).with_min_len(crate::math::PAR_MIN_LEN).for_each(
-            |((u, a), &rho)| {
+        g.u.par_iter_mut()
+            .zip(g.entropy.par_iter_mut())
+            .zip(g.density.par_iter())
+            .with_min_len(crate::math::PAR_MIN_LEN)
+            .for_each(|((u, a), &rho)| {
                 if *u < u_floor {
                     *u = u_floor;
                     *a = eos.entropy_from_u(u_floor, rho);
                 }
-            },
-        );
+            });
     }
 
     fn radiated_energy(&self, _state: &State) -> f64 {
@@ -343,4 +345,3 @@ impl Stage for Cooling {
         Ok(())
     }
 }
-

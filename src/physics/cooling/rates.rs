@@ -172,18 +172,33 @@ pub fn temperature_of_u(u: f64, gamma: f64, x: f64) -> Option<f64> {
     Some(s.root().exp())
 }
 
+/// A parcel of primordial gas cooling at fixed density, in cgs.
+#[derive(Debug, Clone, Copy)]
+pub struct IsochoricGas {
+    /// Hydrogen number density [cm^-3].
+    pub n_h: f64,
+    /// Mass density [g cm^-3].
+    pub rho: f64,
+    pub redshift: f64,
+    pub gamma: f64,
+    /// Hydrogen mass fraction.
+    pub x: f64,
+    /// Specific energy of the temperature floor [erg g^-1].
+    pub u_floor: f64,
+}
+
 /// Isochoric cooling of primordial CIE gas evaluated straight from the rates (no table): u(t)
-/// [erg g^-1] at each of `times` [s] (increasing) from `u0`, at hydrogen density `n_h`
-/// [cm^-3], mass density `rho` [g cm^-3] and redshift `z`, never below the specific energy
-/// `u_floor`. Classical RK4 with steps of 1e-4 of the local cooling time: the high-accuracy
-/// reference for the table and its exact integration.
-pub fn isochoric_reference(u0: f64, n_h: f64, rho: f64, z: f64, gamma: f64, x: f64, u_floor: f64, times: &[f64]) -> Vec<f64> {
+/// [erg g^-1] at each of `times` [s] (increasing) from `u0`, never below the floor. Classical
+/// RK4 with steps of 1e-4 of the local cooling time: the high-accuracy reference for the table
+/// and its exact integration.
+pub fn isochoric_reference(gas: &IsochoricGas, u0: f64, times: &[f64]) -> Vec<f64> {
+    let &IsochoricGas { n_h, rho, redshift, gamma, x, u_floor } = gas;
     let rate = |u: f64| -> f64 {
         if u <= u_floor {
             return 0.0;
         }
         let t = temperature_of_u(u, gamma, x).unwrap_or(f64::NAN);
-        -n_h * n_h / rho * primordial_cie(t, n_h, z, x).0
+        -n_h * n_h / rho * primordial_cie(t, n_h, redshift, x).0
     };
     let (mut u, mut t) = (u0, 0.0);
     let mut out = Vec::with_capacity(times.len());

@@ -122,9 +122,7 @@ impl CoolingTable {
         let bad = |m: String| SimError::input(source, m);
         let file = File::open(source).map_err(|e| bad(format!("cannot open Wiersma et al. (2009) data: {e}")))?;
         let read = |name: &str| -> Result<Vec<f64>> {
-            file.dataset(name)
-                .and_then(|d| d.read_raw::<f64>())
-                .map_err(|e| bad(format!("dataset `{name}`: {e}")))
+            file.dataset(name).and_then(|d| d.read_raw::<f64>()).map_err(|e| bad(format!("dataset `{name}`: {e}")))
         };
         let t = read("Metal_free/Temperature_bins")?;
         let y_bins = read("Metal_free/Helium_number_ratio_bins")?;
@@ -222,7 +220,10 @@ impl CoolingTable {
     pub fn read(path: &Path) -> Result<Self> {
         let bad = |m: String| SimError::input(path, m);
         if !path.exists() {
-            return Err(bad("cooling table not found (regenerate with `galforge tables cooling --out DIR`, or set cooling.table)".into()));
+            return Err(bad(
+                "cooling table not found (regenerate with `galforge tables cooling --out DIR`, or set cooling.table)"
+                    .into(),
+            ));
         }
         let f = File::open(path).map_err(|e| bad(format!("not a readable HDF5 cooling table: {e}")))?;
         let attr = |name: &str| read_attr_str(&f, name).map_err(|_| bad(format!("attribute `{name}` missing")));
