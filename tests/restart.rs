@@ -220,3 +220,40 @@ fn sph_stop_and_restart_is_bit_identical() {
     let n = assert_same_content(&full, &dir);
     assert!(n >= 5, "compared {n} files");
 }
+
+/// A cooling run (the cooling halo: tree gravity, external potential, SPH, constant-Lambda
+/// cooling) stopped twice and restarted gives the same snapshots and diagnostics bit for bit:
+/// the radiated-energy books survive the checkpoint.
+#[test]
+fn cooling_stop_and_restart_is_bit_identical() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ics.hdf5");
+    galforge_ok(&["ic", "cooling-halo", "--n", "400", "--out", s(&ics)]);
+    let (dir, full) = (tmp.path().join("out"), tmp.path().join("full"));
+    let base = |extra: &[&str]| {
+        let mut v: Vec<String> = ["run", "configs/cooling_halo.toml"].iter().map(|x| x.to_string()).collect();
+        for x in [
+            format!("ics.file={}", s(&ics)),
+            format!("output.dir={}", s(&dir)),
+            "time.t_end=0.02".into(),
+            "output.times=[0.0, 0.01, 0.02]".into(),
+            "run.reorder_every=8".into(),
+        ] {
+            v.push("--set".into());
+            v.push(x);
+        }
+        v.extend(extra.iter().map(|x| x.to_string()));
+        v
+    };
+    run(&base(&[]), &[]);
+    std::fs::rename(&dir, &full).unwrap();
+    run(&base(&["--set", "run.stop_after_steps=40"]), &[]);
+    assert!(dir.join("restart.hdf5").exists());
+    assert!(!dir.join("snapshot_0002.hdf5").exists(), "the first leg must stop before t_end");
+    run(&base(&["--set", "run.stop_after_steps=45", "--restart"]), &[]);
+    run(&base(&["--restart"]), &[]);
+    let n = assert_same_content(&full, &dir);
+    assert!(n >= 4, "compared {n} files");
+    let (h, rows) = read_diagnostics(&dir.join("diagnostics.csv"));
+    assert!(column(&h, &rows, "e_rad").last().is_some_and(|&e| e > 0.0), "the run radiated");
+}
