@@ -41,7 +41,7 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Analyse snapshots of an SPH test problem against its analytic answer (text, JSON, PNG).
+    /// Analyse snapshots of a test problem against its analytic answer, or the cooling tables (text, JSON, PNG).
     Analyze(crate::analysis::analyze::AnalyzeArgs),
     /// Benchmarks of throughput, accuracy and memory.
     Bench {

@@ -1,11 +1,16 @@
 //! `galforge analyze KIND SNAPSHOT...`: profiles and figures of merit of the SPH test problems
 //! (Sod shock tube, Sedov blast, Gresho vortex, Evrard collapse, Kelvin-Helmholtz growth)
-//! against their analytic answers, as a text table or one JSON object, with optional PNG figures.
+//! against their analytic answers, and of the cooling runs (`cooling-halo`: cold gas settling
+//! into a rotating disk), as a text table or one JSON object, with optional PNG figures.
+//! `galforge analyze cooling` takes no snapshot: it compares our primordial cooling table with
+//! the Wiersma et al. (2009) and Sutherland & Dopita (1993) curves shipped in tables/sources/.
 //!
 //! The analysis functions take a [`GasData`] (plain particle arrays) and return result structs,
 //! so they can be called from Rust on run output without HDF5; [`read_gas_snapshot`] reads
 //! the arrays from a snapshot.
 
+pub mod cooling;
+pub mod cooling_halo;
 pub mod evrard;
 pub mod gresho;
 pub mod kh;
@@ -177,6 +182,18 @@ pub enum AnalyzeKind {
     Evrard,
     /// Kelvin-Helmholtz: growth of the seeded mode over several snapshots.
     Kh,
+    /// Primordial cooling table against Wiersma et al. (2009) and Sutherland & Dopita (1993); no snapshot.
+    Cooling,
+    /// Cooling halo: cold fraction, angular momentum and disk size over several snapshots.
+    CoolingHalo,
+}
+
+impl AnalyzeKind {
+    /// The name on the command line.
+    pub fn name(self) -> String {
+        use clap::ValueEnum;
+        self.to_possible_value().map_or_else(|| format!("{self:?}").to_lowercase(), |v| v.get_name().to_string())
+    }
 }
 
 /// Command-line arguments of `galforge analyze`.
@@ -185,8 +202,8 @@ pub struct AnalyzeArgs {
     /// Test problem.
     #[arg(value_enum)]
     pub kind: AnalyzeKind,
-    /// Snapshot file(s): one for sod, sedov, gresho, evrard; several for kh.
-    #[arg(required = true)]
+    /// Snapshot file(s): one for sod, sedov, gresho, evrard; several for kh and cooling-halo;
+    /// none for cooling.
     pub snapshots: Vec<PathBuf>,
     /// Draw the particles over the analytic curves into this PNG file.
     #[arg(long, value_name = "FILE.png")]
@@ -227,6 +244,13 @@ pub struct AnalyzeArgs {
     /// kh: width L of the smoothed layers in the theory rate (default 0.025; 0 = vortex sheet).
     #[arg(long)]
     pub layer: Option<f64>,
+    /// cooling: the primordial table to compare (default: cooling_primordial_cie.hdf5 in the
+    /// table directory, $GALFORGE_TABLES or tables/).
+    #[arg(long, value_name = "FILE")]
+    pub table: Option<PathBuf>,
+    /// cooling-halo: gas below this temperature [K] is cold (default 1e5).
+    #[arg(long, value_name = "KELVIN")]
+    pub t_cold: Option<f64>,
 }
 
 /// Any analysis result, tagged by its kind in JSON.
@@ -238,6 +262,9 @@ pub enum Analysis {
     Gresho(gresho::GreshoResult),
     Evrard(evrard::EvrardResult),
     Kh(kh::KhResult),
+    Cooling(Box<cooling::CoolingResult>),
+    #[serde(rename = "cooling-halo")]
+    CoolingHalo(cooling_halo::HaloResult),
 }
 
 impl Analysis {
@@ -249,19 +276,42 @@ impl Analysis {
             Analysis::Gresho(r) => r.text(),
             Analysis::Evrard(r) => r.text(),
             Analysis::Kh(r) => r.text(),
+            Analysis::Cooling(r) => r.text(),
+            Analysis::CoolingHalo(r) => r.text(),
         }
     }
 }
 
 fn check_options(a: &AnalyzeArgs) -> Result<()> {
     let k = a.kind;
-    let name = format!("{k:?}").to_lowercase();
+    let name = k.name();
     let bad = |opt: &str| Err(SimError::Usage(format!("analyze {name}: option --{opt} does not apply to {name}")));
-    if k != AnalyzeKind::Kh && a.snapshots.len() != 1 {
-        return Err(SimError::Usage(format!(
-            "analyze {name}: expected one snapshot, got {} (only kh takes several)",
-            a.snapshots.len()
-        )));
+    let n = a.snapshots.len();
+    match k {
+        AnalyzeKind::Cooling if n > 0 => {
+            return Err(SimError::Usage(format!("analyze cooling: takes no snapshot, got {n}")));
+        }
+        AnalyzeKind::Kh | AnalyzeKind::CoolingHalo if n == 0 => {
+            return Err(SimError::Usage(format!("analyze {name}: expected one or more snapshots, got none")));
+        }
+        AnalyzeKind::Kh | AnalyzeKind::CoolingHalo | AnalyzeKind::Cooling => {}
+        _ if n != 1 => {
+            return Err(SimError::Usage(format!(
+                "analyze {name}: expected one snapshot, got {n} (only kh and cooling-halo take several)"
+            )));
+        }
+        _ => {}
+    }
+    if a.table.is_some() && k != AnalyzeKind::Cooling {
+        return bad("table");
+    }
+    if a.t_cold.is_some() && k != AnalyzeKind::CoolingHalo {
+        return bad("t-cold");
+    }
+    if let Some(t) = a.t_cold {
+        if !(t > 0.0) || !t.is_finite() {
+            return Err(SimError::Usage(format!("--t-cold {t}: must be a positive temperature in K")));
+        }
     }
     let kh_opts = [
         ("t-min", a.t_min.is_some()),
@@ -286,7 +336,7 @@ fn check_options(a: &AnalyzeArgs) -> Result<()> {
     if a.plot_energy.is_some() && k != AnalyzeKind::Evrard {
         return bad("plot-energy");
     }
-    if k == AnalyzeKind::Kh && a.gamma.is_some() {
+    if matches!(k, AnalyzeKind::Kh | AnalyzeKind::Cooling | AnalyzeKind::CoolingHalo) && a.gamma.is_some() {
         return bad("gamma");
     }
     if let Some(g) = a.gamma {
@@ -346,6 +396,33 @@ pub fn run(a: &AnalyzeArgs) -> Result<()> {
                 figures.push((p.clone(), kh::figure(&r)));
             }
             Analysis::Kh(r)
+        }
+        AnalyzeKind::Cooling => {
+            let dir = crate::physics::cooling::table::default_table_dir();
+            let table = a.table.clone().unwrap_or_else(|| dir.join(crate::physics::cooling::table::PRIMORDIAL_FILE));
+            let (curves, r) = cooling::load_curves(&table, &dir)?;
+            if let Some(p) = &a.plot {
+                figures.push((p.clone(), cooling::figure(&curves)));
+            }
+            Analysis::Cooling(Box::new(r))
+        }
+        AnalyzeKind::CoolingHalo => {
+            let t_cold = a.t_cold.unwrap_or(cooling_halo::DEFAULT_T_COLD);
+            let mut rows = Vec::new();
+            for path in &a.snapshots {
+                let s = read_gas_snapshot(path)?;
+                let temp = cooling_halo::read_temperature(path, s.gas.len())?;
+                let centre = cooling_halo::read_centre(path)?;
+                let mut r =
+                    cooling_halo::halo_row(&s.gas, &temp, centre, s.time, t_cold).map_err(|e| in_file(path, e))?;
+                r.file = path.display().to_string();
+                rows.push(r);
+            }
+            let r = cooling_halo::analyze_halo(rows, t_cold);
+            if let Some(p) = &a.plot {
+                figures.push((p.clone(), cooling_halo::figure(&r)));
+            }
+            Analysis::CoolingHalo(r)
         }
         AnalyzeKind::Sod => {
             let (path, s, gamma) = single()?;
@@ -491,6 +568,8 @@ mod tests {
             rho1: None,
             rho2: None,
             layer: None,
+            table: None,
+            t_cold: None,
         }
     }
 
@@ -543,5 +622,65 @@ mod tests {
         assert!(matches!(run(&args(AnalyzeKind::Sedov, &[&nobox])), Err(SimError::Input { .. })));
         // kh over several files runs (no fit: every snapshot has the same time)
         run(&args(AnalyzeKind::Kh, &[&good, &cube])).unwrap();
+        // cooling takes no snapshot, cooling-halo at least one; their options belong to them
+        assert!(matches!(run(&args(AnalyzeKind::Cooling, &[&good])), Err(SimError::Usage(_))));
+        assert!(matches!(run(&args(AnalyzeKind::CoolingHalo, &[])), Err(SimError::Usage(_))));
+        let mut a = args(AnalyzeKind::Sod, &[&good]);
+        a.t_cold = Some(1e4);
+        assert!(matches!(run(&a), Err(SimError::Usage(_))));
+        let mut a = args(AnalyzeKind::CoolingHalo, &[&good]);
+        a.t_cold = Some(-1.0);
+        assert!(matches!(run(&a), Err(SimError::Usage(_))));
+        let mut a = args(AnalyzeKind::CoolingHalo, &[&good]);
+        a.table = Some(good.clone());
+        assert!(matches!(run(&a), Err(SimError::Usage(_))));
+    }
+
+    /// cooling-halo reads Temperature and external:centre beside the gas (Shift removed): a
+    /// cold ring of j_z = 6 about the potential centre and a hot particle; a snapshot without
+    /// Temperature is an input error naming the file and the field.
+    #[test]
+    fn cooling_halo_snapshots() {
+        let dir = tempfile::tempdir().unwrap();
+        let centre = Vec3::new(1.0, 2.0, 0.0);
+        let mut gas = GasData::default();
+        for k in 0..6 {
+            let (sn, cs) = (std::f64::consts::PI * k as f64 / 3.0).sin_cos();
+            gas.pos.push(centre + Vec3::new(2.0 * cs, 2.0 * sn, 0.25));
+            gas.vel.push(Vec3::new(-3.0 * sn, 3.0 * cs, 0.0));
+        }
+        gas.pos.push(centre + Vec3::new(0.0, 0.0, 5.0));
+        gas.vel.push(Vec3::new(1.0, 0.0, 0.0));
+        let n = gas.len();
+        gas.mass = vec![1.0; n];
+        gas.rho = vec![1.0; n];
+        gas.u = vec![1.0; n];
+        gas.h = vec![0.5; n];
+        let path = dir.path().join("halo.hdf5");
+        write(&path, &gas, 0.7, &[20.0], [10.0, 10.0, 10.0], "");
+        let e = run(&args(AnalyzeKind::CoolingHalo, &[&path])).unwrap_err();
+        assert!(matches!(e, SimError::Input { .. }), "{e}");
+        let msg = e.to_string();
+        assert!(msg.contains("halo.hdf5") && msg.contains("Temperature") && !msg.contains('\n'), "{msg}");
+        {
+            let f = hdf5::File::open_rw(&path).unwrap();
+            let t: Vec<f64> = (0..n).map(|i| if i < 6 { 1e4 } else { 1e7 }).collect();
+            h5::dataset_f64(&f.group("PartType0").unwrap(), "Temperature", &t, false).unwrap();
+            h5::attr_str(&f.group("Parameters").unwrap(), "external:centre", "[1.0, 2, 0.0]").unwrap();
+        }
+        let s = read_gas_snapshot(&path).unwrap();
+        let t = cooling_halo::read_temperature(&path, n).unwrap();
+        let c = cooling_halo::read_centre(&path).unwrap();
+        assert_eq!(c, centre);
+        let r = cooling_halo::halo_row(&s.gas, &t, c, s.time, 1e5).unwrap();
+        assert_eq!((r.n_cold, r.time), (6, 0.7));
+        assert!((r.cold_fraction - 6.0 / 7.0).abs() < 1e-12);
+        assert!((r.j_z_cold.unwrap() - 6.0).abs() < 1e-5 && (r.j_z_all - 36.0 / 7.0).abs() < 1e-5, "{r:?}");
+        assert!((r.cold_median_radius.unwrap() - 2.0).abs() < 1e-9 && (r.cold_rms_z.unwrap() - 0.25).abs() < 1e-9);
+        let png = dir.path().join("halo.png");
+        let mut a = args(AnalyzeKind::CoolingHalo, &[&path, &path]);
+        a.plot = Some(png.clone());
+        run(&a).unwrap();
+        assert!(png.exists());
     }
 }
