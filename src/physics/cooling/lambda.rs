@@ -362,6 +362,35 @@ mod tests {
     }
 
     #[test]
+    fn wiersma_table_reproduces_the_solar_total_of_its_source() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tables");
+        let table = CoolingTable::read(&dir.join(super::super::table::METALS_FILE)).unwrap();
+        let f1 = CoolingFunction::from_table(&table, &params(100.0)).unwrap();
+        let f0 =
+            CoolingFunction::from_table(&table, &CollapseParams { metallicity_solar: 0.0, ..params(100.0) }).unwrap();
+        let src = hdf5::File::open(dir.join(super::super::table::WIERSMA_SOURCE)).unwrap();
+        let read = |n: &str| src.dataset(n).unwrap().read_raw::<f64>().unwrap();
+        let (t, solar, metals) =
+            (read("Solar/Temperature_bins"), read("Solar/Net_cooling"), read("Total_Metals/Net_cooling"));
+        let mut worst: f64 = 0.0;
+        for k in 0..t.len() {
+            if !(2e5..=1e7).contains(&t[k]) {
+                continue;
+            }
+            // galforge's Z = Z_sun curve is the X = 0.76 metal-free part plus the solar metal lines;
+            // the source's solar total has the solar helium fraction, so the two differ by the
+            // H + He part's helium dependence only (a few per cent where metals dominate)
+            let ours = f1.lambda(f1.u_of_temperature(t[k]), 1.0);
+            worst = worst.max((ours / solar[k] - 1.0).abs());
+            // and Z = 0 removes exactly the metal lines
+            let metal_free = f0.lambda(f0.u_of_temperature(t[k]), 1.0);
+            assert!(((ours - metal_free) / metals[k] - 1.0).abs() < 0.02, "T {}: metal part", t[k]);
+        }
+        eprintln!("cie-metals at Z_sun against the W09 solar total, 2e5-1e7 K: worst {worst:.3e}");
+        assert!(worst < 0.05, "{worst}");
+    }
+
+    #[test]
     fn table_interpolation_matches_direct_rates_within_one_percent() {
         let table = CoolingTable::primordial(0.76);
         let f = CoolingFunction::from_table(&table, &params(10.0)).unwrap();
