@@ -196,6 +196,9 @@ pub enum IcProblem {
         /// Seed amplitude of v_y.
         #[arg(long, default_value_t = 0.01)]
         amplitude: f64,
+        /// Wavelengths of the seeded mode in x: 2 (box side 1, McNally et al.) or 1 (side 0.5).
+        #[arg(long, default_value_t = 2)]
+        wavelengths: usize,
     },
     /// Rotating, hydrostatic, isothermal gas halo (rho ~ r^-2 inside r_vir) for a singular
     /// isothermal external potential of circular velocity v_c, in galactic units: the "cooling

@@ -221,13 +221,13 @@ pub fn evrard(tile: &Tile, n: usize, m: f64, r: f64) -> Result<HydroIc> {
 /// Points of `tile` filling the thin periodic slab [0, 1)^2 x [0, lz) of the Gresho and
 /// Kelvin-Helmholtz problems at `per_side` points per unit length, lz = 8 spacings (enough
 /// that the kernel support stays below lz / 2); returns the points and lz.
-fn thin_slab(tile: &Tile, per_side: usize) -> Result<(Vec<Vec3>, f64)> {
+fn thin_slab(tile: &Tile, per_side: usize, lx: f64) -> Result<(Vec<Vec3>, f64)> {
     if per_side < 8 {
         return Err(SimError::Usage(format!("--n-side = {per_side}: must be at least 8")));
     }
     let dx = 1.0 / per_side as f64;
     let lz = 8.0 * dx;
-    Ok((tile.fill_periodic(Vec3::zeros(), Vec3::new(1.0, 1.0, lz), dx * tile.per_side())?, lz))
+    Ok((tile.fill_periodic(Vec3::zeros(), Vec3::new(lx, 1.0, lz), dx * tile.per_side())?, lz))
 }
 
 /// Gresho & Chan (1990) vortex: a periodic slab [0, 1)^2 x [0, lz) of density 1 with
@@ -236,7 +236,7 @@ fn thin_slab(tile: &Tile, per_side: usize) -> Result<(Vec<Vec3>, f64)> {
 /// 3 + 4 ln 2 (Springel 2010, MNRAS 401, 791, sec. 8.4). `per_side` particles per unit length,
 /// lz = 8 spacings.
 pub fn gresho(tile: &Tile, per_side: usize, gamma: f64) -> Result<HydroIc> {
-    let (pos, lz) = thin_slab(tile, per_side)?;
+    let (pos, lz) = thin_slab(tile, per_side, 1.0)?;
     let n = pos.len();
     let m = lz / n as f64;
     let mut vel = Vec::with_capacity(n);
@@ -277,11 +277,14 @@ pub struct KhParams {
     /// Seed amplitude of v_y = amplitude sin(4 pi x).
     pub amplitude: f64,
     pub pressure: f64,
+    /// Wavelengths of the seeded mode across the box in x: 2 (McNally's box of side 1) or 1
+    /// (a box of side 0.5 in x, the same flow at half the cost).
+    pub wavelengths: usize,
 }
 
 impl Default for KhParams {
     fn default() -> Self {
-        Self { rho1: 1.0, rho2: 2.0, u1: 0.5, u2: -0.5, l: 0.025, amplitude: 0.01, pressure: 2.5 }
+        Self { rho1: 1.0, rho2: 2.0, u1: 0.5, u2: -0.5, l: 0.025, amplitude: 0.01, pressure: 2.5, wavelengths: 2 }
     }
 }
 
@@ -304,9 +307,13 @@ fn kh_profile(y: f64, f1: f64, f2: f64, l: f64) -> f64 {
 /// v_y = amplitude sin(4 pi x). Particles sit on a uniform tile with masses proportional to
 /// the local density, so the smooth profile is represented exactly.
 pub fn kelvin_helmholtz(tile: &Tile, per_side: usize, gamma: f64, kh: &KhParams) -> Result<HydroIc> {
-    let (pos, lz) = thin_slab(tile, per_side)?;
+    if !(1..=2).contains(&kh.wavelengths) {
+        return Err(SimError::Usage(format!("--wavelengths = {}: must be 1 or 2", kh.wavelengths)));
+    }
+    let lx = 0.5 * kh.wavelengths as f64;
+    let (pos, lz) = thin_slab(tile, per_side, lx)?;
     let n = pos.len();
-    let volume = lz / n as f64;
+    let volume = lx * lz / n as f64;
     let rho: Vec<f64> = pos.iter().map(|x| kh_profile(x.y, kh.rho1, kh.rho2, kh.l)).collect();
     let vel = pos
         .iter()
@@ -315,7 +322,7 @@ pub fn kelvin_helmholtz(tile: &Tile, per_side: usize, gamma: f64, kh: &KhParams)
     let mass = rho.iter().map(|r| r * volume).collect();
     let u = rho.iter().map(|r| kh.pressure / ((gamma - 1.0) * r)).collect();
     let particles = gas_particles(pos, vel, mass, u);
-    Ok(HydroIc { particles, box_size: Vec3::new(1.0, 1.0, lz) })
+    Ok(HydroIc { particles, box_size: Vec3::new(lx, 1.0, lz) })
 }
 
 #[cfg(test)]
@@ -384,5 +391,13 @@ mod tests {
         let ic = kelvin_helmholtz(&Tile::lattice(1), 16, 5.0 / 3.0, &kh).unwrap();
         let vy_max = ic.particles.all.vel.iter().map(|v| v.y.abs()).fold(0.0, f64::max);
         assert!((vy_max - 0.01).abs() < 1e-3);
+        // one wavelength: the left half of the same box, particle for particle
+        let half = kelvin_helmholtz(&Tile::lattice(1), 16, 5.0 / 3.0, &KhParams { wavelengths: 1, ..kh }).unwrap();
+        assert_eq!(half.box_size.x, 0.5);
+        let left: Vec<usize> = (0..ic.particles.len()).filter(|&i| ic.particles.all.pos[i].x < 0.5).collect();
+        assert_eq!(left.len(), half.particles.len());
+        let mass = |p: &crate::particles::Particles| p.all.mass.iter().sum::<f64>();
+        assert!((mass(&half.particles) / mass(&ic.particles) - 0.5).abs() < 1e-12);
+        assert!(kelvin_helmholtz(&Tile::lattice(1), 16, 5.0 / 3.0, &KhParams { wavelengths: 3, ..kh }).is_err());
     }
 }

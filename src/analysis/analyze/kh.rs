@@ -5,7 +5,7 @@
 //!   d_i = V_i w(y_i),  w(y) = exp(-4 pi |y - 1/4|) for y < 1/2, exp(-4 pi |(1 - y) - 1/4|) else,
 //!   M = 2 sqrt((S/D)^2 + (C/D)^2),  S = sum s_i, C = sum c_i, D = sum d_i,
 //! with the cell area h^2 of their grid code replaced by the particle volume V_i = m_i / rho_i.
-//! x and y are taken in units of the box sides. ln M(t) is fitted by least squares over a
+//! x is physical and y is in units of the box side. ln M(t) is fitted by least squares over a
 //! linear-phase window and compared with the growth rate of a vortex sheet (Chandrasekhar 1961,
 //! section 101): sigma = k |U1 - U2| sqrt(rho1 rho2) / (rho1 + rho2). McNally et al.'s smoothed
 //! interface grows more slowly than the sheet, so a ratio below 1 is expected.
@@ -94,7 +94,9 @@ pub fn kh_mode(gas: &GasData, box_size: [f64; 3], time: f64, file: &str) -> Resu
     }
     let (mut s, mut c, mut d) = (0.0, 0.0, 0.0);
     for i in 0..gas.len() {
-        let x = gas.pos[i].x.rem_euclid(box_size[0]) / box_size[0];
+        // x in physical units (the seeded mode is sin(4 pi x) whatever the box width: 1 in
+        // McNally et al., or 0.5 for `galforge ic kh --wavelengths 1`); y in units of the side
+        let x = gas.pos[i].x.rem_euclid(box_size[0]);
         let y = gas.pos[i].y.rem_euclid(box_size[1]) / box_size[1];
         let w =
             if y < 0.5 { (-4.0 * PI * (y - 0.25).abs()).exp() } else { (-4.0 * PI * ((1.0 - y) - 0.25).abs()).exp() };
