@@ -252,3 +252,44 @@ fn cooling_halo_conserves_energy_with_radiation_in_every_formulation() {
         assert!(l_cold > 0.0, "{f}: cold gas counter-rotates");
     }
 }
+
+/// The cie-metals model through a run: solar-metallicity gas cools faster than metal-free gas
+/// (the metal lines dominate near 1e6 K), and thermal + radiated energy is conserved.
+#[test]
+fn cie_metals_cools_faster_with_metals() {
+    let dir = scratch();
+    let ics = dir.path().join("box.hdf5");
+    galforge_ok(&[
+        "ic",
+        "lattice",
+        "--n-side",
+        "6",
+        "--box",
+        "100",
+        "--rho",
+        "0.03248",
+        "--u",
+        "21099",
+        "--out",
+        s(&ics),
+    ]);
+    let mut radiated = vec![];
+    for z in ["0.0", "1.0"] {
+        let out = dir.path().join(format!("z{z}"));
+        let zset = format!("cooling.metallicity_solar={z}");
+        run_with(
+            "configs/cooling_box.toml",
+            &ics,
+            &out,
+            &["cooling.model=\"cie-metals\"", &zset, "time.t_end=2e-6", "time.dt_max=2e-7", "output.times=[2e-6]"],
+        );
+        let (h, rows) = read_diagnostics(&out.join("diagnostics.csv"));
+        let (e_th, e_rad) = (column(&h, &rows, "e_therm"), column(&h, &rows, "e_rad"));
+        let last = rows.len() - 1;
+        assert!(((e_th[last] + e_rad[last]) / e_th[0] - 1.0).abs() < 1e-5);
+        radiated.push(e_rad[last] / e_th[0]);
+    }
+    println!("fraction radiated in 2e-6 [0.978 Gyr]: Z = 0 {:.4e}, Z = Z_sun {:.4e}", radiated[0], radiated[1]);
+    // W09 at 1e6 K: Lambda_solar / Lambda_metal-free = 1.6e-22 / 5.2e-24 ~ 30
+    assert!(radiated[1] > 10.0 * radiated[0] && radiated[0] > 0.0, "{radiated:?}");
+}
