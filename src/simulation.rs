@@ -339,8 +339,9 @@ impl Simulation {
         self.compute_forces()?;
         let t0 = Instant::now();
         half_kick(&mut self.state.particles, &self.active.mask, &self.timeline);
-        self.pipeline.half_kick(&mut self.state, &self.active.mask, &self.timeline, ti_next, false);
         self.timers.add("kick", t0.elapsed());
+        let (mask, tl) = (&self.active.mask, &self.timeline);
+        self.pipeline.half_kick(&mut self.state, mask, tl, ti_next, false, &mut self.timers);
         self.new_bins_and_kick()?;
         self.clock.step += 1;
         self.after_step(self.timeline.span(ti_next - ti_now))
@@ -414,9 +415,12 @@ impl Simulation {
             self.config.time.dt_min,
         )?;
         self.pipeline.limit_bins(&ctx, &mut self.state)?;
-        half_kick(&mut self.state.particles, &self.active.mask, &self.timeline);
-        self.pipeline.half_kick(&mut self.state, &self.active.mask, &self.timeline, ti, true);
         self.timers.add("timestep", t0.elapsed());
+        let t0 = Instant::now();
+        half_kick(&mut self.state.particles, &self.active.mask, &self.timeline);
+        self.timers.add("kick", t0.elapsed());
+        let (mask, tl) = (&self.active.mask, &self.timeline);
+        self.pipeline.half_kick(&mut self.state, mask, tl, ti, true, &mut self.timers);
         Ok(())
     }
 

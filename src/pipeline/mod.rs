@@ -127,10 +127,21 @@ impl Pipeline {
         }
     }
 
-    /// Every stage's half-kick of its integrated quantities.
-    pub fn half_kick(&mut self, state: &mut State, mask: &[bool], tl: &Timeline, ti: u64, opening: bool) {
+    /// Every stage's half-kick of its integrated quantities, timed under the stage's name (so
+    /// that the cooling stage's timer holds its integration, which happens in the kicks).
+    pub fn half_kick(
+        &mut self,
+        state: &mut State,
+        mask: &[bool],
+        tl: &Timeline,
+        ti: u64,
+        opening: bool,
+        timers: &mut Timers,
+    ) {
         for s in &mut self.stages {
+            let t0 = std::time::Instant::now();
             s.half_kick(state, mask, tl, ti, opening);
+            timers.add(s.name(), t0.elapsed());
         }
     }
 
