@@ -68,7 +68,8 @@ impl Profile {
         if e <= self.circular(lo.exp()).0 {
             return Some(self.circular(lo.exp()).1);
         }
-        for _ in 0..80 {
+        // 40 halvings of the 46 e-folds of the bracket: 1/Omega to better than 1e-10
+        for _ in 0..40 {
             let mid = 0.5 * (lo + hi);
             if self.circular(mid.exp()).0 < e {
                 lo = mid;
