@@ -322,21 +322,24 @@ impl HydroForce {
     /// `ti` that bin `b` reaches, keeping its predicted velocity and thermal variable unchanged
     /// until then (Saitoh & Makino 2009 wake-up; the half-kicked values are shifted to the new
     /// step's midpoint).
-    fn wake(p: &mut Particles, j: usize, b: u8, ti: u64, tl: &Timeline) {
+    /// Returns the move of the step's midpoint [ticks] when the step changed.
+    fn wake(p: &mut Particles, j: usize, b: u8, ti: u64, tl: &Timeline) -> Option<f64> {
         let (t_new, t_old) = (Timeline::ticks_of_bin(b), Timeline::ticks_of_bin(p.all.time_bin[j]));
         let ti_wake = (ti / t_new + 1) * t_new;
         let begin_old = p.all.ti_begin[j];
         if ti_wake >= begin_old + t_old {
-            return; // it ends by then anyway
+            return None; // it ends by then anyway
         }
         let begin_new = ti_wake - t_new;
-        let shift = ((begin_new as f64 + 0.5 * t_new as f64) - (begin_old as f64 + 0.5 * t_old as f64)) * tl.tick;
+        let shift_ticks = (begin_new as f64 + 0.5 * t_new as f64) - (begin_old as f64 + 0.5 * t_old as f64);
+        let shift = shift_ticks * tl.tick;
         let a = p.all.acc[j];
         p.all.vel[j] += a * shift;
         // never below half its value, as in the kicks
         p.gas.thermal[j] = (p.gas.thermal[j] + p.gas.thermal_rate[j] * shift).max(0.5 * p.gas.thermal[j]);
         p.all.time_bin[j] = b;
         p.all.ti_begin[j] = begin_new;
+        Some(shift_ticks)
     }
 }
 
@@ -500,15 +503,15 @@ impl Stage for HydroForce {
             self.bin_caps(ctx, state, limit, &mut |j, b| lower(&mut cap, j, b));
         }
         let ti = ctx.ti_current;
-        let p = &mut state.particles;
+        let (p, woken) = (&mut state.particles, &mut state.woken);
         for (j, &b) in cap.iter().enumerate() {
             if b >= p.all.time_bin[j] {
                 continue;
             }
             if ctx.active.mask[j] {
                 p.all.time_bin[j] = b; // a smaller bin always divides the current tick
-            } else {
-                Self::wake(p, j, b, ti, ctx.timeline);
+            } else if let Some(shift) = Self::wake(p, j, b, ti, ctx.timeline) {
+                woken.push((j, shift));
             }
         }
         Ok(())

@@ -19,12 +19,16 @@ pub struct State {
     pub period: Vec3,
     /// The octree over all particles, built or refreshed by the tree stage (empty without one).
     pub tree: Tree,
+    /// Inactive particles whose step the timestep limiter shortened at this step, with the
+    /// move of their step's midpoint [ticks] (negative); filled during `limit_bins`, so later
+    /// stages can shift their own half-kicked quantities the same way.
+    pub woken: Vec<(usize, f64)>,
 }
 
 impl State {
     /// State of `particles` with no tree yet.
     pub fn new(particles: Particles, boundary: Boundary, period: Vec3) -> Self {
-        Self { particles, boundary, period, tree: Tree::default() }
+        Self { particles, boundary, period, tree: Tree::default(), woken: vec![] }
     }
 
     /// Re-sort the particles (new index k holds old particle `perm[k]`), keeping the tree's

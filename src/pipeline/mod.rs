@@ -147,6 +147,7 @@ impl Pipeline {
 
     /// Every stage's adjustment of the new time bins.
     pub fn limit_bins(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
+        state.woken.clear();
         for s in &mut self.stages {
             s.limit_bins(ctx, state)?;
         }

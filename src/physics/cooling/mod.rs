@@ -63,8 +63,6 @@ pub struct Cooling {
     /// Mean radiated power of the opening half [internal energy per tick], for the limiter's
     /// wake-up (which shifts the half-kicked thermal variable by its rate times the shift).
     power: Vec<f64>,
-    /// (ti_begin, bin) of each particle at its last opening kick.
-    opened: Vec<(u64, u8)>,
 }
 
 /// The table file a config names, or the model's default.
@@ -128,7 +126,6 @@ impl Cooling {
             radiated: vec![],
             pending: vec![],
             power: vec![],
-            opened: vec![],
         })
     }
 
@@ -137,7 +134,6 @@ impl Cooling {
         self.radiated.resize(n, 0.0);
         self.pending.resize(n, 0.0);
         self.power.resize(n, 0.0);
-        self.opened.resize(n, (0, 0));
     }
 
     /// Hydrogen number density [cm^-3] of internal density `rho`.
@@ -172,25 +168,15 @@ impl Stage for Cooling {
         Ok(())
     }
 
-    /// Book the wake-ups of the hydro limiter (which runs before this stage): a woken
+    /// Book the wake-ups the hydro limiter (which runs before this stage) listed in `state.woken`: a woken
     /// particle's half-kicked thermal variable was shifted by its rate, cooling included, times
     /// the move of its step's midpoint, so its booked radiated energy moves by its mean power
     /// times the same shift.
-    fn limit_bins(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
-        let all = &state.particles.all;
+    fn limit_bins(&mut self, _ctx: &StepCtx, state: &mut State) -> Result<()> {
         self.resize(state.particles.n_gas);
-        for j in (0..self.opened.len()).filter(|&j| !ctx.active.mask[j]) {
-            let now = (all.ti_begin[j], all.time_bin[j]);
-            let (begin, bin) = self.opened[j];
-            if now == (begin, bin) || self.power[j] == 0.0 {
-                self.opened[j] = now;
-                continue;
-            }
-            let mid = |b: u64, bin: u8| b as f64 + 0.5 * Timeline::ticks_of_bin(bin) as f64;
-            let shift = mid(now.0, now.1) - mid(begin, bin);
+        for &(j, shift) in &state.woken {
             self.radiated[j] += self.power[j] * shift;
             self.pending[j] += self.power[j] * shift;
-            self.opened[j] = now;
         }
         Ok(())
     }
@@ -206,14 +192,12 @@ impl Stage for Cooling {
         let this = &*self;
         let (eos, entropy) = (&this.eos, this.eos.integrates_entropy);
         let u_floor = this.function.u_floor() / this.cgs.u;
-        // per particle: the new thermal variable and the energy radiated
-        let updates: Vec<(f64, f64)> = (0..n_gas)
+        // the active gas particles: (index, new thermal variable, energy radiated)
+        let updates: Vec<(usize, f64, f64)> = (0..n_gas)
             .into_par_iter()
             .with_min_len(crate::math::PAR_MIN_LEN)
+            .filter(|&i| mask[i])
             .map(|i| {
-                if !mask[i] {
-                    return (g.thermal[i], 0.0);
-                }
                 let rho = g.density[i];
                 let x = g.thermal[i];
                 let u = if entropy { eos.u_from_entropy(x, rho) } else { x };
@@ -222,16 +206,13 @@ impl Stage for Cooling {
                 // expansion) is raised to it, booked as negative radiated energy
                 let u_new = this.cool_internal(u, rho, half).max(u_floor);
                 let x_new = if entropy { eos.entropy_from_u(u_new, rho) } else { u_new };
-                (x_new, all.mass[i] * (u - u_new))
+                (i, x_new, all.mass[i] * (u - u_new))
             })
             .collect();
-        let half_dt = |i: usize| 0.5 * tl.dt_of_bin(all.time_bin[i]);
-        for (i, &(x_new, e)) in updates.iter().enumerate() {
-            if !mask[i] {
-                continue;
-            }
-            if opening && half_dt(i) > 0.0 {
-                g.thermal_rate[i] += (x_new - g.thermal[i]) / half_dt(i);
+        for (i, x_new, e) in updates {
+            let half_dt = 0.5 * tl.dt_of_bin(all.time_bin[i]);
+            if opening && half_dt > 0.0 {
+                g.thermal_rate[i] += (x_new - g.thermal[i]) / half_dt;
             }
             g.thermal[i] = x_new;
             self.radiated[i] += e;
@@ -239,7 +220,6 @@ impl Stage for Cooling {
                 let half_ticks = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
                 self.pending[i] = e;
                 self.power[i] = e / half_ticks;
-                self.opened[i] = (all.ti_begin[i], all.time_bin[i]);
             } else {
                 self.pending[i] = 0.0;
             }
@@ -311,7 +291,6 @@ impl Stage for Cooling {
             permute_vec(&mut self.radiated, perm);
             permute_vec(&mut self.pending, perm);
             permute_vec(&mut self.power, perm);
-            permute_vec(&mut self.opened, perm);
         }
     }
 
@@ -340,8 +319,6 @@ impl Stage for Cooling {
             }
         }
         self.resize(n_gas);
-        let all = &state.particles.all;
-        self.opened = (0..n_gas).map(|i| (all.ti_begin[i], all.time_bin[i])).collect();
         Ok(())
     }
 }
