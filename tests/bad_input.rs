@@ -123,15 +123,7 @@ fn expect_config_error(text: &str, needles: &[&str]) {
     let tmp = scratch();
     let cfg = tmp.path().join("bad.toml");
     std::fs::write(&cfg, text).unwrap();
-    for cmd in ["check", "run"] {
-        let o = galforge(&[cmd, s(&cfg)]);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{cmd}: {err}");
-        assert_eq!(err.lines().count(), 1, "one line: {err}");
-        for n in needles {
-            assert!(err.contains(n), "`{err}` should mention `{n}`");
-        }
-    }
+    expect_check_and_run_error(&cfg, needles);
 }
 
 #[test]

@@ -194,30 +194,8 @@ fn sph_stop_and_restart_is_bit_identical() {
     let tmp = scratch();
     let ics = tmp.path().join("ics.hdf5");
     galforge_ok(&["ic", "sedov", "--n-side", "16", "--out", s(&ics)]);
-    let (dir, full) = (tmp.path().join("out"), tmp.path().join("full"));
-    let base = |extra: &[&str]| {
-        let mut v: Vec<String> = ["run", "configs/sedov.toml", "--set"].iter().map(|x| x.to_string()).collect();
-        v.push(format!("ics.file={}", s(&ics)));
-        for x in ["output.dir", "time.t_end", "output.times", "run.reorder_every"].iter().zip([
-            s(&dir),
-            "0.03",
-            "[0.0, 0.01, 0.02, 0.03]",
-            "8",
-        ]) {
-            v.push("--set".into());
-            v.push(format!("{}={}", x.0, x.1));
-        }
-        v.extend(extra.iter().map(|x| x.to_string()));
-        v
-    };
-    run(&base(&[]), &[]);
-    std::fs::rename(&dir, &full).unwrap();
-    run(&base(&["--set", "run.stop_after_steps=20"]), &[]);
-    assert!(dir.join("restart.hdf5").exists());
-    assert!(!dir.join("snapshot_0003.hdf5").exists(), "the first leg must stop before t_end");
-    run(&base(&["--set", "run.stop_after_steps=25", "--restart"]), &[]);
-    run(&base(&["--restart"]), &[]);
-    let n = assert_same_content(&full, &dir);
+    let sets = ["time.t_end=0.03", "output.times=[0.0, 0.01, 0.02, 0.03]", "run.reorder_every=8"];
+    let n = stopped_twice_matches(tmp.path(), "configs/sedov.toml", &ics, &sets, (20, 25), "snapshot_0003.hdf5");
     assert!(n >= 5, "compared {n} files");
 }
 
@@ -229,31 +207,44 @@ fn cooling_stop_and_restart_is_bit_identical() {
     let tmp = scratch();
     let ics = tmp.path().join("ics.hdf5");
     galforge_ok(&["ic", "cooling-halo", "--n", "400", "--out", s(&ics)]);
-    let (dir, full) = (tmp.path().join("out"), tmp.path().join("full"));
-    let base = |extra: &[&str]| {
-        let mut v: Vec<String> = ["run", "configs/cooling_halo.toml"].iter().map(|x| x.to_string()).collect();
-        for x in [
-            format!("ics.file={}", s(&ics)),
-            format!("output.dir={}", s(&dir)),
-            "time.t_end=0.02".into(),
-            "output.times=[0.0, 0.01, 0.02]".into(),
-            "run.reorder_every=8".into(),
-        ] {
+    let sets = ["time.t_end=0.02", "output.times=[0.0, 0.01, 0.02]", "run.reorder_every=8"];
+    let n = stopped_twice_matches(tmp.path(), "configs/cooling_halo.toml", &ics, &sets, (40, 45), "snapshot_0002.hdf5");
+    assert!(n >= 4, "compared {n} files");
+    let (h, rows) = read_diagnostics(&tmp.path().join("out").join("diagnostics.csv"));
+    assert!(column(&h, &rows, "e_rad").last().is_some_and(|&e| e > 0.0), "the run radiated");
+}
+
+/// Run `config` on `ics` with `sets` into tmp/full, then again into tmp/out stopped after
+/// `stops.0` steps, restarted and stopped after `stops.1`, and restarted to the end; the first
+/// leg must not reach `last_snapshot`. Returns the number of files found identical.
+fn stopped_twice_matches(
+    tmp: &Path,
+    config: &str,
+    ics: &Path,
+    sets: &[&str],
+    stops: (u32, u32),
+    last_snapshot: &str,
+) -> usize {
+    let (dir, full) = (tmp.join("out"), tmp.join("full"));
+    let base = |extra: &[String]| {
+        let mut v: Vec<String> = vec!["run".into(), config.into()];
+        let own = [format!("ics.file={}", s(ics)), format!("output.dir={}", s(&dir))];
+        for x in own.iter().map(String::as_str).chain(sets.iter().copied()) {
             v.push("--set".into());
-            v.push(x);
+            v.push(x.into());
         }
-        v.extend(extra.iter().map(|x| x.to_string()));
+        v.extend(extra.iter().cloned());
         v
     };
+    let stop = |n: u32| ["--set".to_string(), format!("run.stop_after_steps={n}")];
     run(&base(&[]), &[]);
     std::fs::rename(&dir, &full).unwrap();
-    run(&base(&["--set", "run.stop_after_steps=40"]), &[]);
+    run(&base(&stop(stops.0)), &[]);
     assert!(dir.join("restart.hdf5").exists());
-    assert!(!dir.join("snapshot_0002.hdf5").exists(), "the first leg must stop before t_end");
-    run(&base(&["--set", "run.stop_after_steps=45", "--restart"]), &[]);
-    run(&base(&["--restart"]), &[]);
-    let n = assert_same_content(&full, &dir);
-    assert!(n >= 4, "compared {n} files");
-    let (h, rows) = read_diagnostics(&dir.join("diagnostics.csv"));
-    assert!(column(&h, &rows, "e_rad").last().is_some_and(|&e| e > 0.0), "the run radiated");
+    assert!(!dir.join(last_snapshot).exists(), "the first leg must stop before t_end");
+    let mut second = stop(stops.1).to_vec();
+    second.push("--restart".into());
+    run(&base(&second), &[]);
+    run(&base(&["--restart".into()]), &[]);
+    assert_same_content(&full, &dir)
 }

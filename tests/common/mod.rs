@@ -73,3 +73,17 @@ pub fn run_with(config: &str, ics: &Path, out: &Path, sets: &[&str]) -> Output {
     }
     galforge_ok(&args)
 }
+
+/// `galforge check CFG` and `galforge run CFG` both exit 2 with one stderr line containing
+/// every one of `needles`.
+pub fn expect_check_and_run_error(cfg: &Path, needles: &[&str]) {
+    for cmd in ["check", "run"] {
+        let o = galforge(&[cmd, s(cfg)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{cmd}: {err}");
+        assert_eq!(err.lines().count(), 1, "one line: {err}");
+        for n in needles {
+            assert!(err.contains(n), "`{err}` should mention `{n}`");
+        }
+    }
+}
