@@ -398,8 +398,7 @@ impl Simulation {
 
     fn new_bins_and_kick(&mut self) -> Result<()> {
         let t0 = Instant::now();
-        let n = self.state.particles.len();
-        self.votes.reset(n, self.config.time.dt_max);
+        self.votes.reset(self.active.len(), self.config.time.dt_max);
         let ctx = StepCtx {
             time: self.timeline.time(self.clock.ti_current),
             ti_current: self.clock.ti_current,

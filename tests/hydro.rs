@@ -78,8 +78,9 @@ fn sedov_blast_and_exact_scale_invariance() {
     run_with("configs/sedov.toml", &ics, &out, &[]);
     let r = analyze("sedov", &[&snapshot(&out, 1)]);
     println!("{r}");
-    let dev = num(&r, &["r_shock_rel_dev"]);
-    assert!(dev.abs() < 0.05, "shock radius off by {dev}");
+    // the front at half height (the peak bin is quantised to 3% of the radius here)
+    let dev = num(&r, &["r_front_rel_dev"]);
+    assert!(dev.abs() < 0.05, "shock front off by {dev}");
     assert!(num(&r, &["peak_density"]) > 2.0, "binned peak too low");
     assert!(num(&r, &["l1_rho"]) < 0.25);
     let (h, rows) = read_diagnostics(&out.join("diagnostics.csv"));
@@ -92,8 +93,9 @@ fn sedov_blast_and_exact_scale_invariance() {
         }
     });
     println!("largest energy change at a synchronised step {de:.4e}");
-    // 1.35e-3 measured (5.2e-4 at 64^3); 1.7e-2 before the kicks booked the viscous work at
-    // their mean velocity and the SPH loops saw active particles at their predicted velocity
+    // 2.2e-4 measured (2.8e-4 at 64^3, 40 neighbours); 1.7e-2 before the kicks booked the
+    // viscous work at their mean velocity and the SPH loops saw active particles at their
+    // predicted velocity
     assert!(de.abs() < 3e-3, "energy changed by {de}");
 
     let (ics8, out8) = (dir.path().join("sedov8.hdf5"), dir.path().join("sedov8"));

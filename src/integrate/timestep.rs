@@ -27,8 +27,8 @@ pub fn assign_bins(
     dt_min: f64,
 ) -> Result<BinReport> {
     let mut rep = BinReport { min_dt: f64::INFINITY, min_reason: "dt_max", by_reason: vec![] };
-    for &i in active {
-        let (dt, reason) = (votes.dt[i], votes.reason_of(i));
+    for (k, &i) in active.iter().enumerate() {
+        let (dt, reason) = (votes.dt[k], votes.reason_of(k));
         if dt < rep.min_dt {
             rep.min_dt = dt;
             rep.min_reason = reason;

@@ -19,28 +19,20 @@ impl Kernel for CubicSpline {
     /// GADGET-2's 64 neighbours inside h.
     const DEFAULT_NEIGHBOURS: f64 = 64.0;
 
+    /// Branch-free: 1 - 6 q^2 + 6 q^3 = 2 (1 - q)^3 - 8 (1/2 - q)^3 on [0, 1/2], so
+    /// w = 8 / pi [2 max(1 - q, 0)^3 - 8 max(1/2 - q, 0)^3] on every piece; the pair loops
+    /// meet q below and above 1/2 in no predictable order.
     #[inline]
     fn w(q: f64) -> f64 {
-        if q <= 0.5 {
-            NORM * (1.0 - 6.0 * q * q + 6.0 * q * q * q)
-        } else if q < 1.0 {
-            let t = 1.0 - q;
-            NORM * 2.0 * t * t * t
-        } else {
-            0.0
-        }
+        let (t, s) = ((1.0 - q).max(0.0), (0.5 - q).max(0.0));
+        NORM * (2.0 * t * t * t - 8.0 * s * s * s)
     }
 
+    /// dw/dq = 8 / pi [-6 max(1 - q, 0)^2 + 24 max(1/2 - q, 0)^2].
     #[inline]
     fn dw_dq(q: f64) -> f64 {
-        if q <= 0.5 {
-            NORM * (-12.0 * q + 18.0 * q * q)
-        } else if q < 1.0 {
-            let t = 1.0 - q;
-            NORM * (-6.0 * t * t)
-        } else {
-            0.0
-        }
+        let (t, s) = ((1.0 - q).max(0.0), (0.5 - q).max(0.0));
+        NORM * (24.0 * s * s - 6.0 * t * t)
     }
 }
 
@@ -49,5 +41,23 @@ mod tests {
     #[test]
     fn normalised_with_exact_gradients() {
         crate::kernel::tests::check_kernel::<super::CubicSpline>();
+    }
+
+    /// The branch-free form equals the piecewise one of the module header (its slow twin).
+    #[test]
+    fn branch_free_form_equals_the_piecewise_one() {
+        use super::{Kernel, CubicSpline, NORM};
+        for k in 0..=1200 {
+            let q = k as f64 / 1000.0;
+            let (w, dw) = if q <= 0.5 {
+                (1.0 - 6.0 * q * q + 6.0 * q * q * q, -12.0 * q + 18.0 * q * q)
+            } else if q < 1.0 {
+                (2.0 * (1.0 - q).powi(3), -6.0 * (1.0 - q).powi(2))
+            } else {
+                (0.0, 0.0)
+            };
+            assert!((CubicSpline::w(q) - NORM * w).abs() < 1e-14, "w({q})");
+            assert!((CubicSpline::dw_dq(q) - NORM * dw).abs() < 1e-13, "dw/dq({q})");
+        }
     }
 }

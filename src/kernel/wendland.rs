@@ -25,20 +25,14 @@ impl Kernel for WendlandC2 {
 
     #[inline]
     fn w(q: f64) -> f64 {
-        if q >= 1.0 {
-            return 0.0;
-        }
-        let t = 1.0 - q;
+        let t = (1.0 - q).max(0.0);
         let t2 = t * t;
         21.0 / (2.0 * PI) * t2 * t2 * (1.0 + 4.0 * q)
     }
 
     #[inline]
     fn dw_dq(q: f64) -> f64 {
-        if q >= 1.0 {
-            return 0.0;
-        }
-        let t = 1.0 - q;
+        let t = (1.0 - q).max(0.0);
         -210.0 / PI * q * t * t * t
     }
 }
@@ -49,20 +43,14 @@ impl Kernel for WendlandC4 {
 
     #[inline]
     fn w(q: f64) -> f64 {
-        if q >= 1.0 {
-            return 0.0;
-        }
-        let t = 1.0 - q;
+        let t = (1.0 - q).max(0.0);
         let t2 = t * t;
         495.0 / (32.0 * PI) * t2 * t2 * t2 * (1.0 + 6.0 * q + 35.0 / 3.0 * q * q)
     }
 
     #[inline]
     fn dw_dq(q: f64) -> f64 {
-        if q >= 1.0 {
-            return 0.0;
-        }
-        let t = 1.0 - q;
+        let t = (1.0 - q).max(0.0);
         let t2 = t * t;
         -1155.0 / (4.0 * PI) * q * t2 * t2 * t * (1.0 + 5.0 * q)
     }

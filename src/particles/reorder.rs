@@ -12,51 +12,46 @@ use rayon::prelude::*;
 /// Bits per dimension of the quantised coordinates (3 * 21 = 63-bit keys).
 pub const BITS: u32 = 21;
 
-/// Hilbert index of integer cell coordinates `x` (each below 2^BITS).
+/// Hilbert index of integer cell coordinates `x` (each below 2^BITS): Skilling (2004),
+/// "Programming the Hilbert curve", AxestoTranspose, then the bits of the transposed index
+/// interleaved. Written without data-dependent branches (a mask selects each bit's update):
+/// the tree build computes one key per particle, and the branches were mispredicted half the
+/// time. `tests::hilbert_key_branchy` is the direct transcription it is compared with.
 pub fn hilbert_key(mut x: [u32; 3]) -> u64 {
     let m: u32 = 1 << (BITS - 1);
-    // Skilling (2004), AxestoTranspose: inverse undo of the excess work.
+    // inverse undo of the excess work
     let mut q = m;
     while q > 1 {
         let p = q - 1;
         for i in 0..3 {
-            if x[i] & q != 0 {
-                x[0] ^= p;
-            } else {
-                let t = (x[0] ^ x[i]) & p;
-                x[0] ^= t;
-                x[i] ^= t;
-            }
+            let set = 0u32.wrapping_sub(((x[i] & q) != 0) as u32);
+            let t = (x[0] ^ x[i]) & p & !set;
+            x[0] ^= (p & set) | t;
+            x[i] ^= t;
         }
         q >>= 1;
     }
-    // Gray encode.
-    for i in 1..3 {
-        x[i] ^= x[i - 1];
-    }
+    // Gray encode
+    x[1] ^= x[0];
+    x[2] ^= x[1];
     let mut t = 0;
     let mut q = m;
     while q > 1 {
-        if x[2] & q != 0 {
-            t ^= q - 1;
-        }
+        t ^= (q - 1) & 0u32.wrapping_sub(((x[2] & q) != 0) as u32);
         q >>= 1;
     }
-    for xi in &mut x {
-        *xi ^= t;
-    }
-    interleave(x)
+    (spread_bits(x[0] ^ t) << 2) | (spread_bits(x[1] ^ t) << 1) | spread_bits(x[2] ^ t)
 }
 
-/// Interleave the bits of the transposed index, most significant first: x0, x1, x2.
-fn interleave(x: [u32; 3]) -> u64 {
-    let mut key = 0u64;
-    for b in (0..BITS).rev() {
-        for xi in x {
-            key = (key << 1) | ((xi >> b) & 1) as u64;
-        }
-    }
-    key
+/// The low 21 bits of `v` moved to every third bit (bit b to bit 3 b).
+fn spread_bits(v: u32) -> u64 {
+    let mut x = (v as u64) & 0x1f_ffff;
+    x = (x | x << 32) & 0x001f_0000_0000_ffff;
+    x = (x | x << 16) & 0x001f_0000_ff00_00ff;
+    x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+    x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+    x = (x | x << 2) & 0x1249_2492_4924_9249;
+    x
 }
 
 /// Bounding cube (lower corner, side) of a set of positions, padded slightly.
@@ -115,6 +110,59 @@ mod tests {
     use super::*;
 
     /// Consecutive Hilbert keys are face neighbours: walk an 8^3 grid in key order.
+    /// Skilling's algorithm as written, with branches, and bitwise interleaving.
+    fn hilbert_key_branchy(mut x: [u32; 3]) -> u64 {
+        let m: u32 = 1 << (BITS - 1);
+        let mut q = m;
+        while q > 1 {
+            let p = q - 1;
+            for i in 0..3 {
+                if x[i] & q != 0 {
+                    x[0] ^= p;
+                } else {
+                    let t = (x[0] ^ x[i]) & p;
+                    x[0] ^= t;
+                    x[i] ^= t;
+                }
+            }
+            q >>= 1;
+        }
+        for i in 1..3 {
+            x[i] ^= x[i - 1];
+        }
+        let mut t = 0;
+        let mut q = m;
+        while q > 1 {
+            if x[2] & q != 0 {
+                t ^= q - 1;
+            }
+            q >>= 1;
+        }
+        for xi in &mut x {
+            *xi ^= t;
+        }
+        let mut key = 0u64;
+        for b in (0..BITS).rev() {
+            for xi in x {
+                key = (key << 1) | ((xi >> b) & 1) as u64;
+            }
+        }
+        key
+    }
+
+    #[test]
+    fn branch_free_key_equals_the_direct_transcription() {
+        let max = (1u32 << BITS) - 1;
+        for k in 0..200_000u64 {
+            let f = |s: u64| ((k.wrapping_mul(s) >> 7) as u32) & max;
+            let x = [f(0x9E37_79B9_7F4A_7C15), f(0xC2B2_AE3D_27D4_EB4F), f(0x1656_67B1_9E37_79F9)];
+            assert_eq!(hilbert_key(x), hilbert_key_branchy(x), "{x:?}");
+        }
+        for x in [[0, 0, 0], [max, max, max], [max, 0, 1], [1, 2, 3]] {
+            assert_eq!(hilbert_key(x), hilbert_key_branchy(x), "{x:?}");
+        }
+    }
+
     #[test]
     fn consecutive_keys_are_neighbours() {
         let n = 8u32;

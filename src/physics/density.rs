@@ -12,8 +12,8 @@ use crate::error::{Result, SimError};
 use crate::kernel::Kernel;
 use crate::math::Vec3;
 use crate::tree::neighbours::separation;
+use crate::tree::groups::{GroupBox, GroupCandidates, Groups};
 use crate::tree::Tree;
-use rayon::prelude::*;
 use std::f64::consts::PI;
 
 /// Settings of the smoothing-length solve.
@@ -68,27 +68,48 @@ pub struct DensityAt {
     pub n_ngb: u32,
 }
 
-/// Candidate neighbours of one particle with their distances, gathered once per radius so that
-/// the Newton iterations only re-evaluate the kernel.
+/// Candidate neighbours of one particle with their separations x_i - x_j and distances,
+/// gathered once per radius so that the Newton iterations only re-evaluate the kernel.
 #[derive(Default)]
 struct Candidates {
     idx: Vec<u32>,
+    d: Vec<Vec3>,
     r: Vec<f64>,
     /// The radius they were gathered within.
     reach: f64,
 }
 
 impl Candidates {
-    #[allow(clippy::too_many_arguments)]
-    fn gather(&mut self, tree: &Tree, pos: &[Vec3], i: usize, reach: f64, n_gas: usize, period: Option<Vec3>) {
+    fn clear(&mut self, reach: f64) {
         self.idx.clear();
+        self.d.clear();
         self.r.clear();
-        let (idx, r) = (&mut self.idx, &mut self.r);
-        tree.visit_ball(pos[i], reach, None, n_gas, period, |j, r2| {
-            idx.push(j);
-            r.push(r2.sqrt());
-        });
         self.reach = reach;
+    }
+
+    fn push(&mut self, j: u32, d: Vec3, r: f64) {
+        self.idx.push(j);
+        self.d.push(d);
+        self.r.push(r);
+    }
+
+    /// The gas particles within `reach` of particle i, from its own tree walk.
+    fn gather(&mut self, tree: &Tree, pos: &[Vec3], i: usize, reach: f64, n_gas: usize, period: Option<Vec3>) {
+        self.clear(reach);
+        let x = pos[i];
+        let mut found = Vec::new();
+        tree.ball(x, reach, None, n_gas, period, &mut found);
+        for j in found {
+            let d = separation(x, pos[j as usize], period);
+            self.push(j, d, d.norm());
+        }
+    }
+
+    /// The particles within `reach` of `x` among a group's candidates (which must hold them all).
+    fn filter(&mut self, group: &GroupCandidates, x: Vec3, reach: f64) {
+        self.clear(reach);
+        let r2 = reach * reach;
+        group.within(group.relative(x), |_| r2, |m, d, d2| self.push(group.idx[m], d, d2.sqrt()));
     }
 }
 
@@ -106,62 +127,46 @@ fn sums<K: Kernel>(mass: &[f64], c: &Candidates, h: f64) -> (f64, f64, u32) {
     (rho, drho, n)
 }
 
-/// The SPH velocity gradient at i with support h,
-/// (grad v)_ab = d v_a / d x_b = (1 / rho_i) sum_j m_j (v_j - v_i)_a (grad_i W_ij)_b,
-/// and from it div v (its trace), curl v and tr(S S^T) of its traceless symmetric part S.
-#[allow(clippy::too_many_arguments)]
-fn velocity_derivatives<K: Kernel>(
-    pos: &[Vec3],
+/// Everything the density loop returns for particle i at its converged support h, in one
+/// pass over the candidates: rho, d rho / dh, f, and the SPH velocity gradient
+/// (grad v)_ab = d v_a / d x_b = (1 / rho_i) sum_j m_j (v_j - v_i)_a (grad_i W_ij)_b with
+/// div v (its trace), curl v and tr(S S^T) of its traceless symmetric part S; with `div_prev`
+/// also R_i = (1 / rho_i) sum_j sign(div v_j) m_j W(r_ij, h_i) (Cullen & Dehnen 2010, eq. 17).
+fn density_at<K: Kernel>(
     vel: &[Vec3],
     mass: &[f64],
+    div_prev: Option<&[f64]>,
     i: usize,
     h: f64,
-    rho: f64,
-    ngb: &[u32],
-    period: Option<Vec3>,
-) -> (f64, Vec3, f64) {
+    c: &Candidates,
+) -> DensityAt {
+    let (mut rho, mut drho_dh, mut n_ngb, mut sign_sum) = (0.0, 0.0, 0u32, 0.0);
     let mut g = nalgebra::Matrix3::<f64>::zeros();
-    for &j in ngb {
+    for ((&j, d), &r) in c.idx.iter().zip(&c.d).zip(&c.r) {
+        if r >= h {
+            continue;
+        }
         let j = j as usize;
-        if j == i {
-            continue;
+        let m = mass[j];
+        let w = K::value(r, h);
+        rho += m * w;
+        drho_dh += m * K::dw_dh(r, h);
+        n_ngb += 1;
+        if let Some(dp) = div_prev {
+            sign_sum += dp[j].signum() * m * w;
         }
-        let d = separation(pos[i], pos[j], period);
-        let r = d.norm();
-        if r >= h || r == 0.0 {
-            continue;
+        if j != i && r > 0.0 {
+            let grad = d * (K::dw_dr(r, h) / r);
+            g += (vel[j] - vel[i]) * grad.transpose() * m;
         }
-        let grad = d * (K::dw_dr(r, h) / r);
-        g += (vel[j] - vel[i]) * grad.transpose() * mass[j];
     }
     g /= rho;
-    let div = g.trace();
-    let curl = Vec3::new(g[(2, 1)] - g[(1, 2)], g[(0, 2)] - g[(2, 0)], g[(1, 0)] - g[(0, 1)]);
-    let s = (g + g.transpose()) * 0.5 - nalgebra::Matrix3::identity() * (div / 3.0);
-    (div, curl, s.norm_squared())
-}
-
-/// R_i = (1 / rho_i) sum_j sign(div v_j) m_j W(r_ij, h_i) (Cullen & Dehnen 2010, eq. 17).
-#[allow(clippy::too_many_arguments)]
-fn sign_weighted_density<K: Kernel>(
-    pos: &[Vec3],
-    mass: &[f64],
-    div_prev: &[f64],
-    i: usize,
-    h: f64,
-    rho: f64,
-    ngb: &[u32],
-    period: Option<Vec3>,
-) -> f64 {
-    let mut s = 0.0;
-    for &j in ngb {
-        let j = j as usize;
-        let r = separation(pos[i], pos[j], period).norm();
-        if r < h {
-            s += div_prev[j].signum() * mass[j] * K::value(r, h);
-        }
-    }
-    s / rho
+    let div_v = g.trace();
+    let curl_v = Vec3::new(g[(2, 1)] - g[(1, 2)], g[(0, 2)] - g[(2, 0)], g[(1, 0)] - g[(0, 1)]);
+    let s = (g + g.transpose()) * 0.5 - nalgebra::Matrix3::identity() * (div_v / 3.0);
+    let f_gradh = 1.0 / (1.0 + h / (3.0 * rho) * drho_dh);
+    let r_sign = if div_prev.is_some() { sign_sum / rho } else { 0.0 };
+    DensityAt { rho, h, drho_dh, f_gradh, div_v, curl_v, shear2: s.norm_squared(), r_sign, n_ngb }
 }
 
 /// Solve h and compute the density quantities of gas particles `targets` (indices below
@@ -181,7 +186,13 @@ pub fn solve_density<K: Kernel>(
     density_of::<K>(&input, tree, targets, params)
 }
 
+/// First radius a particle gathers within, a little wider than its guess of h so that small
+/// Newton steps reuse the list.
+const GATHER_MARGIN: f64 = 1.1;
+
 /// `solve_density` with every input, including the Cullen-Dehnen R_i when `div_prev` is given.
+/// Targets that lie close together share one tree walk (`tree::groups`); a member whose h
+/// grows beyond the group's reach walks the tree on its own.
 pub fn density_of<K: Kernel>(
     input: &DensityInput,
     tree: &Tree,
@@ -191,24 +202,38 @@ pub fn density_of<K: Kernel>(
     let DensityInput { pos, vel, mass, n_gas, h_guess, div_prev } = *input;
     let m_mean = mass[..n_gas].iter().sum::<f64>() / n_gas.max(1) as f64;
     let m_sph = params.neighbours * m_mean;
-    targets
-        .par_iter()
-        .map_init(Candidates::default, |c, &i| {
-            let gather = |reach: f64, c: &mut Candidates| c.gather(tree, pos, i, reach, n_gas, params.period);
+    let period = params.period;
+    let groups = Groups::new(tree, pos, targets, |i| GROUP_EXTENT * h_guess[i]);
+    let init = || (GroupCandidates::default(), Candidates::default());
+    let (results, _) = groups.map(init, |(gc, c), g, out: &mut [DensityAt]| {
+        let members = groups.members(g);
+        let member = |k: &u32| targets[*k as usize];
+        let b = GroupBox::around(members.iter().map(|k| pos[member(k)]));
+        let reach = members.iter().map(|k| GATHER_MARGIN * h_guess[member(k)]).fold(0.0, f64::max);
+        tree.gather_box(&b, reach, None, n_gas, period, gc);
+        for (k, o) in members.iter().zip(out) {
+            let i = member(k);
+            let gather = |radius: f64, c: &mut Candidates| {
+                if radius <= reach {
+                    c.filter(gc, pos[i], radius);
+                } else {
+                    c.gather(tree, pos, i, radius, n_gas, period);
+                }
+            };
             let h = solve_h::<K>(mass, i, h_guess[i], m_sph, params, c, &gather)?;
             if h > c.reach {
                 gather(h, c);
             }
-            let (rho, drho_dh, n_ngb) = sums::<K>(mass, c, h);
-            let ngb = &c.idx;
-            let f_gradh = 1.0 / (1.0 + h / (3.0 * rho) * drho_dh);
-            let (div_v, curl_v, shear2) = velocity_derivatives::<K>(pos, vel, mass, i, h, rho, ngb, params.period);
-            let r_sign =
-                div_prev.map_or(0.0, |d| sign_weighted_density::<K>(pos, mass, d, i, h, rho, ngb, params.period));
-            Ok(DensityAt { rho, h, drho_dh, f_gradh, div_v, curl_v, shear2, r_sign, n_ngb })
-        })
-        .collect()
+            *o = density_at::<K>(vel, mass, div_prev, i, h, c);
+        }
+        Ok(())
+    })?;
+    Ok(results)
 }
+
+/// Largest side of a group's box in units of its first member's guess of h: a larger group
+/// shares its walk among more members but gives each more candidates to scan.
+const GROUP_EXTENT: f64 = 1.0;
 
 /// Newton-Raphson on g(h) = (4 pi / 3) h^3 rho(h) - M_sph with a bisection safeguard.
 fn solve_h<K: Kernel>(
@@ -226,7 +251,7 @@ fn solve_h<K: Kernel>(
     c.reach = 0.0;
     for _ in 0..params.max_iterations {
         if h > c.reach || h < 0.6 * c.reach {
-            gather(1.1 * h, c);
+            gather(GATHER_MARGIN * h, c);
         }
         let (rho, drho, _) = sums::<K>(mass, c, h);
         let g = 4.0 * PI / 3.0 * h * h * h * rho - m_sph;
@@ -268,9 +293,13 @@ pub fn density_brute_force<K: Kernel>(
     h: f64,
     period: Option<Vec3>,
 ) -> (f64, f64) {
-    let idx: Vec<u32> = (0..n_gas as u32).collect();
-    let r = idx.iter().map(|&j| separation(pos[i], pos[j as usize], period).norm()).collect();
-    let (rho, drho, _) = sums::<K>(mass, &Candidates { idx, r, reach: f64::INFINITY }, h);
+    let mut c = Candidates::default();
+    c.clear(f64::INFINITY);
+    for j in 0..n_gas {
+        let d = separation(pos[i], pos[j], period);
+        c.push(j as u32, d, d.norm());
+    }
+    let (rho, drho, _) = sums::<K>(mass, &c, h);
     (rho, drho)
 }
 

@@ -191,7 +191,7 @@ impl Stage for ExternalPotential {
         let (pos, vel) = (&state.particles.all.pos, &state.particles.all.vel);
         let (eta, centre, criterion) = (self.eta, self.centre, self.criterion);
         let r_scale = self.r_scale();
-        votes.vote_each(&ctx.active.mask, "external", |i| {
+        votes.vote_each(&ctx.active.list, "external", |i| {
             let d = pos[i] - centre;
             let (acc, pot) = profile.acc_pot(d);
             let local = || {

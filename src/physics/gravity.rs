@@ -176,7 +176,7 @@ impl Stage for Gravity {
         let (eta, acc) = (self.eta, &self.acc_norm);
         let (eps_gas, eps_dm) = (self.cfg.softening_gas, self.cfg.softening_dm);
         // GADGET-2 (Springel 2005) eq. 34: dt = sqrt(2 eta epsilon / |a|).
-        votes.vote_each(&ctx.active.mask, "gravity", |i| {
+        votes.vote_each(&ctx.active.list, "gravity", |i| {
             let eps = if i < n_gas { eps_gas } else { eps_dm };
             if acc[i] > 0.0 {
                 (2.0 * eta * eps / acc[i]).sqrt()

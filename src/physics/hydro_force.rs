@@ -31,8 +31,8 @@
 use crate::kernel::Kernel;
 use crate::math::Vec3;
 use crate::tree::neighbours::separation;
+use crate::tree::groups::{GroupBox, GroupCandidates, Groups};
 use crate::tree::Tree;
-use rayon::prelude::*;
 
 /// How the pressure force is symmetrised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -132,27 +132,39 @@ pub fn hydro_rates_and_wake<K: Kernel>(
     cfl: f64,
 ) -> (Vec<HydroRates>, Vec<(u32, f64)>) {
     let n_gas = s.h.len();
-    let per: Vec<(HydroRates, Vec<(u32, f64)>)> = targets
-        .par_iter()
-        .map_init(Vec::new, |ngb, &i| {
-            tree.ball(s.pos[i], s.h[i], Some(s.h), n_gas, s.period, ngb);
-            let rates = pair_sums::<K>(s, i, ngb);
-            let mut wake = Vec::new();
+    // members share one walk over their group's box with the largest member h as the gather
+    // radius, then keep the candidates within max(h_i, h_j) of themselves
+    let groups = Groups::new(tree, s.pos, targets, |i| GROUP_EXTENT * s.h[i]);
+    let init = || (GroupCandidates::default(), Vec::new());
+    let found = groups.map(init, |(gc, ngb), g, out: &mut [HydroRates]| {
+        let members = groups.members(g);
+        let member = |k: &u32| targets[*k as usize];
+        let b = GroupBox::around(members.iter().map(|k| s.pos[member(k)]));
+        let reach = members.iter().map(|k| s.h[member(k)]).fold(0.0, f64::max);
+        tree.gather_box(&b, reach, Some(s.h), n_gas, s.period, gc);
+        let mut wake = Vec::new();
+        for (k, o) in members.iter().zip(out) {
+            let i = member(k);
+            pairs_within_kernels(s, i, gc, ngb);
             if cfl > 0.0 {
                 wake_requests(s, i, ngb, cfl, &mut wake);
             }
-            (rates, wake)
-        })
-        .collect();
-    let mut wake = Vec::new();
-    let rates = per
-        .into_iter()
-        .map(|(r, w)| {
-            wake.extend(w);
-            r
-        })
-        .collect();
-    (rates, wake)
+            *o = pair_sums::<K>(s, i, ngb);
+        }
+        Ok::<_, std::convert::Infallible>(wake)
+    });
+    let Ok((rates, wake)) = found;
+    (rates, wake.into_iter().flatten().collect())
+}
+
+/// Largest side of a group's box in units of its first member's h (see `tree::groups`).
+const GROUP_EXTENT: f64 = 1.0;
+
+/// The candidates j of a group with r_ij < max(h_i, h_j), into `out`.
+fn pairs_within_kernels(s: &GasState, i: usize, group: &GroupCandidates, out: &mut Vec<u32>) {
+    out.clear();
+    let h2 = s.h[i] * s.h[i];
+    group.within(group.relative(s.pos[i]), |m| h2.max(group.h2[m]), |m, _, _| out.push(group.idx[m]));
 }
 
 /// Courant steps cfl h_j / v_sig_ij that inactive neighbours j of particle i need.

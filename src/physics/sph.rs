@@ -211,8 +211,9 @@ impl Stage for Density {
         g.density.par_iter_mut().zip(g.h.par_iter_mut()).zip(g.div_v.par_iter()).for_each(|((rho, h), &div)| {
             // exponents clamped so that one long drift cannot collapse or explode a particle
             let x = (div * dt).clamp(-1.0, 1.0);
-            *rho *= (-x).exp();
-            *h *= (x / 3.0).exp();
+            let grow = (x / 3.0).exp();
+            *rho /= grow * grow * grow;
+            *h *= grow;
         });
     }
 
@@ -268,6 +269,11 @@ pub struct HydroForce {
     /// Courant steps (j, dt) that inactive gas particles j need because of an active neighbour
     /// this step (applied in `limit_bins`).
     wake_requests: Vec<(u32, f64)>,
+    /// Per-step pair inputs of every gas particle, refilled in place: pressure, sound speed,
+    /// and alpha times the Balsara factor.
+    pressure: Vec<f64>,
+    sound_speed: Vec<f64>,
+    visc_alpha: Vec<f64>,
 }
 
 impl HydroForce {
@@ -283,7 +289,32 @@ impl HydroForce {
             min_ngb_bin: vec![],
             max_ngb_bin: vec![],
             wake_requests: vec![],
+            pressure: vec![],
+            sound_speed: vec![],
+            visc_alpha: vec![],
         }
+    }
+
+    /// Pressure, sound speed and viscosity coefficient (alpha times the Balsara factor) of
+    /// every gas particle at the current tick, which the pair sums read for every neighbour.
+    fn fill_pair_inputs(&mut self, p: &Particles) {
+        let (g, n_gas, eos) = (&p.gas, p.n_gas, &self.eos);
+        let balsara_on = self.hydro.balsara;
+        for v in [&mut self.pressure, &mut self.sound_speed, &mut self.visc_alpha] {
+            v.resize(n_gas, 0.0);
+        }
+        self.pressure
+            .par_iter_mut()
+            .zip(self.sound_speed.par_iter_mut())
+            .zip(self.visc_alpha.par_iter_mut())
+            .enumerate()
+            .with_min_len(crate::math::PAR_MIN_LEN)
+            .for_each(|(i, ((pr, c), visc))| {
+                *pr = eos.pressure(g.density[i], g.u[i]);
+                *c = eos.sound_speed(g.density[i], *pr);
+                let f = if balsara_on { balsara(g.div_v[i], g.curl_v[i], *c, g.h[i]) } else { 1.0 };
+                *visc = g.alpha[i] * f;
+            });
     }
 
     fn form(&self) -> PressureForm {
@@ -416,30 +447,23 @@ impl Stage for HydroForce {
         let vel = gas_velocities(&state.vel_pred, state.particles.n_gas)?;
         let p = &state.particles;
         let g = &p.gas;
-        let pressure: Vec<f64> = (0..n_gas).into_par_iter().map(|i| self.eos.pressure(g.density[i], g.u[i])).collect();
-        let c: Vec<f64> = (0..n_gas).into_par_iter().map(|i| self.eos.sound_speed(g.density[i], pressure[i])).collect();
+        self.fill_pair_inputs(p);
+        let (pressure, c, visc) = (&self.pressure, &self.sound_speed, &self.visc_alpha);
         // the limiter looks at inactive neighbours only (active ones get new bins now): their
         // smallest bin bounds the new one (`vote_dt`), their largest says who caps (`bin_caps`)
         let (bins, active): (&[u8], &[bool]) =
             if self.limiter.is_some() { (&p.all.time_bin[..n_gas], &ctx.active.mask[..n_gas]) } else { (&[], &[]) };
-        let visc: Vec<f64> = (0..n_gas)
-            .into_par_iter()
-            .map(|i| {
-                let f = if self.hydro.balsara { balsara(g.div_v[i], g.curl_v[i], c[i], g.h[i]) } else { 1.0 };
-                g.alpha[i] * f
-            })
-            .collect();
         let s = GasState {
             pos: &p.all.pos,
             vel,
             mass: &p.all.mass,
             rho: &g.density,
             h: &g.h,
-            pressure: &pressure,
+            pressure,
             f_gradh: &g.f_gradh,
             u: &g.u,
-            sound_speed: &c,
-            visc_alpha: &visc,
+            sound_speed: c,
+            visc_alpha: visc,
             time_bin: bins,
             active,
             conduction_alpha: self.hydro.conduction_alpha,
@@ -470,7 +494,7 @@ impl Stage for HydroForce {
         if n_gas == 0 || !g.has_sph() {
             return;
         }
-        let mask = &ctx.active.mask;
+        let mask = &ctx.active.list;
         let cfl = self.cfl;
         votes.vote_each(mask, "cfl", |i| if i < n_gas { cfl * g.h[i] / g.v_sig[i] } else { f64::INFINITY });
         // a falling thermal variable may not lose more than a fraction eta_thermal per step;
@@ -504,26 +528,25 @@ impl Stage for HydroForce {
         let b_max = bins.par_iter().copied().max().unwrap_or(0);
         let b_min_active = targets.iter().map(|&i| bins[i]).min().unwrap_or(u8::MAX);
         let tl = ctx.timeline;
-        let mut cap = vec![u8::MAX; 0];
-        let lower = |cap: &mut Vec<u8>, j: usize, b: u8| {
-            if cap.is_empty() {
-                cap.resize(n_gas, u8::MAX);
-            }
-            cap[j] = cap[j].min(b);
-        };
+        // (gas particle, largest bin it may have) from the wake-ups and the bin caps
+        let mut caps: Vec<(u32, u8)> = Vec::new();
         // signal-velocity wake-up: an approaching active neighbour shortens j's Courant step
         for &(j, dt) in &self.wake_requests {
             let b = tl.bin_for_dt(dt).unwrap_or(0);
             if b < bins[j as usize] {
-                lower(&mut cap, j as usize, b);
+                caps.push((j, b));
             }
         }
         if b_max > b_min_active.saturating_add(limit) {
-            self.bin_caps(ctx, state, limit, &mut |j, b| lower(&mut cap, j, b));
+            self.bin_caps(ctx, state, limit, &mut |j, b| caps.push((j as u32, b)));
         }
+        // each particle's smallest cap, in index order
+        caps.par_sort_unstable();
+        caps.dedup_by_key(|c| c.0);
         let ti = ctx.ti_current;
         let (p, woken) = (&mut state.particles, &mut state.woken);
-        for (j, &b) in cap.iter().enumerate() {
+        for &(j, b) in &caps {
+            let j = j as usize;
             if b >= p.all.time_bin[j] {
                 continue;
             }
@@ -590,9 +613,11 @@ impl Stage for HydroForce {
     }
 
     fn permute(&mut self, perm: &[usize]) {
-        if !self.min_ngb_bin.is_empty() {
-            let n = self.min_ngb_bin.len();
-            crate::particles::permute_vec(&mut self.min_ngb_bin, &perm[..n]);
+        for bins in [&mut self.min_ngb_bin, &mut self.max_ngb_bin] {
+            if !bins.is_empty() {
+                let n = bins.len();
+                crate::particles::permute_vec(bins, &perm[..n]);
+            }
         }
     }
 }

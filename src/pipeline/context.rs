@@ -111,35 +111,38 @@ pub struct StepCtx<'a> {
     pub timeline: &'a Timeline,
 }
 
-/// Timestep votes: each active particle's smallest requested step and who asked for it.
+/// Timestep votes: each active particle's smallest requested step and who asked for it,
+/// indexed by position in the active list (so that a step with few active particles costs
+/// little, however many particles there are).
 #[derive(Debug, Clone, Default)]
 pub struct DtVotes {
-    /// Smallest requested timestep [internal time].
+    /// Smallest requested timestep of the k-th active particle [internal time].
     pub dt: Vec<f64>,
-    /// Index into `names` of the criterion that set `dt` (one byte per particle).
+    /// Index into `names` of the criterion that set `dt` (one byte per active particle).
     pub reason: Vec<u8>,
     /// Names of the criteria that voted; entry 0 is "dt_max".
     pub names: Vec<&'static str>,
 }
 
 impl DtVotes {
-    /// Votes for `n` particles, all starting at `dt_max` with reason "dt_max".
-    pub fn reset(&mut self, n: usize, dt_max: f64) {
+    /// Votes for `n_active` particles, all starting at `dt_max` with reason "dt_max".
+    pub fn reset(&mut self, n_active: usize, dt_max: f64) {
         self.dt.clear();
-        self.dt.resize(n, dt_max);
+        self.dt.resize(n_active, dt_max);
         self.reason.clear();
-        self.reason.resize(n, 0);
+        self.reason.resize(n_active, 0);
         self.names.clear();
         self.names.push("dt_max");
     }
 
-    /// Name of the criterion that set particle i's vote.
-    pub fn reason_of(&self, i: usize) -> &'static str {
-        self.names[self.reason[i] as usize]
+    /// Name of the criterion that set the k-th active particle's vote.
+    pub fn reason_of(&self, k: usize) -> &'static str {
+        self.names[self.reason[k] as usize]
     }
 
-    /// Lower the vote of every active particle i to `f(i)` where that is smaller.
-    pub fn vote_each(&mut self, mask: &[bool], reason: &'static str, f: impl Fn(usize) -> f64 + Sync) {
+    /// Lower the vote of every active particle i (the entries of `active`, the list the votes
+    /// were reset for) to `f(i)` where that is smaller.
+    pub fn vote_each(&mut self, active: &[usize], reason: &'static str, f: impl Fn(usize) -> f64 + Sync) {
         let code = match self.names.iter().position(|&n| n == reason) {
             Some(k) => k as u8,
             None => {
@@ -150,10 +153,9 @@ impl DtVotes {
         self.dt
             .par_iter_mut()
             .zip(self.reason.par_iter_mut())
-            .enumerate()
+            .zip(active.par_iter())
             .with_min_len(crate::math::PAR_MIN_LEN)
-            .filter(|(i, _)| mask[*i])
-            .for_each(|(i, (dt, r))| {
+            .for_each(|((dt, r), &i)| {
                 let v = f(i);
                 if v < *dt {
                     *dt = v;

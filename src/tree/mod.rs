@@ -14,6 +14,7 @@
 //! the multipoles exact (only the boxes get looser), or rebuilt from scratch.
 
 pub mod build;
+pub mod groups;
 pub mod moments;
 pub mod neighbours;
 pub mod stage;

@@ -16,12 +16,24 @@ pub struct TreeStage {
     /// Rebuilds and refreshes so far (for the log).
     pub rebuilds: u64,
     pub refreshes: u64,
+    /// Softening supports of every particle, kept between steps (they depend only on the
+    /// particle type) with the gas count they were made for.
+    h_soft: Vec<f64>,
+    h_soft_n_gas: usize,
 }
 
 impl TreeStage {
     /// Stage with leaf size and rebuild policy from `cfg`, softenings from `gravity`.
     pub fn new(cfg: &TreeConfig, gravity: &GravityConfig) -> Self {
-        Self { cfg: cfg.clone(), gravity: gravity.clone(), active_since_build: 0, rebuilds: 0, refreshes: 0 }
+        Self {
+            cfg: cfg.clone(),
+            gravity: gravity.clone(),
+            active_since_build: 0,
+            rebuilds: 0,
+            refreshes: 0,
+            h_soft: vec![],
+            h_soft_n_gas: 0,
+        }
     }
 }
 
@@ -33,7 +45,11 @@ impl Stage for TreeStage {
     fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
         let p = &state.particles;
         let n = p.len();
-        let h_soft = spline_support(p, &self.gravity);
+        if self.h_soft.len() != n || self.h_soft_n_gas != p.n_gas {
+            self.h_soft = spline_support(p, &self.gravity);
+            self.h_soft_n_gas = p.n_gas;
+        }
+        let h_soft = &self.h_soft;
         // Rebuild once enough force computations have accumulated, but prefer a step that moves
         // many particles (at least 5%): a rebuild costs several refreshes, and on a step with a
         // handful of active particles it would dominate the step. Past four times the
@@ -44,11 +60,11 @@ impl Stage for TreeStage {
         let stale = state.tree.len() != n || (due && (busy_step || overdue));
         if stale {
             state.tree = Tree::default(); // free the old tree before building the new one
-            state.tree = Tree::build(&p.all.pos, &p.all.mass, &h_soft, &p.gas.h, self.cfg.leaf_size);
+            state.tree = Tree::build(&p.all.pos, &p.all.mass, h_soft, &p.gas.h, self.cfg.leaf_size);
             self.active_since_build = 0;
             self.rebuilds += 1;
         } else {
-            state.tree.refresh(&p.all.pos, &p.all.mass, &h_soft, &p.gas.h);
+            state.tree.refresh(&p.all.pos, &p.all.mass, h_soft, &p.gas.h);
             self.refreshes += 1;
         }
         self.active_since_build += ctx.active.len() as u64;

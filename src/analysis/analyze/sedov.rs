@@ -15,6 +15,10 @@ pub const L1_DEFINITION: &str =
     "mean over non-empty radial bins with centre r < 1.5 r_shock of |mean particle density in the bin - rho_exact(bin centre)|";
 /// Definition of the measured shock radius.
 pub const SHOCK_DEFINITION: &str = "centre of the radial bin with the highest mean density";
+/// Definition of the measured shock front.
+pub const FRONT_DEFINITION: &str = "outermost radius outside the peak bin where the mean particle density in bins of a tenth of the bin width falls through (peak + rho0) / 2, interpolated linearly between their centres";
+/// Fine bins per radial bin for locating the front.
+const FRONT_SUBBINS: usize = 10;
 
 /// One radial bin (means over its particles) and the exact values at its centre.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -45,6 +49,12 @@ pub struct SedovResult {
     pub r_shock_measured: Option<f64>,
     /// (measured - exact) / exact.
     pub r_shock_rel_dev: Option<f64>,
+    /// The shock front at half height: a discontinuity smoothed over a few particle spacings
+    /// is located to a fraction of a bin, where the peak bin is quantised to the bin width.
+    pub front_definition: String,
+    pub r_front: Option<f64>,
+    /// (r_front - exact) / exact.
+    pub r_front_rel_dev: Option<f64>,
     pub peak_density: Option<f64>,
     /// Strong-shock jump rho0 (gamma + 1) / (gamma - 1).
     pub peak_density_exact: f64,
@@ -123,6 +133,8 @@ pub fn analyze_sedov(gas: &GasData, time: f64, box_size: [f64; 3], gamma: f64, b
         .collect();
     let peak = profile.iter().max_by(|a, b| a.rho.total_cmp(&b.rho));
     let r_shock_measured = peak.map(|b| b.r);
+    let radii: Vec<f64> = d.iter().map(|v| v.norm()).collect();
+    let r_front = peak.and_then(|p| half_height_front(&radii, &gas.rho, bin, p.r + 0.5 * bin, (p.rho + rho0) / 2.0));
     let l1_bins: Vec<&RadialBin> = profile.iter().filter(|b| b.r < 1.5 * r_shock_exact).collect();
     Ok(SedovResult {
         file: String::new(),
@@ -136,6 +148,9 @@ pub fn analyze_sedov(gas: &GasData, time: f64, box_size: [f64; 3], gamma: f64, b
         shock_definition: SHOCK_DEFINITION.into(),
         r_shock_measured,
         r_shock_rel_dev: r_shock_measured.map(|r| (r - r_shock_exact) / r_shock_exact),
+        front_definition: FRONT_DEFINITION.into(),
+        r_front,
+        r_front_rel_dev: r_front.map(|r| (r - r_shock_exact) / r_shock_exact),
         peak_density: peak.map(|b| b.rho),
         peak_density_exact: rho0 * (gamma + 1.0) / (gamma - 1.0),
         l1_definition: L1_DEFINITION.into(),
@@ -143,6 +158,31 @@ pub fn analyze_sedov(gas: &GasData, time: f64, box_size: [f64; 3], gamma: f64, b
         n_bins_l1: l1_bins.len(),
         profile,
     })
+}
+
+/// The first radius beyond `r_start - bin` (the inner edge of the peak bin) where the mean of
+/// `rho` over particles in fine bins of width bin / FRONT_SUBBINS falls below `half`,
+/// interpolated linearly between the centres of the last fine bin above and the first below.
+fn half_height_front(radii: &[f64], rho: &[f64], bin: f64, r_start: f64, half: f64) -> Option<f64> {
+    let fine = bin / FRONT_SUBBINS as f64;
+    let r0 = r_start - bin;
+    let nf = 4 * FRONT_SUBBINS;
+    let mut acc = vec![(0usize, 0.0f64); nf];
+    for (&r, &d) in radii.iter().zip(rho) {
+        if r >= r0 {
+            let k = ((r - r0) / fine) as usize;
+            if k < nf {
+                acc[k].0 += 1;
+                acc[k].1 += d;
+            }
+        }
+    }
+    let means: Vec<(f64, f64)> =
+        acc.iter().enumerate().filter(|(_, a)| a.0 > 0).map(|(k, a)| (r0 + (k as f64 + 0.5) * fine, a.1 / a.0 as f64)).collect();
+    // the last fine bin above half height that is followed by one below it
+    let above = means.iter().rposition(|m| m.1 >= half)?;
+    let (a, b) = (means[above], *means.get(above + 1)?);
+    Some(a.0 + (b.0 - a.0) * (a.1 - half) / (a.1 - b.1))
 }
 
 impl SedovResult {
@@ -160,6 +200,12 @@ impl SedovResult {
             o(self.r_shock_measured),
             self.shock_definition,
             o(self.r_shock_rel_dev)
+        );
+        s += &format!(
+            "  shock front   measured {} ({})  rel. dev. {}\n",
+            o(self.r_front),
+            self.front_definition,
+            o(self.r_front_rel_dev)
         );
         s += &format!(
             "  peak density  measured {}  strong-shock jump {:.6}\n",
@@ -244,10 +290,17 @@ mod tests {
         assert!((r.r_shock_exact - exact).abs() < 0.005 * exact, "{} vs {exact}", r.r_shock_exact);
         let measured = r.r_shock_measured.unwrap();
         assert!((measured - exact).abs() <= 2.0 * r.bin, "peak at {measured}, shock at {exact}");
+        // the front of the sampled discontinuity, to a fine bin (0.002 here, 0.7 %)
+        let front = r.r_front.unwrap();
+        println!("front {front:.5} against {exact:.5}");
+        assert!((front - exact).abs() < 0.1 * r.bin, "front at {front}, shock at {exact}");
         assert!((r.peak_density_exact - 4.0 * r.rho0).abs() < 1e-12);
         let l1 = r.l1_rho.unwrap();
         assert!(l1 < 0.06, "L1 {l1}");
         let shifted = analyze_sedov(&synthetic(1.0, 3.0, t), t, [1.0; 3], 5.0 / 3.0, 0.02).unwrap();
+        // densities of a blast with 3x the energy: their front is 3^(1/5) = 1.246 times further out
+        let moved = shifted.r_front.unwrap() / (exact * 3f64.powf(0.2));
+        assert!((moved - 1.0).abs() < 0.02, "shifted front off by {moved}");
         assert!(shifted.l1_rho.unwrap() > 5.0 * l1, "shifted L1 {} vs {l1}", shifted.l1_rho.unwrap());
         assert!(r.text().contains("L1 density"));
     }

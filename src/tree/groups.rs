@@ -1,0 +1,371 @@
+//! Shared neighbour walks: target particles that lie close together along the tree's
+//! Peano-Hilbert order form a group, the tree is walked once for the group's bounding box, and
+//! each member then filters the group's candidates by its own radius. A walk per particle
+//! visits nearly the same nodes as its neighbours' walks; sharing it replaces N walks by
+//! N / (group size) walks and turns the per-member search into a scan of one contiguous list.
+//! `Tree::ball` (and through it `brute_force_ball`) is the exact twin the tests compare with.
+
+use super::neighbours::separation;
+use super::{SearchNode, Tree};
+use crate::math::Vec3;
+use rayon::prelude::*;
+
+/// Most members of one group.
+pub const GROUP_MAX_MEMBERS: usize = 32;
+
+/// Targets split into compact groups, each a range of `order`.
+#[derive(Debug, Clone, Default)]
+pub struct Groups {
+    /// Positions in the caller's target list, sorted by tree slot.
+    pub order: Vec<u32>,
+    /// Group g is `order[bounds[g]..bounds[g + 1]]`.
+    pub bounds: Vec<u32>,
+}
+
+impl Groups {
+    /// Group `targets` (particle indices in `tree`): taken in tree order, a group keeps adding
+    /// members while it has fewer than `GROUP_MAX_MEMBERS` and its bounding box's largest side
+    /// stays below `max_extent(i)` of its first member i.
+    pub fn new(tree: &Tree, pos: &[Vec3], targets: &[usize], max_extent: impl Fn(usize) -> f64) -> Self {
+        let mut order: Vec<u32> = (0..targets.len() as u32).collect();
+        let slot = |k: &u32| tree.slot.get(targets[*k as usize]).copied().unwrap_or(u32::MAX);
+        order.par_sort_unstable_by_key(slot);
+        let mut bounds = vec![0u32];
+        let (mut lo, mut hi, mut limit) = (Vec3::zeros(), Vec3::zeros(), 0.0);
+        for (n, &k) in order.iter().enumerate() {
+            let i = targets[k as usize];
+            let x = pos[i];
+            let start = *bounds.last().unwrap_or(&0) as usize;
+            if n > start {
+                let (l, h) = (lo.inf(&x), hi.sup(&x));
+                if n - start < GROUP_MAX_MEMBERS && (h - l).max() <= limit {
+                    (lo, hi) = (l, h);
+                    continue;
+                }
+                bounds.push(n as u32);
+            }
+            (lo, hi, limit) = (x, x, max_extent(i));
+        }
+        if order.len() as u32 > *bounds.last().unwrap_or(&0) {
+            bounds.push(order.len() as u32);
+        }
+        Self { order, bounds }
+    }
+
+    /// Number of groups.
+    pub fn len(&self) -> usize {
+        self.bounds.len().saturating_sub(1)
+    }
+
+    /// True when there are no groups.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Positions in the target list of group g's members.
+    pub fn members(&self, g: usize) -> &[u32] {
+        &self.order[self.bounds[g] as usize..self.bounds[g + 1] as usize]
+    }
+
+    /// Run `f(state, g, out)` for every group g in parallel, where `out` is g's slice of the
+    /// per-member results in member order and `state` comes from `init` (one per task).
+    /// Returns the per-member results in the order of the target list, and `f`'s value for
+    /// each group in group order. Uses one results vector, permuted in place.
+    pub fn map<T, S, R, E>(
+        &self,
+        init: impl Fn() -> S + Sync + Send,
+        f: impl Fn(&mut S, usize, &mut [T]) -> Result<R, E> + Sync + Send,
+    ) -> Result<(Vec<T>, Vec<R>), E>
+    where
+        T: Copy + Default + Send,
+        R: Send,
+        E: Send,
+    {
+        let mut results = vec![T::default(); self.order.len()];
+        let mut slices = Vec::with_capacity(self.len());
+        let mut rest = &mut results[..];
+        for g in 0..self.len() {
+            let (mine, others) = rest.split_at_mut((self.bounds[g + 1] - self.bounds[g]) as usize);
+            slices.push((g, mine));
+            rest = others;
+        }
+        let per_group = slices.into_par_iter().map_init(init, |st, (g, out)| f(st, g, out)).collect::<Result<_, E>>()?;
+        self.unsort_in_place(&mut results);
+        Ok((results, per_group))
+    }
+
+    /// Move the value at position n (group order) to position `order[n]` (target order),
+    /// following the permutation's cycles.
+    fn unsort_in_place<T: Copy>(&self, v: &mut [T]) {
+        let mut done = vec![false; v.len()];
+        for start in 0..v.len() {
+            if done[start] {
+                continue;
+            }
+            let (mut m, mut carried) = (start, v[start]);
+            loop {
+                let dest = self.order[m] as usize;
+                done[dest] = true;
+                std::mem::swap(&mut carried, &mut v[dest]);
+                if dest == start {
+                    break;
+                }
+                m = dest;
+            }
+        }
+    }
+}
+
+/// The axis-aligned box around a group's members, in the coordinates of the particles.
+#[derive(Debug, Clone, Copy)]
+pub struct GroupBox {
+    pub centre: Vec3,
+    pub half: Vec3,
+}
+
+impl GroupBox {
+    /// The bounding box of the points `x(k)` for k in `members` (not empty).
+    pub fn around(members: impl Iterator<Item = Vec3>) -> Self {
+        let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+        for x in members {
+            lo = lo.inf(&x);
+            hi = hi.sup(&x);
+        }
+        Self { centre: (lo + hi) * 0.5, half: (hi - lo) * 0.5 }
+    }
+
+    /// Squared distance from the box to a box of centre `c` and half sides `h` (0 when they
+    /// overlap), nearest image if periodic.
+    #[inline]
+    fn distance2_to_box(&self, c: Vec3, h: [f64; 3], period: Option<Vec3>) -> f64 {
+        let d = separation(c, self.centre, period);
+        let mut s = 0.0;
+        for k in 0..3 {
+            let o = (d[k].abs() - self.half[k] - h[k]).max(0.0);
+            s += o * o;
+        }
+        s
+    }
+
+    #[inline]
+    fn distance2_to_node(&self, n: &SearchNode, period: Option<Vec3>) -> f64 {
+        self.distance2_to_box(Vec3::from(n.centre), n.half, period)
+    }
+}
+
+/// The particles a group may need, in tree order, as structure-of-arrays for vectorised scans:
+/// indices, positions relative to the group's centre (nearest image when periodic), and for a
+/// gather-scatter walk the squared kernel radii.
+#[derive(Debug, Clone, Default)]
+pub struct GroupCandidates {
+    pub idx: Vec<u32>,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub z: Vec<f64>,
+    /// Squared kernel radii h_j^2 (empty for a gather-only walk).
+    pub h2: Vec<f64>,
+    /// The group's centre.
+    centre: Vec3,
+    /// Period when differences of relative positions may need wrapping again (the group's box
+    /// plus its reach spans a quarter of the box or more).
+    wrap: Option<Vec3>,
+    /// The period, for members' own positions.
+    period: Option<Vec3>,
+}
+
+/// Number of candidates whose distances one pass of `GroupCandidates::within` computes before
+/// it picks the close ones.
+const SCAN_CHUNK: usize = 64;
+
+impl GroupCandidates {
+    /// Position of a point relative to the group's centre, as the candidates' are.
+    #[inline]
+    pub fn relative(&self, x: Vec3) -> Vec3 {
+        separation(x, self.centre, self.period)
+    }
+
+    /// Call `found(m, d, r^2)` for every candidate m with r^2 = |d|^2 below `limit2(m)`,
+    /// d = x - x_m the separation from the point at `rel` (relative to the centre, from
+    /// `relative`). Distances are computed a chunk at a time in a loop the compiler vectorises.
+    #[inline]
+    pub fn within(&self, rel: Vec3, limit2: impl Fn(usize) -> f64, mut found: impl FnMut(usize, Vec3, f64)) {
+        let n = self.idx.len();
+        let mut r2 = [0.0f64; SCAN_CHUNK];
+        let mut start = 0;
+        while start < n {
+            let end = (start + SCAN_CHUNK).min(n);
+            let (xs, ys, zs) = (&self.x[start..end], &self.y[start..end], &self.z[start..end]);
+            let out = &mut r2[..end - start];
+            if self.wrap.is_none() {
+                for (((o, &x), &y), &z) in out.iter_mut().zip(xs).zip(ys).zip(zs) {
+                    let (dx, dy, dz) = (rel.x - x, rel.y - y, rel.z - z);
+                    *o = dx * dx + dy * dy + dz * dz;
+                }
+            } else {
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = self.difference(rel, start + k).norm_squared();
+                }
+            }
+            for (k, &d2) in out.iter().enumerate() {
+                let m = start + k;
+                if d2 < limit2(m) {
+                    found(m, self.difference(rel, m), d2);
+                }
+            }
+            start = end;
+        }
+    }
+
+    /// rel - x_m, wrapped to the nearest image when the group is large for its box.
+    #[inline]
+    fn difference(&self, rel: Vec3, m: usize) -> Vec3 {
+        let d = Vec3::new(rel.x - self.x[m], rel.y - self.y[m], rel.z - self.z[m]);
+        match self.wrap {
+            Some(l) => separation(d, Vec3::zeros(), Some(l)),
+            None => d,
+        }
+    }
+}
+
+impl Tree {
+    /// Every particle j < `n_keep` that lies closer than `radius` to the box `b`, or closer
+    /// than max(`radius`, h_j) when `scatter` gives the kernel radii h_j: every particle that
+    /// `ball` finds for any point of the box with a radius up to `radius` (stored in `out`,
+    /// which is cleared first).
+    pub fn gather_box(
+        &self,
+        b: &GroupBox,
+        radius: f64,
+        scatter: Option<&[f64]>,
+        n_keep: usize,
+        period: Option<Vec3>,
+        out: &mut GroupCandidates,
+    ) {
+        out.idx.clear();
+        out.x.clear();
+        out.y.clear();
+        out.z.clear();
+        out.h2.clear();
+        out.centre = b.centre;
+        out.period = period;
+        let h_reach = scatter.map_or(0.0, |_| self.search.first().map_or(0.0, |n| n.h_gas_max));
+        let span = 2.0 * b.half.max() + radius.max(h_reach);
+        out.wrap = period.filter(|l| 4.0 * span >= l.min());
+        let r2 = radius * radius;
+        let mut i = 0;
+        let nodes = &self.search;
+        while i < nodes.len() {
+            let n = &nodes[i];
+            let reach = if scatter.is_some() { radius.max(n.h_gas_max) } else { radius };
+            if b.distance2_to_node(n, period) >= reach * reach {
+                i += n.skip as usize;
+                continue;
+            }
+            if n.leaf == 0 {
+                i += 1;
+                continue;
+            }
+            for k in n.start as usize..(n.start + n.count) as usize {
+                let j = self.order[k];
+                if j as usize >= n_keep {
+                    continue;
+                }
+                let rel = separation(self.pos[k], b.centre, period);
+                let h2 = scatter.map_or(0.0, |h| h[j as usize] * h[j as usize]);
+                let mut d2 = 0.0;
+                for a in 0..3 {
+                    let o = (rel[a].abs() - b.half[a]).max(0.0);
+                    d2 += o * o;
+                }
+                if d2 < r2.max(h2) {
+                    out.idx.push(j);
+                    out.x.push(rel.x);
+                    out.y.push(rel.y);
+                    out.z.push(rel.z);
+                    if scatter.is_some() {
+                        out.h2.push(h2);
+                    }
+                }
+            }
+            i += 1;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tree::neighbours::brute_force_ball;
+
+    /// Every member's filtered list from its group's candidates equals the brute-force ball,
+    /// gather and gather-scatter, isolated and periodic; the groups cover every target once.
+    #[test]
+    fn group_candidates_hold_every_members_neighbours() {
+        let n = 4000;
+        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract();
+        let pos: Vec<Vec3> = (0..n)
+            .map(|k| Vec3::new(f(k, 0.618_033_988_7), f(k, 0.754_877_666_2), f(k, 0.569_840_291)))
+            .map(|c| c.map(|x| 0.5 + (x - 0.5).powi(3) * 3.5))
+            .collect();
+        let n_gas = 3000;
+        let targets: Vec<usize> = (0..n_gas).filter(|k| k % 3 != 1).collect();
+        let mut c = GroupCandidates::default();
+        let mut checked = 0;
+        let mut seen = vec![0; targets.len()];
+        // the large radii make the groups span a quarter of the box: their relative positions
+        // must be wrapped again
+        for scale in [1.0, 3.0] {
+            let h: Vec<f64> = (0..n_gas).map(|k| scale * (0.03 + 0.04 * f(k, 0.31))).collect();
+            let tree = Tree::build(&pos, &vec![1.0; n], &vec![0.0; n], &h, 16);
+            let groups = Groups::new(&tree, &pos, &targets, |i| 2.0 * h[i]);
+            for period in [None, Some(Vec3::repeat(1.0))] {
+                for g in 0..groups.len() {
+                    let members = groups.members(g);
+                    let b = GroupBox::around(members.iter().map(|&k| pos[targets[k as usize]]));
+                    let reach = members.iter().map(|&k| h[targets[k as usize]]).fold(0.0, f64::max);
+                    for scatter in [None, Some(&h[..])] {
+                        tree.gather_box(&b, reach, scatter, n_gas, period, &mut c);
+                        for &k in members {
+                            let i = targets[k as usize];
+                            let mut mine = Vec::new();
+                            let h2 = h[i] * h[i];
+                            let limit2 = |m: usize| if scatter.is_some() { h2.max(c.h2[m]) } else { h2 };
+                            c.within(c.relative(pos[i]), limit2, |m, d, r2| {
+                                let exact = separation(pos[i], pos[c.idx[m] as usize], period);
+                                assert!((d - exact).norm() < 1e-12 && (d.norm_squared() - r2).abs() < 1e-12);
+                                mine.push(c.idx[m]);
+                            });
+                            mine.sort_unstable();
+                            let exact = brute_force_ball(&pos, pos[i], h[i], scatter, n_gas, period);
+                            assert_eq!(mine, exact, "target {i}, scale {scale}, period {period:?}");
+                            checked += mine.len();
+                        }
+                    }
+                    if period.is_none() && scale == 1.0 {
+                        members.iter().for_each(|&k| seen[k as usize] += 1);
+                    }
+                }
+            }
+        }
+        let h: Vec<f64> = (0..n_gas).map(|k| 0.03 + 0.04 * f(k, 0.31)).collect();
+        let tree = Tree::build(&pos, &vec![1.0; n], &vec![0.0; n], &h, 16);
+        let groups = Groups::new(&tree, &pos, &targets, |i| 2.0 * h[i]);
+        assert!(seen.iter().all(|&s| s == 1), "every target in exactly one group");
+        // `map` hands each group its members' slots and returns them in target order
+        let (back, sizes) = groups
+            .map(
+                || (),
+                |_, g, out: &mut [usize]| {
+                    for (o, &k) in out.iter_mut().zip(groups.members(g)) {
+                        *o = targets[k as usize];
+                    }
+                    Ok::<_, ()>(out.len())
+                },
+            )
+            .unwrap();
+        assert_eq!(back, targets);
+        assert_eq!(sizes.iter().sum::<usize>(), targets.len());
+        assert!(groups.len() * 4 < targets.len(), "groups should have several members: {}", groups.len());
+        assert!(checked > 100_000, "found {checked}");
+    }
+}
