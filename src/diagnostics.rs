@@ -173,12 +173,17 @@ impl Logger {
         }
     }
 
+    /// True when `step_line` writes the line of this step.
+    pub fn logs_step(&self, step: u64) -> bool {
+        step % self.log_every == 0
+    }
+
     /// The line of step `step` (made only when it is logged); `progress` is the current tick.
     pub fn step_line(&mut self, step: u64, progress: u64, line: impl FnOnce() -> String) {
         if let Some(b) = &self.bar {
             b.set_position(progress);
         }
-        if step % self.log_every != 0 {
+        if !self.logs_step(step) {
             return;
         }
         let line = line();

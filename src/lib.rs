@@ -23,7 +23,8 @@
 //! - [`units`]: internal units and cgs conversion.
 //! - [`particles`]: struct-of-arrays storage, gas first; space-filling-curve reorder.
 //! - [`pipeline`]: the `Stage` trait, step context, timers.
-//! - [`tree`]: the octree (Peano-Hilbert build, refresh, multipoles, gravity walk) and its stage.
+//! - [`tree`]: the octree (Peano-Hilbert build, refresh, multipoles, gravity walk), the
+//!   neighbour search with walks shared by groups of nearby targets, and its stage.
 //! - [`physics`]: stages (SPH density and forces, equation of state, gravity by tree or direct
 //!   summation with spline softening, external potentials, radiative cooling with its tables
 //!   and exact integration).

@@ -431,16 +431,22 @@ impl Simulation {
     fn after_step(&mut self, dt: f64) -> Result<()> {
         let t0 = Instant::now();
         let ti = self.clock.ti_current;
-        let (p, tl) = (&self.state.particles, &self.timeline);
-        let mut c = diagnostics::measure(p, |i| predicted_velocity(p, i, ti, tl));
-        c.e_pot = self.pipeline.potential_energy(&self.state);
-        c.e_rad = self.pipeline.radiated_energy(&self.state);
         let n_active = self.active.len();
         let synced = n_active == self.state.particles.len();
         let (step, time) = (self.clock.step, self.time());
         let every = self.config.output.diagnostics_every;
-        if let Some(d) = self.diag.as_mut().filter(|_| synced || (every > 0 && step % every == 0)) {
-            d.row(step, time, dt, n_active, synced, &c)?;
+        let row_due = self.diag.is_some() && (synced || (every > 0 && step % every == 0));
+        let line_due = self.log.as_ref().is_some_and(|l| l.logs_step(step));
+        // the sums over every particle only on steps that write them
+        let c = (row_due || line_due).then(|| {
+            let (p, tl) = (&self.state.particles, &self.timeline);
+            let mut c = diagnostics::measure(p, |i| predicted_velocity(p, i, ti, tl));
+            c.e_pot = self.pipeline.potential_energy(&self.state);
+            c.e_rad = self.pipeline.radiated_energy(&self.state);
+            c
+        });
+        if let (Some(d), Some(c)) = (self.diag.as_mut().filter(|_| row_due), &c) {
+            d.row(step, time, dt, n_active, synced, c)?;
         }
         self.timers.add("diagnostics", t0.elapsed());
         let n = self.state.particles.len();
@@ -449,7 +455,7 @@ impl Simulation {
         let line = || {
             format!(
                 "step {step} t={time:.6e} dt={dt:.3e} active={n_active}/{n} E={:.9e} next_dt_min={:.3e} ({}) {}",
-                c.e_total(),
+                c.as_ref().map_or(f64::NAN, |c| c.e_total()),
                 bins.min_dt,
                 bins.min_reason,
                 timers.take_step_line()

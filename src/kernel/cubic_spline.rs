@@ -46,7 +46,7 @@ mod tests {
     /// The branch-free form equals the piecewise one of the module header (its slow twin).
     #[test]
     fn branch_free_form_equals_the_piecewise_one() {
-        use super::{Kernel, CubicSpline, NORM};
+        use super::{CubicSpline, Kernel, NORM};
         for k in 0..=1200 {
             let q = k as f64 / 1000.0;
             let (w, dw) = if q <= 0.5 {

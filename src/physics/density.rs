@@ -11,8 +11,8 @@
 use crate::error::{Result, SimError};
 use crate::kernel::Kernel;
 use crate::math::Vec3;
-use crate::tree::neighbours::separation;
 use crate::tree::groups::{GroupBox, GroupCandidates, Groups};
+use crate::tree::neighbours::separation;
 use crate::tree::Tree;
 use std::f64::consts::PI;
 

@@ -30,8 +30,8 @@
 
 use crate::kernel::Kernel;
 use crate::math::Vec3;
-use crate::tree::neighbours::separation;
 use crate::tree::groups::{GroupBox, GroupCandidates, Groups};
+use crate::tree::neighbours::separation;
 use crate::tree::Tree;
 
 /// How the pressure force is symmetrised.

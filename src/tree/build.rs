@@ -19,6 +19,18 @@ impl Tree {
     /// radii `h_gas` (for particles `0..h_gas.len()`; may be empty), and at most `leaf_size`
     /// particles per leaf (more only where 21 levels run out).
     pub fn build(pos: &[Vec3], mass: &[f64], h_soft: &[f64], h_gas: &[f64], leaf_size: usize) -> Tree {
+        Self::build_with(pos, mass, h_soft, h_gas, leaf_size, false)
+    }
+
+    /// `build`, with only the neighbour search's node data when `geometry_only` (see the field).
+    pub fn build_with(
+        pos: &[Vec3],
+        mass: &[f64],
+        h_soft: &[f64],
+        h_gas: &[f64],
+        leaf_size: usize,
+        geometry_only: bool,
+    ) -> Tree {
         let n = pos.len();
         let (lo, side) = bounding_cube(pos);
         let keys = keys_in_cube(pos, lo, side);
@@ -28,8 +40,7 @@ impl Tree {
         drop(keys);
         let leaf_size = leaf_size.max(1);
         let nodes = if n == 0 { vec![] } else { build_subtree(&sorted_keys, 0, n, 0, leaf_size) };
-        let mut tree =
-            Tree { nodes, order, slot: vec![], pos: vec![], mass: vec![], h_soft: vec![], leaf_size, search: vec![] };
+        let mut tree = Tree { nodes, order, leaf_size, geometry_only, ..Tree::default() };
         tree.set_slots();
         tree.refresh(pos, mass, h_soft, h_gas);
         tree

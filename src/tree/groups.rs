@@ -89,7 +89,8 @@ impl Groups {
             slices.push((g, mine));
             rest = others;
         }
-        let per_group = slices.into_par_iter().map_init(init, |st, (g, out)| f(st, g, out)).collect::<Result<_, E>>()?;
+        let per_group =
+            slices.into_par_iter().map_init(init, |st, (g, out)| f(st, g, out)).collect::<Result<_, E>>()?;
         self.unsort_in_place(&mut results);
         Ok((results, per_group))
     }

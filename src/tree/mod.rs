@@ -90,6 +90,10 @@ pub struct Tree {
     pub leaf_size: usize,
     /// The nodes as the neighbour search reads them (same indices as `nodes`).
     pub search: Vec<SearchNode>,
+    /// When true, a refresh recomputes only what the neighbour search reads (boxes and gas
+    /// kernel radii), not masses, centres of mass, quadrupoles and softenings: set by the
+    /// tree stage for runs without gravity.
+    pub geometry_only: bool,
 }
 
 impl Tree {

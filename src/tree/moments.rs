@@ -47,8 +47,14 @@ impl Tree {
         let order = &self.order;
         // refill the tree-ordered copies in place (no fresh allocation, so no page faults)
         gather_in_order(&mut self.pos, order, pos);
-        gather_in_order(&mut self.mass, order, mass);
-        gather_in_order(&mut self.h_soft, order, h_soft);
+        if self.geometry_only {
+            self.mass.clear();
+            self.h_soft.clear();
+        } else {
+            gather_in_order(&mut self.mass, order, mass);
+            gather_in_order(&mut self.h_soft, order, h_soft);
+        }
+        let geometry_only = self.geometry_only;
         let h_gas_of = |k: usize| h_gas.get(order[k] as usize).copied().unwrap_or(0.0);
         // leaves in parallel
         let (tp, tm, th) = (&self.pos, &self.mass, &self.h_soft);
@@ -60,13 +66,11 @@ impl Tree {
                     return Bounds { lo: Vec3::zeros(), hi: Vec3::zeros() };
                 }
                 let r = node.start as usize..(node.start + node.count) as usize;
-                leaf_moments(
-                    node,
-                    &tp[r.clone()],
-                    &tm[r.clone()],
-                    &th[r.clone()],
-                    r.clone().map(h_gas_of).fold(0.0, f64::max),
-                )
+                let h_gas_max = r.clone().map(h_gas_of).fold(0.0, f64::max);
+                if geometry_only {
+                    return leaf_box(node, &tp[r], h_gas_max);
+                }
+                leaf_moments(node, &tp[r.clone()], &tm[r.clone()], &th[r.clone()], h_gas_max)
             })
             .collect();
         // internal nodes bottom-up: children have larger indices than their parent
@@ -135,7 +139,7 @@ impl Tree {
         }
         let com = if mass > 0.0 { mx / mass } else { (b.lo + b.hi) * 0.5 };
         let mut quad = [0.0; 6];
-        let mut c = i + 1;
+        let mut c = if self.geometry_only { end } else { i + 1 };
         while c < end {
             let ch = &self.nodes[c];
             add6(&mut quad, &ch.quad);
@@ -152,6 +156,19 @@ impl Tree {
         n.h_gas_max = hg;
         b
     }
+}
+
+/// A leaf's bounding box and gas kernel radius alone (`Tree::geometry_only`).
+fn leaf_box(node: &mut Node, pos: &[Vec3], h_gas: f64) -> Bounds {
+    let mut b = Bounds { lo: Vec3::repeat(f64::INFINITY), hi: Vec3::repeat(f64::NEG_INFINITY) };
+    for x in pos {
+        b.lo = b.lo.inf(x);
+        b.hi = b.hi.sup(x);
+    }
+    node.centre = (b.lo + b.hi) * 0.5;
+    node.side = (b.hi - b.lo).max();
+    node.h_gas_max = h_gas;
+    b
 }
 
 fn leaf_moments(node: &mut Node, pos: &[Vec3], mass: &[f64], h_soft: &[f64], h_gas: f64) -> Bounds {

@@ -2,7 +2,7 @@
 //! forces computed since the last build, otherwise refresh its moments after the drift.
 
 use super::Tree;
-use crate::config::{GravityConfig, TreeConfig};
+use crate::config::{GravityConfig, GravitySolver, TreeConfig};
 use crate::error::{Result, SimError};
 use crate::physics::gravity::spline_support;
 use crate::pipeline::{Stage, StageArrays, State, StepCtx};
@@ -60,7 +60,8 @@ impl Stage for TreeStage {
         let stale = state.tree.len() != n || (due && (busy_step || overdue));
         if stale {
             state.tree = Tree::default(); // free the old tree before building the new one
-            state.tree = Tree::build(&p.all.pos, &p.all.mass, h_soft, &p.gas.h, self.cfg.leaf_size);
+            let geometry_only = self.gravity.solver == GravitySolver::None;
+            state.tree = Tree::build_with(&p.all.pos, &p.all.mass, h_soft, &p.gas.h, self.cfg.leaf_size, geometry_only);
             self.active_since_build = 0;
             self.rebuilds += 1;
         } else {
@@ -97,8 +98,12 @@ impl Stage for TreeStage {
         if nodes.len() % 4 != 0 || meta.len() != 2 {
             return Err(bad());
         }
-        let mut t =
-            Tree { order: order.iter().map(|&x| x as u32).collect(), leaf_size: meta[1] as usize, ..Tree::default() };
+        let mut t = Tree {
+            order: order.iter().map(|&x| x as u32).collect(),
+            leaf_size: meta[1] as usize,
+            geometry_only: self.gravity.solver == GravitySolver::None,
+            ..Tree::default()
+        };
         t.nodes = nodes
             .chunks_exact(4)
             .map(|c| super::Node {

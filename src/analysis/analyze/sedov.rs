@@ -177,8 +177,12 @@ fn half_height_front(radii: &[f64], rho: &[f64], bin: f64, r_start: f64, half: f
             }
         }
     }
-    let means: Vec<(f64, f64)> =
-        acc.iter().enumerate().filter(|(_, a)| a.0 > 0).map(|(k, a)| (r0 + (k as f64 + 0.5) * fine, a.1 / a.0 as f64)).collect();
+    let means: Vec<(f64, f64)> = acc
+        .iter()
+        .enumerate()
+        .filter(|(_, a)| a.0 > 0)
+        .map(|(k, a)| (r0 + (k as f64 + 0.5) * fine, a.1 / a.0 as f64))
+        .collect();
     // the last fine bin above half height that is followed by one below it
     let above = means.iter().rposition(|m| m.1 >= half)?;
     let (a, b) = (means[above], *means.get(above + 1)?);
