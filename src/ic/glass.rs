@@ -83,6 +83,7 @@ pub fn make_glass(params: &GlassParams) -> Result<(Tile, GlassStats)> {
             visc_alpha: &vec![0.0; n],
             time_bin: &[],
             active: &[],
+            bin_dt: &[],
             conduction_alpha: 0.0,
             form: PressureForm::GradH,
             period,

@@ -210,7 +210,7 @@ pub fn density_of<K: Kernel>(
         let member = |k: &u32| targets[*k as usize];
         let b = GroupBox::around(members.iter().map(|k| pos[member(k)]));
         let reach = members.iter().map(|k| GATHER_MARGIN * h_guess[member(k)]).fold(0.0, f64::max);
-        tree.gather_box(&b, reach, None, n_gas, period, gc);
+        tree.gather_box(&b, reach, false, n_gas, period, gc);
         for (k, o) in members.iter().zip(out) {
             let i = member(k);
             let gather = |radius: f64, c: &mut Candidates| {

@@ -66,6 +66,9 @@ pub struct GasState<'a> {
     /// Which gas particles are active (empty: none): active neighbours get new bins now, so
     /// only inactive ones count for the bins and are woken.
     pub active: &'a [bool],
+    /// Step length of each time bin (empty: unknown): a wake-up request is kept only when it
+    /// asks for less than the neighbour's current step.
+    pub bin_dt: &'a [f64],
     /// Conduction coefficient alpha_u (0: off).
     pub conduction_alpha: f64,
     /// Pressure-force form.
@@ -141,7 +144,7 @@ pub fn hydro_rates_and_wake<K: Kernel>(
         let member = |k: &u32| targets[*k as usize];
         let b = GroupBox::around(members.iter().map(|k| s.pos[member(k)]));
         let reach = members.iter().map(|k| s.h[member(k)]).fold(0.0, f64::max);
-        tree.gather_box(&b, reach, Some(s.h), n_gas, s.period, gc);
+        tree.gather_box(&b, reach, true, n_gas, s.period, gc);
         let mut wake = Vec::new();
         for (k, o) in members.iter().zip(out) {
             let i = member(k);
@@ -171,9 +174,7 @@ fn pairs_within_kernels(s: &GasState, i: usize, group: &GroupCandidates, out: &m
 fn wake_requests(s: &GasState, i: usize, ngb: &[u32], cfl: f64, out: &mut Vec<(u32, f64)>) {
     for &j in ngb {
         let ju = j as usize;
-        if ju == i || s.inactive_bin(ju).is_none() {
-            continue;
-        }
+        let Some(bin) = s.inactive_bin(ju).filter(|_| ju != i) else { continue };
         let d = separation(s.pos[i], s.pos[ju], s.period);
         let r = d.norm();
         if r == 0.0 {
@@ -181,7 +182,11 @@ fn wake_requests(s: &GasState, i: usize, ngb: &[u32], cfl: f64, out: &mut Vec<(u
         }
         let w = (s.vel[i] - s.vel[ju]).dot(&d) / r;
         let v_sig = s.sound_speed[i] + s.sound_speed[ju] - 3.0 * w.min(0.0);
-        out.push((j, cfl * s.h[ju] / v_sig));
+        let dt = cfl * s.h[ju] / v_sig;
+        // a request for no less than j's current step changes nothing: drop it here
+        if s.bin_dt.get(bin as usize).is_none_or(|&step| dt < step) {
+            out.push((j, dt));
+        }
     }
 }
 
@@ -297,6 +302,7 @@ mod tests {
             visc_alpha: &visc,
             time_bin: &[],
             active: &[],
+            bin_dt: &[],
             conduction_alpha: conduction,
             form,
             period: None,
@@ -438,6 +444,7 @@ mod accuracy {
                 visc_alpha: &vec![0.0; n],
                 time_bin: &[],
                 active: &[],
+                bin_dt: &[],
                 conduction_alpha: 0.0,
                 form,
                 period,

@@ -453,6 +453,9 @@ impl Stage for HydroForce {
         // smallest bin bounds the new one (`vote_dt`), their largest says who caps (`bin_caps`)
         let (bins, active): (&[u8], &[bool]) =
             if self.limiter.is_some() { (&p.all.time_bin[..n_gas], &ctx.active.mask[..n_gas]) } else { (&[], &[]) };
+        let cfl = if self.limiter.is_some() { self.cfl } else { 0.0 };
+        let tl = ctx.timeline;
+        let bin_dt: Vec<f64> = (0..=tl.max_bin).map(|b| tl.dt_of_bin(b)).collect();
         let s = GasState {
             pos: &p.all.pos,
             vel,
@@ -466,11 +469,12 @@ impl Stage for HydroForce {
             visc_alpha: visc,
             time_bin: bins,
             active,
+            bin_dt: &bin_dt,
             conduction_alpha: self.hydro.conduction_alpha,
             form: self.form(),
             period: state.periodic(),
         };
-        let cfl = if self.limiter.is_some() { self.cfl } else { 0.0 };
+
         let (rates, wake) =
             with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&s, &state.tree, targets, cfl));
         self.wake_requests = wake;

@@ -230,14 +230,14 @@ impl GroupCandidates {
 
 impl Tree {
     /// Every particle j < `n_keep` that lies closer than `radius` to the box `b`, or closer
-    /// than max(`radius`, h_j) when `scatter` gives the kernel radii h_j: every particle that
-    /// `ball` finds for any point of the box with a radius up to `radius` (stored in `out`,
-    /// which is cleared first).
+    /// than max(`radius`, h_j) with the tree's gas kernel radii h_j when `scatter` (which must
+    /// be current: `update_h_gas`): every particle that `ball` finds for any point of the box
+    /// with a radius up to `radius` (stored in `out`, which is cleared first).
     pub fn gather_box(
         &self,
         b: &GroupBox,
         radius: f64,
-        scatter: Option<&[f64]>,
+        scatter: bool,
         n_keep: usize,
         period: Option<Vec3>,
         out: &mut GroupCandidates,
@@ -249,7 +249,7 @@ impl Tree {
         out.h2.clear();
         out.centre = b.centre;
         out.period = period;
-        let h_reach = scatter.map_or(0.0, |_| self.search.first().map_or(0.0, |n| n.h_gas_max));
+        let h_reach = if scatter { self.search.first().map_or(0.0, |n| n.h_gas_max) } else { 0.0 };
         let span = 2.0 * b.half.max() + radius.max(h_reach);
         out.wrap = period.filter(|l| 4.0 * span >= l.min());
         let r2 = radius * radius;
@@ -257,7 +257,7 @@ impl Tree {
         let nodes = &self.search;
         while i < nodes.len() {
             let n = &nodes[i];
-            let reach = if scatter.is_some() { radius.max(n.h_gas_max) } else { radius };
+            let reach = if scatter { radius.max(n.h_gas_max) } else { radius };
             if b.distance2_to_node(n, period) >= reach * reach {
                 i += n.skip as usize;
                 continue;
@@ -266,13 +266,17 @@ impl Tree {
                 i += 1;
                 continue;
             }
+            let origin = self.image_origin(n, b.centre, period);
             for k in n.start as usize..(n.start + n.count) as usize {
                 let j = self.order[k];
                 if j as usize >= n_keep {
                     continue;
                 }
-                let rel = separation(self.pos[k], b.centre, period);
-                let h2 = scatter.map_or(0.0, |h| h[j as usize] * h[j as usize]);
+                let rel = match origin {
+                    Some(o) => self.pos[k] - o,
+                    None => separation(self.pos[k], b.centre, period),
+                };
+                let h2 = if scatter { self.h_gas[k] * self.h_gas[k] } else { 0.0 };
                 let mut d2 = 0.0;
                 for a in 0..3 {
                     let o = (rel[a].abs() - b.half[a]).max(0.0);
@@ -283,13 +287,27 @@ impl Tree {
                     out.x.push(rel.x);
                     out.y.push(rel.y);
                     out.z.push(rel.z);
-                    if scatter.is_some() {
+                    if scatter {
                         out.h2.push(h2);
                     }
                 }
             }
             i += 1;
         }
+    }
+
+    /// The point that every particle of node `n` is measured from to get its nearest-image
+    /// position relative to `centre`, when one periodic shift serves them all (the node's box
+    /// lies within half a period of `centre` on every axis); None when each particle needs
+    /// its own.
+    #[inline]
+    fn image_origin(&self, n: &SearchNode, centre: Vec3, period: Option<Vec3>) -> Option<Vec3> {
+        let Some(l) = period else { return Some(centre) };
+        let c = Vec3::from(n.centre);
+        let d = separation(c, centre, period);
+        let fits = (0..3).all(|a| d[a].abs() + n.half[a] < 0.5 * l[a]);
+        // x - origin = (x - c) + d: the node's own offset plus its centre's nearest image
+        fits.then(|| c - d)
     }
 }
 
@@ -325,7 +343,7 @@ mod tests {
                     let b = GroupBox::around(members.iter().map(|&k| pos[targets[k as usize]]));
                     let reach = members.iter().map(|&k| h[targets[k as usize]]).fold(0.0, f64::max);
                     for scatter in [None, Some(&h[..])] {
-                        tree.gather_box(&b, reach, scatter, n_gas, period, &mut c);
+                        tree.gather_box(&b, reach, scatter.is_some(), n_gas, period, &mut c);
                         for &k in members {
                             let i = targets[k as usize];
                             let mut mine = Vec::new();

@@ -86,6 +86,9 @@ pub struct Tree {
     pub mass: Vec<f64>,
     /// Softening supports in tree order.
     pub h_soft: Vec<f64>,
+    /// Gas kernel radii in tree order (0 for other particles), as of the last refresh or
+    /// `update_h_gas`.
+    pub h_gas: Vec<f64>,
     /// Largest number of particles in a leaf.
     pub leaf_size: usize,
     /// The nodes as the neighbour search reads them (same indices as `nodes`).
@@ -138,6 +141,6 @@ impl Tree {
             + self.search.capacity() * std::mem::size_of::<SearchNode>()
             + (self.order.capacity() + self.slot.capacity()) * 4
             + self.pos.capacity() * std::mem::size_of::<Vec3>()
-            + (self.mass.capacity() + self.h_soft.capacity()) * 8
+            + (self.mass.capacity() + self.h_soft.capacity() + self.h_gas.capacity()) * 8
     }
 }

@@ -33,6 +33,12 @@ struct Bounds {
     hi: Vec3,
 }
 
+/// out[k] = h_gas[order[k]] for gas, 0 for the others, reusing `out`'s allocation.
+fn fill_h_gas(out: &mut Vec<f64>, order: &[u32], h_gas: &[f64]) {
+    out.resize(order.len(), 0.0);
+    out.par_iter_mut().zip(order.par_iter()).for_each(|(x, &i)| *x = h_gas.get(i as usize).copied().unwrap_or(0.0));
+}
+
 /// out[k] = src[order[k]], reusing `out`'s allocation.
 fn gather_in_order<T: Copy + Send + Sync + Default>(out: &mut Vec<T>, order: &[u32], src: &[T]) {
     out.resize(order.len(), T::default());
@@ -55,9 +61,9 @@ impl Tree {
             gather_in_order(&mut self.h_soft, order, h_soft);
         }
         let geometry_only = self.geometry_only;
-        let h_gas_of = |k: usize| h_gas.get(order[k] as usize).copied().unwrap_or(0.0);
+        fill_h_gas(&mut self.h_gas, order, h_gas);
         // leaves in parallel
-        let (tp, tm, th) = (&self.pos, &self.mass, &self.h_soft);
+        let (tp, tm, th, tg) = (&self.pos, &self.mass, &self.h_soft, &self.h_gas);
         let mut bounds: Vec<Bounds> = self
             .nodes
             .par_iter_mut()
@@ -66,7 +72,7 @@ impl Tree {
                     return Bounds { lo: Vec3::zeros(), hi: Vec3::zeros() };
                 }
                 let r = node.start as usize..(node.start + node.count) as usize;
-                let h_gas_max = r.clone().map(h_gas_of).fold(0.0, f64::max);
+                let h_gas_max = tg[r.clone()].iter().copied().fold(0.0, f64::max);
                 if geometry_only {
                     return leaf_box(node, &tp[r], h_gas_max);
                 }
@@ -98,11 +104,11 @@ impl Tree {
     /// Recompute only the nodes' largest gas kernel radii from `h_gas` (indexed by particle),
     /// after the density stage changed the smoothing lengths.
     pub fn update_h_gas(&mut self, h_gas: &[f64]) {
-        let order = &self.order;
-        let h_gas_of = |k: usize| h_gas.get(order[k] as usize).copied().unwrap_or(0.0);
+        fill_h_gas(&mut self.h_gas, &self.order, h_gas);
+        let tg = &self.h_gas;
         self.nodes.par_iter_mut().filter(|n| n.leaf).for_each(|n| {
             let r = n.start as usize..(n.start + n.count) as usize;
-            n.h_gas_max = r.map(h_gas_of).fold(0.0, f64::max);
+            n.h_gas_max = tg[r].iter().copied().fold(0.0, f64::max);
         });
         for i in (0..self.nodes.len()).rev() {
             if self.nodes[i].leaf {
