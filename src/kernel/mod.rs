@@ -38,6 +38,16 @@ pub trait Kernel: Copy + Send + Sync + 'static {
         Self::dw_dq(r * h_inv) * h2 * h2
     }
 
+    /// (W, dW/dh) at (r, h) with w(q) evaluated once (the density loop needs both).
+    #[inline]
+    fn value_and_dw_dh(r: f64, h: f64) -> (f64, f64) {
+        let h_inv = 1.0 / h;
+        let q = r * h_inv;
+        let h3 = h_inv * h_inv * h_inv;
+        let w = Self::w(q);
+        (w * h3, -(3.0 * w + q * Self::dw_dq(q)) * h3 * h_inv)
+    }
+
     /// dW/dh at fixed r = -(3 w(q) + q w'(q)) / h^4 (for the grad-h terms).
     #[inline]
     fn dw_dh(r: f64, h: f64) -> f64 {
@@ -82,6 +92,11 @@ pub(crate) mod tests {
                 let fdh = (K::value(r, h + d) - K::value(r, h - d)) / (2.0 * d);
                 let anh = K::dw_dh(r, h);
                 assert!((fdh - anh).abs() < 1e-6 * K::value(0.0, h) / h, "{}: dW/dh at q = {}", K::NAME, r / h);
+                let (w, dwh) = K::value_and_dw_dh(r, h);
+                assert!(
+                    (w - K::value(r, h)).abs() < 1e-14 * K::value(0.0, h)
+                        && (dwh - anh).abs() < 1e-13 * anh.abs().max(1.0)
+                );
             }
             assert_eq!(K::value(h, h), 0.0);
             assert_eq!(K::value(1.5 * h, h), 0.0);

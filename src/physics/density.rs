@@ -119,8 +119,9 @@ fn sums<K: Kernel>(mass: &[f64], c: &Candidates, h: f64) -> (f64, f64, u32) {
     for (&j, &r) in c.idx.iter().zip(&c.r) {
         if r < h {
             let m = mass[j as usize];
-            rho += m * K::value(r, h);
-            drho += m * K::dw_dh(r, h);
+            let (w, dw_dh) = K::value_and_dw_dh(r, h);
+            rho += m * w;
+            drho += m * dw_dh;
             n += 1;
         }
     }
@@ -148,9 +149,9 @@ fn density_at<K: Kernel>(
         }
         let j = j as usize;
         let m = mass[j];
-        let w = K::value(r, h);
+        let (w, dw_dh) = K::value_and_dw_dh(r, h);
         rho += m * w;
-        drho_dh += m * K::dw_dh(r, h);
+        drho_dh += m * dw_dh;
         n_ngb += 1;
         if let Some(dp) = div_prev {
             sign_sum += dp[j].signum() * m * w;

@@ -40,16 +40,28 @@ impl Eos {
         }
     }
 
+    /// rho^(gamma - 1); for gamma = 5/3 as the square of the cube root, which is about twice
+    /// as fast as the general power (the drift evaluates it for every gas particle each step).
+    #[inline]
+    pub fn rho_pow(&self, rho: f64) -> f64 {
+        if self.gamma == 5.0 / 3.0 {
+            let c = rho.cbrt();
+            c * c
+        } else {
+            rho.powf(self.gamma - 1.0)
+        }
+    }
+
     /// A = (gamma - 1) u / rho^(gamma - 1).
     #[inline]
     pub fn entropy_from_u(&self, u: f64, rho: f64) -> f64 {
-        (self.gamma - 1.0) * u / rho.powf(self.gamma - 1.0)
+        (self.gamma - 1.0) * u / self.rho_pow(rho)
     }
 
     /// u = A rho^(gamma - 1) / (gamma - 1).
     #[inline]
     pub fn u_from_entropy(&self, a: f64, rho: f64) -> f64 {
-        a * rho.powf(self.gamma - 1.0) / (self.gamma - 1.0)
+        a * self.rho_pow(rho) / (self.gamma - 1.0)
     }
 
     /// Specific internal energy of a particle whose integrated variable is `thermal`.
@@ -77,7 +89,7 @@ impl Eos {
     #[inline]
     pub fn thermal_rate_of_heating(&self, du_dt: f64, rho: f64) -> f64 {
         if self.integrates_entropy {
-            (self.gamma - 1.0) / rho.powf(self.gamma - 1.0) * du_dt
+            (self.gamma - 1.0) / self.rho_pow(rho) * du_dt
         } else {
             du_dt
         }
@@ -87,6 +99,17 @@ impl Eos {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn five_thirds_fast_power_matches_the_general_one() {
+        let cfg = HydroConfig { gamma: 5.0 / 3.0, ..HydroConfig::default() };
+        let e = Eos::new(&cfg);
+        for k in 0..2000 {
+            let rho = 10f64.powf(-8.0 + 16.0 * k as f64 / 2000.0);
+            let (fast, slow) = (e.rho_pow(rho), rho.powf(e.gamma - 1.0));
+            assert!((fast - slow).abs() <= 1e-14 * slow, "rho {rho}: {fast} vs {slow}");
+        }
+    }
 
     #[test]
     fn conversions_invert_and_match_the_ideal_gas() {

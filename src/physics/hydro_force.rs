@@ -149,10 +149,7 @@ pub fn hydro_rates_and_wake<K: Kernel>(
         for (k, o) in members.iter().zip(out) {
             let i = member(k);
             pairs_within_kernels(s, i, gc, ngb);
-            if cfl > 0.0 {
-                wake_requests(s, i, ngb, cfl, &mut wake);
-            }
-            *o = pair_sums::<K>(s, i, ngb);
+            *o = pair_sums_and_wake::<K>(s, i, ngb, cfl, &mut wake);
         }
         Ok::<_, std::convert::Infallible>(wake)
     });
@@ -170,29 +167,21 @@ fn pairs_within_kernels(s: &GasState, i: usize, group: &GroupCandidates, out: &m
     group.within(group.relative(s.pos[i]), |m| h2.max(group.h2[m]), |m, _, _| out.push(group.idx[m]));
 }
 
-/// Courant steps cfl h_j / v_sig_ij that inactive neighbours j of particle i need.
-fn wake_requests(s: &GasState, i: usize, ngb: &[u32], cfl: f64, out: &mut Vec<(u32, f64)>) {
-    for &j in ngb {
-        let ju = j as usize;
-        let Some(bin) = s.inactive_bin(ju).filter(|_| ju != i) else { continue };
-        let d = separation(s.pos[i], s.pos[ju], s.period);
-        let r = d.norm();
-        if r == 0.0 {
-            continue;
-        }
-        let w = (s.vel[i] - s.vel[ju]).dot(&d) / r;
-        let v_sig = s.sound_speed[i] + s.sound_speed[ju] - 3.0 * w.min(0.0);
-        let dt = cfl * s.h[ju] / v_sig;
-        // a request for no less than j's current step changes nothing: drop it here
-        if s.bin_dt.get(bin as usize).is_none_or(|&step| dt < step) {
-            out.push((j, dt));
-        }
-    }
-}
-
 /// The sums over the pairs of particle i with the neighbours `ngb` (which must hold every j
 /// with r_ij < max(h_i, h_j); others contribute nothing).
 pub fn pair_sums<K: Kernel>(s: &GasState, i: usize, ngb: &[u32]) -> HydroRates {
+    pair_sums_and_wake::<K>(s, i, ngb, 0.0, &mut Vec::new())
+}
+
+/// `pair_sums`, and with `cfl` > 0 the Courant steps cfl h_j / v_sig_ij that inactive
+/// neighbours j need because of i, pushed to `wake` where they are shorter than j's step.
+pub fn pair_sums_and_wake<K: Kernel>(
+    s: &GasState,
+    i: usize,
+    ngb: &[u32],
+    cfl: f64,
+    wake: &mut Vec<(u32, f64)>,
+) -> HydroRates {
     let hi = s.h[i];
     let pi_rho2 = s.pressure[i] / (s.rho[i] * s.rho[i]);
     let mut out = HydroRates { v_sig: 2.0 * s.sound_speed[i], min_ngb_bin: u8::MAX, ..HydroRates::default() };
@@ -206,7 +195,8 @@ pub fn pair_sums<K: Kernel>(s: &GasState, i: usize, ngb: &[u32]) -> HydroRates {
         if r == 0.0 || (r >= hi && r >= s.h[j]) {
             continue;
         }
-        if let Some(b) = s.inactive_bin(j) {
+        let inactive_bin = s.inactive_bin(j);
+        if let Some(b) = inactive_bin {
             out.min_ngb_bin = out.min_ngb_bin.min(b);
             out.max_ngb_bin = out.max_ngb_bin.max(b);
         }
@@ -234,6 +224,13 @@ pub fn pair_sums<K: Kernel>(s: &GasState, i: usize, ngb: &[u32]) -> HydroRates {
         let w = v_ij.dot(&e);
         let v_sig = s.sound_speed[i] + s.sound_speed[j] - 3.0 * w.min(0.0);
         out.v_sig = out.v_sig.max(v_sig);
+        if let Some(b) = inactive_bin.filter(|_| cfl > 0.0) {
+            let dt = cfl * s.h[j] / v_sig;
+            // a request for no less than j's current step changes nothing: drop it here
+            if s.bin_dt.get(b as usize).is_none_or(|&step| dt < step) {
+                wake.push((j as u32, dt));
+            }
+        }
         let rho_ij = 0.5 * (s.rho[i] + s.rho[j]);
         if w < 0.0 {
             let alpha = 0.5 * (s.visc_alpha[i] + s.visc_alpha[j]);
