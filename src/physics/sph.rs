@@ -474,7 +474,6 @@ impl Stage for HydroForce {
             form: self.form(),
             period: state.periodic(),
         };
-
         let (rates, wake) =
             with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&s, &state.tree, targets, cfl));
         self.wake_requests = wake;
@@ -498,9 +497,9 @@ impl Stage for HydroForce {
         if n_gas == 0 || !g.has_sph() {
             return;
         }
-        let mask = &ctx.active.list;
+        let active = &ctx.active.list;
         let cfl = self.cfl;
-        votes.vote_each(mask, "cfl", |i| if i < n_gas { cfl * g.h[i] / g.v_sig[i] } else { f64::INFINITY });
+        votes.vote_each(active, "cfl", |i| if i < n_gas { cfl * g.h[i] / g.v_sig[i] } else { f64::INFINITY });
         // a falling thermal variable may not lose more than a fraction eta_thermal per step;
         // the vote never goes below a tenth of the Courant step, where the kick's floor (half
         // the value) takes over (cold gas next to hot gas in the symmetrised energy equation)
@@ -509,14 +508,14 @@ impl Stage for HydroForce {
             (Some(&x), Some(&r)) if r < 0.0 => (eta * x / -r).max(0.1 * cfl * g.h[i] / g.v_sig[i]),
             _ => f64::INFINITY,
         };
-        votes.vote_each(mask, "thermal", thermal);
+        votes.vote_each(active, "thermal", thermal);
         if let Some(bins) = self.limiter {
             let tl = ctx.timeline;
             let limit = |i: usize| match self.min_ngb_bin.get(i) {
                 Some(&b) if i < n_gas && b != u8::MAX => tl.dt_of_bin(b.saturating_add(bins).min(tl.max_bin)),
                 _ => f64::INFINITY,
             };
-            votes.vote_each(mask, "limiter", limit);
+            votes.vote_each(active, "limiter", limit);
         }
     }
 

@@ -3,7 +3,7 @@
 //! each member then filters the group's candidates by its own radius. A walk per particle
 //! visits nearly the same nodes as its neighbours' walks; sharing it replaces N walks by
 //! N / (group size) walks and turns the per-member search into a scan of one contiguous list.
-//! `Tree::ball` (and through it `brute_force_ball`) is the exact twin the tests compare with.
+//! `brute_force_ball` is the exact twin the tests compare every member's list with.
 
 use super::neighbours::separation;
 use super::{SearchNode, Tree};
