@@ -11,7 +11,7 @@
 use crate::error::{Result, SimError};
 use crate::kernel::Kernel;
 use crate::math::Vec3;
-use crate::tree::groups::{GroupBox, GroupCandidates, Groups};
+use crate::tree::groups::{GroupCandidates, Groups};
 use crate::tree::neighbours::separation;
 use crate::tree::Tree;
 use std::f64::consts::PI;
@@ -97,12 +97,9 @@ impl Candidates {
     fn gather(&mut self, tree: &Tree, pos: &[Vec3], i: usize, reach: f64, n_gas: usize, period: Option<Vec3>) {
         self.clear(reach);
         let x = pos[i];
-        let mut found = Vec::new();
-        tree.ball(x, reach, None, n_gas, period, &mut found);
-        for j in found {
-            let d = separation(x, pos[j as usize], period);
-            self.push(j, d, d.norm());
-        }
+        tree.visit_ball(x, reach, None, n_gas, period, |j, r2| {
+            self.push(j, separation(x, pos[j as usize], period), r2.sqrt());
+        });
     }
 
     /// The particles within `reach` of `x` among a group's candidates (which must hold them all).
@@ -207,13 +204,9 @@ pub fn density_of<K: Kernel>(
     let groups = Groups::new(tree, pos, targets, |i| GROUP_EXTENT * h_guess[i]);
     let init = || (GroupCandidates::default(), Candidates::default());
     let (results, _) = groups.map(init, |(gc, c), g, out: &mut [DensityAt]| {
-        let members = groups.members(g);
-        let member = |k: &u32| targets[*k as usize];
-        let b = GroupBox::around(members.iter().map(|k| pos[member(k)]));
-        let reach = members.iter().map(|k| GATHER_MARGIN * h_guess[member(k)]).fold(0.0, f64::max);
-        tree.gather_box(&b, reach, false, n_gas, period, gc);
-        for (k, o) in members.iter().zip(out) {
-            let i = member(k);
+        let reach = groups.largest(g, |i| GATHER_MARGIN * h_guess[i]);
+        tree.gather_box(groups.bounding_box(g), reach, false, n_gas, period, gc);
+        for (i, o) in groups.particles(g).zip(out) {
             let gather = |radius: f64, c: &mut Candidates| {
                 if radius <= reach {
                     c.filter(gc, pos[i], radius);

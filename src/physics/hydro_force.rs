@@ -30,7 +30,7 @@
 
 use crate::kernel::Kernel;
 use crate::math::Vec3;
-use crate::tree::groups::{GroupBox, GroupCandidates, Groups};
+use crate::tree::groups::{GroupCandidates, Groups};
 use crate::tree::neighbours::separation;
 use crate::tree::Tree;
 
@@ -140,14 +140,10 @@ pub fn hydro_rates_and_wake<K: Kernel>(
     let groups = Groups::new(tree, s.pos, targets, |i| GROUP_EXTENT * s.h[i]);
     let init = || (GroupCandidates::default(), Vec::new());
     let found = groups.map(init, |(gc, ngb), g, out: &mut [HydroRates]| {
-        let members = groups.members(g);
-        let member = |k: &u32| targets[*k as usize];
-        let b = GroupBox::around(members.iter().map(|k| s.pos[member(k)]));
-        let reach = members.iter().map(|k| s.h[member(k)]).fold(0.0, f64::max);
-        tree.gather_box(&b, reach, true, n_gas, s.period, gc);
+        let reach = groups.largest(g, |i| s.h[i]);
+        tree.gather_box(groups.bounding_box(g), reach, true, n_gas, s.period, gc);
         let mut wake = Vec::new();
-        for (k, o) in members.iter().zip(out) {
-            let i = member(k);
+        for (i, o) in groups.particles(g).zip(out) {
             pairs_within_kernels(s, i, gc, ngb);
             *o = pair_sums_and_wake::<K>(s, i, ngb, cfl, &mut wake);
         }

@@ -20,6 +20,10 @@ pub struct Groups {
     pub order: Vec<u32>,
     /// Group g is `order[bounds[g]..bounds[g + 1]]`.
     pub bounds: Vec<u32>,
+    /// The particle index of each entry of `order`.
+    particle: Vec<u32>,
+    /// Each group's bounding box.
+    boxes: Vec<GroupBox>,
 }
 
 impl Groups {
@@ -30,11 +34,11 @@ impl Groups {
         let mut order: Vec<u32> = (0..targets.len() as u32).collect();
         let slot = |k: &u32| tree.slot.get(targets[*k as usize]).copied().unwrap_or(u32::MAX);
         order.par_sort_unstable_by_key(slot);
-        let mut bounds = vec![0u32];
+        let particle: Vec<u32> = order.iter().map(|&k| targets[k as usize] as u32).collect();
+        let (mut bounds, mut boxes) = (vec![0u32], Vec::new());
         let (mut lo, mut hi, mut limit) = (Vec3::zeros(), Vec3::zeros(), 0.0);
-        for (n, &k) in order.iter().enumerate() {
-            let i = targets[k as usize];
-            let x = pos[i];
+        for (n, &i) in particle.iter().enumerate() {
+            let x = pos[i as usize];
             let start = *bounds.last().unwrap_or(&0) as usize;
             if n > start {
                 let (l, h) = (lo.inf(&x), hi.sup(&x));
@@ -43,13 +47,15 @@ impl Groups {
                     continue;
                 }
                 bounds.push(n as u32);
+                boxes.push(GroupBox::spanning(lo, hi));
             }
-            (lo, hi, limit) = (x, x, max_extent(i));
+            (lo, hi, limit) = (x, x, max_extent(i as usize));
         }
         if order.len() as u32 > *bounds.last().unwrap_or(&0) {
             bounds.push(order.len() as u32);
+            boxes.push(GroupBox::spanning(lo, hi));
         }
-        Self { order, bounds }
+        Self { order, bounds, particle, boxes }
     }
 
     /// Number of groups.
@@ -65,6 +71,21 @@ impl Groups {
     /// Positions in the target list of group g's members.
     pub fn members(&self, g: usize) -> &[u32] {
         &self.order[self.bounds[g] as usize..self.bounds[g + 1] as usize]
+    }
+
+    /// Particle indices of group g's members, in the order of `members`.
+    pub fn particles(&self, g: usize) -> impl Iterator<Item = usize> + '_ {
+        self.particle[self.bounds[g] as usize..self.bounds[g + 1] as usize].iter().map(|&i| i as usize)
+    }
+
+    /// The bounding box of group g's members.
+    pub fn bounding_box(&self, g: usize) -> &GroupBox {
+        &self.boxes[g]
+    }
+
+    /// The largest `radius(i)` over group g's members i.
+    pub fn largest(&self, g: usize, radius: impl Fn(usize) -> f64) -> f64 {
+        self.particles(g).map(radius).fold(0.0, f64::max)
     }
 
     /// Run `f(state, g, out)` for every group g in parallel, where `out` is g's slice of the
@@ -125,13 +146,8 @@ pub struct GroupBox {
 }
 
 impl GroupBox {
-    /// The bounding box of the points `x(k)` for k in `members` (not empty).
-    pub fn around(members: impl Iterator<Item = Vec3>) -> Self {
-        let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
-        for x in members {
-            lo = lo.inf(&x);
-            hi = hi.sup(&x);
-        }
+    /// The box with corners `lo` and `hi`.
+    fn spanning(lo: Vec3, hi: Vec3) -> Self {
         Self { centre: (lo + hi) * 0.5, half: (hi - lo) * 0.5 }
     }
 
@@ -340,12 +356,14 @@ mod tests {
             for period in [None, Some(Vec3::repeat(1.0))] {
                 for g in 0..groups.len() {
                     let members = groups.members(g);
-                    let b = GroupBox::around(members.iter().map(|&k| pos[targets[k as usize]]));
-                    let reach = members.iter().map(|&k| h[targets[k as usize]]).fold(0.0, f64::max);
+                    let reach = groups.largest(g, |i| h[i]);
                     for scatter in [None, Some(&h[..])] {
-                        tree.gather_box(&b, reach, scatter.is_some(), n_gas, period, &mut c);
-                        for &k in members {
-                            let i = targets[k as usize];
+                        tree.gather_box(groups.bounding_box(g), reach, scatter.is_some(), n_gas, period, &mut c);
+                        for (&k, i) in members.iter().zip(groups.particles(g)) {
+                            assert_eq!(i, targets[k as usize]);
+                            let b = groups.bounding_box(g);
+                            let inside = (0..3).all(|a| (pos[i][a] - b.centre[a]).abs() <= b.half[a] + 1e-12);
+                            assert!(inside, "member {i} outside its group's box");
                             let mut mine = Vec::new();
                             let h2 = h[i] * h[i];
                             let limit2 = |m: usize| if scatter.is_some() { h2.max(c.h2[m]) } else { h2 };

@@ -145,12 +145,14 @@ impl Tree {
         }
         let com = if mass > 0.0 { mx / mass } else { (b.lo + b.hi) * 0.5 };
         let mut quad = [0.0; 6];
-        let mut c = if self.geometry_only { end } else { i + 1 };
-        while c < end {
-            let ch = &self.nodes[c];
-            add6(&mut quad, &ch.quad);
-            add6(&mut quad, &quad_of(ch.mass, ch.com - com));
-            c += ch.skip as usize;
+        if !self.geometry_only {
+            let mut c = i + 1;
+            while c < end {
+                let ch = &self.nodes[c];
+                add6(&mut quad, &ch.quad);
+                add6(&mut quad, &quad_of(ch.mass, ch.com - com));
+                c += ch.skip as usize;
+            }
         }
         let n = &mut self.nodes[i];
         n.mass = mass;
@@ -178,15 +180,13 @@ fn leaf_box(node: &mut Node, pos: &[Vec3], h_gas: f64) -> Bounds {
 }
 
 fn leaf_moments(node: &mut Node, pos: &[Vec3], mass: &[f64], h_soft: &[f64], h_gas: f64) -> Bounds {
-    let mut b = Bounds { lo: Vec3::repeat(f64::INFINITY), hi: Vec3::repeat(f64::NEG_INFINITY) };
+    let b = leaf_box(node, pos, h_gas);
     let (mut m, mut mx) = (0.0, Vec3::zeros());
     for (x, &mi) in pos.iter().zip(mass) {
         m += mi;
         mx += x * mi;
-        b.lo = b.lo.inf(x);
-        b.hi = b.hi.sup(x);
     }
-    let com = if m > 0.0 { mx / m } else { (b.lo + b.hi) * 0.5 };
+    let com = if m > 0.0 { mx / m } else { node.centre };
     let mut quad = [0.0; 6];
     for (x, &mi) in pos.iter().zip(mass) {
         add6(&mut quad, &quad_of(mi, x - com));
@@ -194,10 +194,7 @@ fn leaf_moments(node: &mut Node, pos: &[Vec3], mass: &[f64], h_soft: &[f64], h_g
     node.mass = m;
     node.com = com;
     node.quad = quad;
-    node.centre = (b.lo + b.hi) * 0.5;
-    node.side = (b.hi - b.lo).max();
     node.h_soft_max = h_soft.iter().cloned().fold(0.0, f64::max);
-    node.h_gas_max = h_gas;
     b
 }
 
