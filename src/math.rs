@@ -15,6 +15,29 @@ pub type SymTensor3 = nalgebra::Matrix3<Real>;
 /// which avoids waking the pool for tiny problems.
 pub const PAR_MIN_LEN: usize = 1024;
 
+/// `x` wrapped into the periodic interval [0, l). A drift moves a particle by much less than a
+/// period, so one add or subtract usually does it; the remainder serves larger moves. The
+/// result equals `rem_euclid`, except that a remainder rounded up to l gives 0.
+#[inline]
+pub fn wrap_periodic(x: f64, l: f64) -> f64 {
+    let y = if x < 0.0 {
+        x + l
+    } else if x >= l {
+        x - l
+    } else {
+        return x;
+    };
+    if (0.0..l).contains(&y) {
+        return y;
+    }
+    let z = x.rem_euclid(l);
+    if z >= l {
+        0.0
+    } else {
+        z
+    }
+}
+
 /// Sum of `f(i)` for `i in 0..n` in index order: the same answer for any thread count.
 pub fn ordered_sum(n: usize, f: impl Fn(usize) -> Real) -> Real {
     let mut s = 0.0;
@@ -51,4 +74,28 @@ pub fn det_sums<const K: usize>(n: usize, f: impl Fn(usize) -> [Real; K] + Sync)
         }
     }
     total
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `wrap_periodic` equals `rem_euclid` (with l mapped to 0) for moves within and far
+    /// beyond one period, and always lands in [0, l).
+    #[test]
+    fn wrap_periodic_matches_rem_euclid() {
+        let l = 0.7;
+        let mut checked = 0;
+        for k in -4000..=4000 {
+            for x in [k as f64 * 1.3e-3, k as f64 * 7.1e-4 + 1e-17, -1e-18, l, l - 1e-17, 1e3 * k as f64] {
+                let exact = x.rem_euclid(l);
+                let exact = if exact >= l { 0.0 } else { exact };
+                let w = wrap_periodic(x, l);
+                assert!((0.0..l).contains(&w), "x = {x}: {w}");
+                assert_eq!(w, exact, "x = {x}");
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 6 * 8001);
+    }
 }

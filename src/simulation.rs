@@ -134,7 +134,7 @@ impl Simulation {
         if boundary == Boundary::Periodic {
             for x in &mut particles.all.pos {
                 for k in 0..3 {
-                    x[k] = x[k].rem_euclid(period[k]);
+                    x[k] = crate::math::wrap_periodic(x[k], period[k]);
                 }
             }
         }

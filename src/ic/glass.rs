@@ -95,7 +95,7 @@ pub fn make_glass(params: &GlassParams) -> Result<(Tile, GlassStats)> {
             if dx.norm() > cap {
                 dx *= cap / dx.norm();
             }
-            pos[i] = (pos[i] + dx).map(|c| c.rem_euclid(1.0)).map(|c| if c >= 1.0 { 0.0 } else { c });
+            pos[i] = (pos[i] + dx).map(|c| crate::math::wrap_periodic(c, 1.0));
         }
     }
     let stats = GlassStats { scatter_initial: first, scatter_final: last, iterations: params.iterations };

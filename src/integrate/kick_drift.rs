@@ -19,10 +19,7 @@ pub fn drift_all(state: &mut State, dt: f64) {
         *x += v * dt;
         if periodic {
             for k in 0..3 {
-                x[k] = x[k].rem_euclid(l[k]);
-                if x[k] >= l[k] {
-                    x[k] = 0.0;
-                }
+                x[k] = crate::math::wrap_periodic(x[k], l[k]);
             }
         }
     });

@@ -156,17 +156,39 @@ pub fn hydro_rates_and_wake<K: Kernel>(
 /// Largest side of a group's box in units of its first member's h (see `tree::groups`).
 const GROUP_EXTENT: f64 = 1.0;
 
-/// The candidates j of a group with r_ij < max(h_i, h_j), into `out`.
-fn pairs_within_kernels(s: &GasState, i: usize, group: &GroupCandidates, out: &mut Vec<u32>) {
+/// A neighbour j of particle i with the separation d = x_i - x_j (nearest image) and
+/// r^2 = |d|^2.
+#[derive(Debug, Clone, Copy)]
+pub struct Pair {
+    pub j: u32,
+    pub d: Vec3,
+    pub r2: f64,
+}
+
+/// The candidates j of a group with r_ij < max(h_i, h_j), with the separations the scan
+/// computed, into `out`.
+fn pairs_within_kernels(s: &GasState, i: usize, group: &GroupCandidates, out: &mut Vec<Pair>) {
     out.clear();
     let h2 = s.h[i] * s.h[i];
-    group.within(group.relative(s.pos[i]), |m| h2.max(group.h2[m]), |m, _, _| out.push(group.idx[m]));
+    group.within(
+        group.relative(s.pos[i]),
+        |m| h2.max(group.h2[m]),
+        |m, d, r2| out.push(Pair { j: group.idx[m], d, r2 }),
+    );
 }
 
 /// The sums over the pairs of particle i with the neighbours `ngb` (which must hold every j
-/// with r_ij < max(h_i, h_j); others contribute nothing).
+/// with r_ij < max(h_i, h_j); others contribute nothing), separations computed here: the
+/// entry point of the all-pairs twin.
 pub fn pair_sums<K: Kernel>(s: &GasState, i: usize, ngb: &[u32]) -> HydroRates {
-    pair_sums_and_wake::<K>(s, i, ngb, 0.0, &mut Vec::new())
+    let pairs: Vec<Pair> = ngb
+        .iter()
+        .map(|&j| {
+            let d = separation(s.pos[i], s.pos[j as usize], s.period);
+            Pair { j, d, r2: d.norm_squared() }
+        })
+        .collect();
+    pair_sums_and_wake::<K>(s, i, &pairs, 0.0, &mut Vec::new())
 }
 
 /// `pair_sums`, and with `cfl` > 0 the Courant steps cfl h_j / v_sig_ij that inactive
@@ -174,20 +196,19 @@ pub fn pair_sums<K: Kernel>(s: &GasState, i: usize, ngb: &[u32]) -> HydroRates {
 pub fn pair_sums_and_wake<K: Kernel>(
     s: &GasState,
     i: usize,
-    ngb: &[u32],
+    ngb: &[Pair],
     cfl: f64,
     wake: &mut Vec<(u32, f64)>,
 ) -> HydroRates {
     let hi = s.h[i];
     let pi_rho2 = s.pressure[i] / (s.rho[i] * s.rho[i]);
     let mut out = HydroRates { v_sig: 2.0 * s.sound_speed[i], min_ngb_bin: u8::MAX, ..HydroRates::default() };
-    for &j in ngb {
+    for &Pair { j, d, r2 } in ngb {
         let j = j as usize;
         if j == i {
             continue;
         }
-        let d = separation(s.pos[i], s.pos[j], s.period);
-        let r = d.norm();
+        let r = r2.sqrt();
         if r == 0.0 || (r >= hi && r >= s.h[j]) {
             continue;
         }
