@@ -76,9 +76,47 @@ pub fn det_sums<const K: usize>(n: usize, f: impl Fn(usize) -> [Real; K] + Sync)
     total
 }
 
+/// Cube root of a positive normal number to within 1e-15 relative, about twice as fast as
+/// `f64::cbrt` (which rounds correctly): a first guess from the exponent bits (dividing the
+/// biased exponent by three, as in Kahan's method) refined by three Halley steps
+/// y <- y (y^3 + 2x) / (2 y^3 + x), each of which triples the number of correct digits.
+/// Zero, subnormals, negatives and non-finite values go to `f64::cbrt`.
+#[inline]
+pub fn cube_root(x: f64) -> f64 {
+    if !(x.is_normal() && x > 0.0) {
+        return x.cbrt();
+    }
+    // 715094163 = (1023 - 1023 / 3 - 0.0330...) 2^20: the biased exponent's share of the
+    // high word, with the offset that minimises the guess's largest error (about 3%)
+    let mut y = f64::from_bits(x.to_bits() / 3 + (715_094_163u64 << 32));
+    for _ in 0..3 {
+        let y3 = y * y * y;
+        y *= (y3 + 2.0 * x) / (2.0 * y3 + x);
+    }
+    y
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `cube_root` against the correctly rounded `cbrt` from the smallest to the largest
+    /// normal numbers, and the special values.
+    #[test]
+    fn cube_root_matches_cbrt() {
+        let mut worst: f64 = 0.0;
+        for k in 0..200_000 {
+            let e = -1020.0 + 2040.0 * ((k as f64 + 0.5) * 0.618_033_988_749).fract();
+            let x = 2f64.powf(e) * (1.0 + ((k as f64) * 0.754_877_666).fract());
+            worst = worst.max((cube_root(x) / x.cbrt() - 1.0).abs());
+        }
+        assert!(worst < 1e-15, "largest relative error {worst:e}");
+        for x in [0.0, -8.0, f64::MIN_POSITIVE / 4.0, f64::INFINITY] {
+            assert_eq!(cube_root(x), x.cbrt());
+        }
+        assert!(cube_root(f64::NAN).is_nan());
+        assert!((cube_root(27.0) - 3.0).abs() <= 4.0 * f64::EPSILON);
+    }
 
     /// `wrap_periodic` equals `rem_euclid` (with l mapped to 0) for moves within and far
     /// beyond one period, and always lands in [0, l).

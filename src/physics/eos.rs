@@ -40,12 +40,12 @@ impl Eos {
         }
     }
 
-    /// rho^(gamma - 1); for gamma = 5/3 as the square of the cube root, which is about twice
+    /// rho^(gamma - 1); for gamma = 5/3 as the square of `math::cube_root`, about four times
     /// as fast as the general power (the drift evaluates it for every gas particle each step).
     #[inline]
     pub fn rho_pow(&self, rho: f64) -> f64 {
         if self.gamma == 5.0 / 3.0 {
-            let c = rho.cbrt();
+            let c = crate::math::cube_root(rho);
             c * c
         } else {
             rho.powf(self.gamma - 1.0)

@@ -188,6 +188,8 @@ pub struct GroupCandidates {
     wrap: Option<Vec3>,
     /// The period, for members' own positions.
     period: Option<Vec3>,
+    /// True when the walk keeps h_j^2 (gather-scatter).
+    keeps_h2: bool,
 }
 
 /// Number of candidates whose distances one pass of `GroupCandidates::within` computes before
@@ -223,13 +225,54 @@ impl GroupCandidates {
                     *o = self.difference(rel, start + k).norm_squared();
                 }
             }
+            // the close ones' offsets, compacted without a branch on the comparison (about a
+            // quarter of the candidates pass, in no predictable pattern)
+            let mut hits = [0u8; SCAN_CHUNK];
+            let mut n_hits = 0;
             for (k, &d2) in out.iter().enumerate() {
-                let m = start + k;
-                if d2 < limit2(m) {
-                    found(m, self.difference(rel, m), d2);
-                }
+                hits[n_hits] = k as u8;
+                n_hits += usize::from(d2 < limit2(start + k));
+            }
+            for &k in &hits[..n_hits] {
+                let m = start + k as usize;
+                found(m, self.difference(rel, m), out[k as usize]);
             }
             start = end;
+        }
+    }
+
+    /// Append the candidates `test(slot)` = (index, relative position, h^2, keep) of one
+    /// leaf's `count` particles that it keeps. Every one is written and the length advances
+    /// only past the kept ones, so the test's outcome costs no branch.
+    #[inline]
+    fn keep_from_leaf(&mut self, count: usize, test: impl Fn(usize) -> (u32, Vec3, f64, bool)) {
+        let start = self.idx.len();
+        let scatter = self.keeps_h2;
+        self.idx.resize(start + count, 0);
+        self.x.resize(start + count, 0.0);
+        self.y.resize(start + count, 0.0);
+        self.z.resize(start + count, 0.0);
+        if scatter {
+            self.h2.resize(start + count, 0.0);
+        }
+        let mut n = start;
+        for slot in 0..count {
+            let (j, rel, h2, keep) = test(slot);
+            self.idx[n] = j;
+            self.x[n] = rel.x;
+            self.y[n] = rel.y;
+            self.z[n] = rel.z;
+            if scatter {
+                self.h2[n] = h2;
+            }
+            n += usize::from(keep);
+        }
+        self.idx.truncate(n);
+        self.x.truncate(n);
+        self.y.truncate(n);
+        self.z.truncate(n);
+        if scatter {
+            self.h2.truncate(n);
         }
     }
 
@@ -265,6 +308,7 @@ impl Tree {
         out.h2.clear();
         out.centre = b.centre;
         out.period = period;
+        out.keeps_h2 = scatter;
         let h_reach = if scatter { self.search.first().map_or(0.0, |n| n.h_gas_max) } else { 0.0 };
         let span = 2.0 * b.half.max() + radius.max(h_reach);
         out.wrap = period.filter(|l| 4.0 * span >= l.min());
@@ -283,11 +327,9 @@ impl Tree {
                 continue;
             }
             let origin = self.image_origin(n, b.centre, period);
-            for k in n.start as usize..(n.start + n.count) as usize {
+            out.keep_from_leaf(n.count as usize, |slot| {
+                let k = n.start as usize + slot;
                 let j = self.order[k];
-                if j as usize >= n_keep {
-                    continue;
-                }
                 let rel = match origin {
                     Some(o) => self.pos[k] - o,
                     None => separation(self.pos[k], b.centre, period),
@@ -298,16 +340,8 @@ impl Tree {
                     let o = (rel[a].abs() - b.half[a]).max(0.0);
                     d2 += o * o;
                 }
-                if d2 < r2.max(h2) {
-                    out.idx.push(j);
-                    out.x.push(rel.x);
-                    out.y.push(rel.y);
-                    out.z.push(rel.z);
-                    if scatter {
-                        out.h2.push(h2);
-                    }
-                }
-            }
+                (j, rel, h2, (j as usize) < n_keep && d2 < r2.max(h2))
+            });
             i += 1;
         }
     }
