@@ -258,6 +258,9 @@ impl Simulation {
         let outcome = self.step_loop();
         let summary = self.timers.summary();
         self.log_info(&summary);
+        for line in self.pipeline.reports() {
+            self.log_info(&line);
+        }
         self.log_memory("the run");
         if let Some(l) = &mut self.log {
             l.finish();

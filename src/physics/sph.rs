@@ -134,6 +134,11 @@ impl Stage for Density {
         "density"
     }
 
+    fn report(&self) -> Option<String> {
+        let (lo, hi, mean) = self.last_neighbours;
+        (hi > 0).then(|| format!("neighbours inside h at the last step: {mean:.1} on average, {lo}..{hi}"))
+    }
+
     fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
         let n_gas = state.particles.n_gas;
         if n_gas == 0 {

@@ -27,6 +27,11 @@ pub type StageArrays = Vec<(String, Vec<f64>)>;
 pub trait Stage: Send {
     /// Short name used in the log and timers.
     fn name(&self) -> &'static str;
+    /// A line for the end-of-run log on what the stage did (counts a user checks its settings
+    /// by), if it has one.
+    fn report(&self) -> Option<String> {
+        None
+    }
     /// Compute this stage's contribution for the active particles (`ctx.active`).
     fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()>;
     /// Lower `votes` for active particles where this stage limits the timestep.
@@ -111,6 +116,11 @@ impl Pipeline {
             timers.add(s.name(), t0.elapsed());
         }
         Ok(())
+    }
+
+    /// The stages' end-of-run lines, each prefixed by its stage's name.
+    pub fn reports(&self) -> Vec<String> {
+        self.stages.iter().filter_map(|s| s.report().map(|r| format!("{}: {r}", s.name()))).collect()
     }
 
     /// Collect every stage's timestep votes.

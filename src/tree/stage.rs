@@ -13,7 +13,7 @@ pub struct TreeStage {
     gravity: GravityConfig,
     /// Force computations (active particles) since the last rebuild.
     active_since_build: u64,
-    /// Rebuilds and refreshes so far (for the log).
+    /// Rebuilds and refreshes in this run (for the end-of-run log).
     pub rebuilds: u64,
     pub refreshes: u64,
     /// Softening supports of every particle, kept between steps (they depend only on the
@@ -40,6 +40,13 @@ impl TreeStage {
 impl Stage for TreeStage {
     fn name(&self) -> &'static str {
         "tree"
+    }
+
+    fn report(&self) -> Option<String> {
+        Some(format!(
+            "{} rebuilds, {} refreshes (tree.rebuild_fraction = {})",
+            self.rebuilds, self.refreshes, self.cfg.rebuild_fraction
+        ))
     }
 
     fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
