@@ -11,7 +11,7 @@
 use crate::error::{Result, SimError};
 use crate::kernel::Kernel;
 use crate::math::Vec3;
-use crate::tree::groups::{GroupCandidates, Groups};
+use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
 use crate::tree::neighbours::separation;
 use crate::tree::Tree;
 use std::f64::consts::PI;
@@ -224,10 +224,6 @@ pub fn density_of<K: Kernel>(
     })?;
     Ok(results)
 }
-
-/// Largest side of a group's box in units of its first member's guess of h: a larger group
-/// shares its walk among more members but gives each more candidates to scan.
-const GROUP_EXTENT: f64 = 1.0;
 
 /// Newton-Raphson on g(h) = (4 pi / 3) h^3 rho(h) - M_sph with a bisection safeguard.
 fn solve_h<K: Kernel>(

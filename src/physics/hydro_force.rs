@@ -30,7 +30,7 @@
 
 use crate::kernel::Kernel;
 use crate::math::Vec3;
-use crate::tree::groups::{GroupCandidates, Groups};
+use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
 use crate::tree::neighbours::separation;
 use crate::tree::Tree;
 
@@ -152,9 +152,6 @@ pub fn hydro_rates_and_wake<K: Kernel>(
     let Ok((rates, wake)) = found;
     (rates, wake.into_iter().flatten().collect())
 }
-
-/// Largest side of a group's box in units of its first member's h (see `tree::groups`).
-const GROUP_EXTENT: f64 = 1.0;
 
 /// A neighbour j of particle i with the separation d = x_i - x_j (nearest image) and
 /// r^2 = |d|^2.

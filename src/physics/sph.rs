@@ -19,6 +19,7 @@ use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams
 use crate::physics::eos::Eos;
 use crate::physics::hydro_force::{balsara, hydro_rates_and_wake, GasState, HydroRates, PressureForm};
 use crate::pipeline::{DtVotes, Stage, State, StepCtx};
+use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
 use crate::units::Dims;
 use rayon::prelude::*;
 
@@ -421,18 +422,30 @@ impl HydroForce {
                 cap < b_active_max || self.max_ngb_bin.get(i).is_some_and(|&b| b > cap)
             })
             .collect();
-        let (tree, period) = (&state.tree, state.periodic());
-        // every (neighbour within h_i, largest bin it may have) pair of the active gas particles
-        let pairs: Vec<(u32, u8)> = targets
-            .par_iter()
-            .map_init(Vec::new, |ngb, &i| {
-                tree.ball(p.all.pos[i], p.gas.h[i], None, n_gas, period, ngb);
-                let cap = p.all.time_bin[i].saturating_add(limit);
-                ngb.iter().filter(|&&j| p.all.time_bin[j as usize] > cap).map(|&j| (j, cap)).collect::<Vec<_>>()
-            })
-            .flatten()
-            .collect();
-        for &(j, b) in &pairs {
+        let (tree, period, h) = (&state.tree, state.periodic(), &p.gas.h);
+        // every (neighbour within h_i, largest bin it may have) pair of the searching particles,
+        // from one walk per group of them
+        let groups = Groups::new(tree, &p.all.pos, &targets, |i| GROUP_EXTENT * h[i]);
+        let found = groups.map(GroupCandidates::default, |gc, g, _: &mut [()]| {
+            tree.gather_box(groups.bounding_box(g), groups.largest(g, |i| h[i]), false, n_gas, period, gc);
+            let mut pairs = Vec::new();
+            for i in groups.particles(g) {
+                let (cap, h2) = (p.all.time_bin[i].saturating_add(limit), h[i] * h[i]);
+                gc.within(
+                    gc.relative(p.all.pos[i]),
+                    |_| h2,
+                    |m, _, _| {
+                        let j = gc.idx[m];
+                        if p.all.time_bin[j as usize] > cap {
+                            pairs.push((j, cap));
+                        }
+                    },
+                );
+            }
+            Ok::<_, std::convert::Infallible>(pairs)
+        });
+        let Ok((_, pairs)) = found;
+        for &(j, b) in pairs.iter().flatten() {
             lower(j as usize, b);
         }
     }

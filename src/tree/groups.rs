@@ -13,6 +13,10 @@ use rayon::prelude::*;
 /// Most members of one group.
 pub const GROUP_MAX_MEMBERS: usize = 32;
 
+/// Largest side of a group's box in units of its first member's search radius: a larger group
+/// shares its walk among more members but gives each more candidates to scan.
+pub const GROUP_EXTENT: f64 = 1.0;
+
 /// Targets split into compact groups, each a range of `order`.
 #[derive(Debug, Clone, Default)]
 pub struct Groups {
