@@ -156,10 +156,10 @@ pub fn hydro_rates_and_wake<K: Kernel>(
 /// A neighbour j of particle i with the separation d = x_i - x_j (nearest image) and
 /// r^2 = |d|^2.
 #[derive(Debug, Clone, Copy)]
-pub struct Pair {
-    pub j: u32,
-    pub d: Vec3,
-    pub r2: f64,
+struct Pair {
+    j: u32,
+    d: Vec3,
+    r2: f64,
 }
 
 /// The candidates j of a group with r_ij < max(h_i, h_j), with the separations the scan
@@ -190,7 +190,7 @@ pub fn pair_sums<K: Kernel>(s: &GasState, i: usize, ngb: &[u32]) -> HydroRates {
 
 /// `pair_sums`, and with `cfl` > 0 the Courant steps cfl h_j / v_sig_ij that inactive
 /// neighbours j need because of i, pushed to `wake` where they are shorter than j's step.
-pub fn pair_sums_and_wake<K: Kernel>(
+fn pair_sums_and_wake<K: Kernel>(
     s: &GasState,
     i: usize,
     ngb: &[Pair],

@@ -14,8 +14,8 @@ pub struct TreeStage {
     /// Force computations (active particles) since the last rebuild.
     active_since_build: u64,
     /// Rebuilds and refreshes in this run (for the end-of-run log).
-    pub rebuilds: u64,
-    pub refreshes: u64,
+    rebuilds: u64,
+    refreshes: u64,
     /// Softening supports of every particle, kept between steps (they depend only on the
     /// particle type) with the gas count they were made for.
     h_soft: Vec<f64>,
