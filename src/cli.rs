@@ -440,6 +440,18 @@ pub enum BenchKind {
         #[arg(long)]
         json: bool,
     },
+    /// Wall time of one step against the number of active particles, on the cooling halo of
+    /// configs/cooling_halo.toml (the innermost particles pinned in a small time bin).
+    Steps {
+        #[command(flatten)]
+        params: crate::bench::steps::StepsBenchParams,
+        /// Worker threads (0 = one per core).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// Tables `galforge tables` writes.

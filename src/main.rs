@@ -434,5 +434,9 @@ fn bench(kind: BenchKind) -> Result<()> {
             let r = thread_pool(threads)?.install(|| galforge::bench::hydro(&params))?;
             report(&r, json, |r| r.text())
         }
+        BenchKind::Steps { params, threads, json } => {
+            let r = thread_pool(threads)?.install(|| galforge::bench::steps::steps(&params))?;
+            report(&r, json, |r| r.text())
+        }
     }
 }

@@ -17,9 +17,8 @@ use crate::io::restart;
 use crate::io::snapshot::{core_fields, counts, write_snapshot, SnapshotMeta};
 use crate::math::Vec3;
 use crate::particles::reorder::hilbert_permutation;
-use crate::pipeline::{ActiveSet, DtVotes, Pipeline, State, StepCtx, Timers};
+use crate::pipeline::{ActiveSet, BinLists, DtVotes, Pipeline, State, StepCtx, Timers};
 use crate::units::Units;
-use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -111,6 +110,8 @@ pub struct Simulation {
     /// Snapshot ticks, increasing.
     output_ticks: Vec<u64>,
     active: ActiveSet,
+    /// The particles of each time bin (the active set of a tick in O(active)).
+    bins: BinLists,
     votes: DtVotes,
     pub timers: Timers,
     diag: Option<DiagnosticsFile>,
@@ -118,6 +119,21 @@ pub struct Simulation {
     last_bins: BinReport,
     stop_flag: Arc<AtomicBool>,
     last_checkpoint: Instant,
+    bin_pin: Option<BinPin>,
+}
+
+/// A benchmark's control of the time bins (`galforge bench steps`): every particle that gets
+/// new forces is put in bin `small` when `pinned` and in bin `large` otherwise, whatever its
+/// votes, so that a chosen set of particles is active at every step. The dynamics of such a
+/// run are not meaningful; it exists to time steps with a known number of active particles.
+#[derive(Debug, Clone)]
+pub struct BinPin {
+    /// Particles kept in the small bin, by index.
+    pub pinned: Vec<bool>,
+    /// Bin of the pinned particles.
+    pub small: u8,
+    /// Bin of every other particle.
+    pub large: u8,
 }
 
 /// Path of snapshot number `k` in `dir`.
@@ -129,8 +145,17 @@ impl Simulation {
     /// Set up a fresh run: read the initial conditions, build the pipeline and timeline.
     pub fn new(config: Config) -> Result<Self> {
         let loaded = read_particles(&config.ics.file)?;
-        let mut particles = loaded.particles;
-        let (boundary, period) = resolve_box(&config, loaded.header.box_size)?;
+        let mut sim = Self::from_particles(config, loaded.particles, loaded.header.box_size)?;
+        for note in loaded.notes {
+            sim.log_info(&format!("note: {note}"));
+        }
+        Ok(sim)
+    }
+
+    /// Set up a fresh run of `particles` held in memory (`ic_box`: the box sides the initial
+    /// conditions declare, used when the config gives none).
+    pub fn from_particles(config: Config, mut particles: crate::particles::Particles, ic_box: Vec3) -> Result<Self> {
+        let (boundary, period) = resolve_box(&config, ic_box)?;
         if boundary == Boundary::Periodic {
             for x in &mut particles.all.pos {
                 for k in 0..3 {
@@ -143,11 +168,7 @@ impl Simulation {
             Boundary::Vacuum => OutputFrame::isolated(&particles.all.pos, config.run.box_size),
         };
         let state = State::new(particles, boundary, period);
-        let mut sim = Self::assemble(config, state, frame)?;
-        for note in loaded.notes {
-            sim.log_info(&format!("note: {note}"));
-        }
-        Ok(sim)
+        Self::assemble(config, state, frame)
     }
 
     fn assemble(config: Config, state: State, frame: OutputFrame) -> Result<Self> {
@@ -168,6 +189,7 @@ impl Simulation {
             frame,
             output_ticks,
             active: ActiveSet::all(n),
+            bins: BinLists::new(&state.particles.all.time_bin),
             votes: DtVotes::default(),
             timers: Timers::default(),
             diag: None,
@@ -175,6 +197,7 @@ impl Simulation {
             last_bins: BinReport::default(),
             stop_flag: Arc::new(AtomicBool::new(false)),
             last_checkpoint: Instant::now(),
+            bin_pin: None,
             config,
             state,
         })
@@ -193,6 +216,22 @@ impl Simulation {
         sim.open_log(true)?;
         sim.log_info(&format!("restarted from {} at step {} t = {}", path.display(), sim.clock.step, sim.time()));
         Ok(sim)
+    }
+
+    /// Pin the time bins for a benchmark (see `BinPin`); applies from the next bin assignment.
+    pub fn pin_bins(&mut self, pin: BinPin) {
+        self.bin_pin = Some(pin);
+    }
+
+    /// Particles that got new forces in the last step.
+    pub fn active_count(&self) -> usize {
+        self.active.len()
+    }
+
+    /// The first force computation, bins and opening kick of a fresh run, without output
+    /// (what `run` does before its first step).
+    pub fn start_quietly(&mut self) -> Result<()> {
+        self.start()
     }
 
     /// A flag that, once set (e.g. by SIGINT/SIGTERM), makes the run checkpoint and stop.
@@ -322,6 +361,7 @@ impl Simulation {
     /// First force computation at t_begin, bins and first half-kick for everyone.
     fn start(&mut self) -> Result<()> {
         self.active = ActiveSet::all(self.state.particles.len());
+        self.bins = BinLists::default(); // everyone is filed under a new bin below
         self.compute_forces()?;
         self.clock.forces_computed = true;
         self.new_bins_and_kick()?;
@@ -331,7 +371,7 @@ impl Simulation {
     /// One step to the next sync point.
     pub fn step(&mut self) -> Result<()> {
         let ti_now = self.clock.ti_current;
-        let b_min = self.state.particles.all.time_bin.iter().copied().min().unwrap_or(0);
+        let b_min = self.bins.smallest_bin(&self.state.particles.all.time_bin).unwrap_or(0);
         let ti_next = Timeline::next_sync(ti_now, b_min).min(self.timeline.ti_end);
         self.outputs_before(ti_next)?;
         let t0 = Instant::now();
@@ -341,10 +381,10 @@ impl Simulation {
         self.timers.add("drift", t0.elapsed());
         self.compute_forces()?;
         let t0 = Instant::now();
-        half_kick(&mut self.state.particles, &self.active.mask, &self.timeline);
+        half_kick(&mut self.state.particles, &self.active, &self.timeline);
         self.timers.add("kick", t0.elapsed());
-        let (mask, tl) = (&self.active.mask, &self.timeline);
-        self.pipeline.half_kick(&mut self.state, mask, tl, ti_next, false, &mut self.timers);
+        let (active, tl) = (&self.active, &self.timeline);
+        self.pipeline.half_kick(&mut self.state, active, tl, ti_next, false, &mut self.timers);
         self.new_bins_and_kick()?;
         self.clock.step += 1;
         self.after_step(self.timeline.span(ti_next - ti_now))
@@ -357,17 +397,11 @@ impl Simulation {
         self.pipeline.drift(&mut self.state, &self.timeline, ti, dt);
     }
 
+    /// The particles whose steps end at tick `ti` (bins up to its number of trailing zero bits).
     fn select_active(&mut self, ti: u64) {
         let bins = &self.state.particles.all.time_bin;
-        self.active.mask.resize(bins.len(), false);
-        self.active
-            .mask
-            .par_iter_mut()
-            .zip(bins.par_iter())
-            .with_min_len(crate::math::PAR_MIN_LEN)
-            .for_each(|(m, &b)| *m = ti % Timeline::ticks_of_bin(b) == 0);
-        self.active.list.clear();
-        self.active.list.extend((0..bins.len()).filter(|&i| self.active.mask[i]));
+        let list = self.bins.take_active(ti.trailing_zeros(), bins);
+        self.active.set(bins.len(), list);
     }
 
     /// Predict the velocities, zero the active particles' accelerations and potentials, then
@@ -376,18 +410,11 @@ impl Simulation {
         // the SPH stages need every velocity at this tick, active ones from their old
         // acceleration, which the zeroing below removes
         self.state.predict_velocities(self.clock.ti_current, &self.timeline);
-        let mask = &self.active.mask;
         let all = &mut self.state.particles.all;
-        all.acc
-            .par_iter_mut()
-            .zip(all.pot.par_iter_mut())
-            .enumerate()
-            .with_min_len(crate::math::PAR_MIN_LEN)
-            .filter(|(i, _)| mask[*i])
-            .for_each(|(_, (a, p))| {
-                *a = Vec3::zeros();
-                *p = 0.0;
-            });
+        self.active.for_each_mut2(&mut all.acc, &mut all.pot, |_, a, p| {
+            *a = Vec3::zeros();
+            *p = 0.0;
+        });
         let ctx = StepCtx {
             time: self.timeline.time(self.clock.ti_current),
             ti_current: self.clock.ti_current,
@@ -421,13 +448,35 @@ impl Simulation {
             self.config.time.dt_min,
         )?;
         self.pipeline.limit_bins(&ctx, &mut self.state)?;
+        if let Some(pin) = &self.bin_pin {
+            let bins = &mut self.state.particles.all.time_bin;
+            for &i in &self.active.list {
+                let mut b = if pin.pinned[i] { pin.small } else { pin.large };
+                while b > 0 && ti % Timeline::ticks_of_bin(b) != 0 {
+                    b -= 1; // bins keep nesting: a woken particle joins at the tick's level
+                }
+                bins[i] = b;
+            }
+        }
+        self.file_new_bins();
         self.timers.add("timestep", t0.elapsed());
         let t0 = Instant::now();
-        half_kick(&mut self.state.particles, &self.active.mask, &self.timeline);
+        half_kick(&mut self.state.particles, &self.active, &self.timeline);
         self.timers.add("kick", t0.elapsed());
-        let (mask, tl) = (&self.active.mask, &self.timeline);
-        self.pipeline.half_kick(&mut self.state, mask, tl, ti, true, &mut self.timers);
+        let (active, tl) = (&self.active, &self.timeline);
+        self.pipeline.half_kick(&mut self.state, active, tl, ti, true, &mut self.timers);
         Ok(())
+    }
+
+    /// File the active particles and those the limiter woke under their new bins.
+    fn file_new_bins(&mut self) {
+        let bins = &self.state.particles.all.time_bin;
+        for &i in &self.active.list {
+            self.bins.push(i, bins[i]);
+        }
+        for &(j, _) in &self.state.woken {
+            self.bins.push(j, bins[j]);
+        }
     }
 
     /// Diagnostics row, log line, snapshots due at this tick, re-sort.
@@ -524,6 +573,8 @@ impl Simulation {
         let perm = hilbert_permutation(&p.all.pos, p.n_gas);
         self.state.permute(&perm);
         self.pipeline.permute(&perm);
+        self.active.remap(&perm);
+        self.bins.rebuild(&self.state.particles.all.time_bin);
         self.timers.add("reorder", t0.elapsed());
     }
 

@@ -4,7 +4,7 @@ use super::timeline::Timeline;
 use crate::config::Boundary;
 use crate::math::Vec3;
 use crate::particles::Particles;
-use crate::pipeline::State;
+use crate::pipeline::{ActiveSet, State};
 use rayon::prelude::*;
 
 /// Move every particle by its current (half-step) velocity over `dt`; wrap into a periodic box.
@@ -26,18 +26,10 @@ pub fn drift_all(state: &mut State, dt: f64) {
 }
 
 /// Half-kick of the active particles: v += a * (step of bin `bins[i]`) / 2.
-pub fn half_kick(p: &mut Particles, mask: &[bool], tl: &Timeline) {
+pub fn half_kick(p: &mut Particles, active: &ActiveSet, tl: &Timeline) {
     let all = &mut p.all;
-    all.vel
-        .par_iter_mut()
-        .zip(all.acc.par_iter())
-        .zip(all.time_bin.par_iter())
-        .enumerate()
-        .with_min_len(crate::math::PAR_MIN_LEN)
-        .filter(|(i, _)| mask[*i])
-        .for_each(|(_, ((v, a), &b))| {
-            *v += a * (0.5 * tl.dt_of_bin(b));
-        });
+    let (acc, bins) = (&all.acc, &all.time_bin);
+    active.for_each_mut(&mut all.vel, |i, v| *v += acc[i] * (0.5 * tl.dt_of_bin(bins[i])));
 }
 
 /// Velocity of particle `i` predicted to tick `ti` from the half-step velocity stored after

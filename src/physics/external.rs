@@ -57,27 +57,50 @@ impl Profile {
         (pot + 0.5 * r * g, (r / g).sqrt())
     }
 
-    /// 1/Omega of the circular orbit whose specific energy is `e`, found by bisection in log r
-    /// (the circular-orbit energy rises monotonically with radius in every profile here).
-    /// None when no circular orbit has that energy (an unbound particle).
+    /// 1/Omega of the circular orbit whose specific energy is `e`, the root in s = ln r of
+    /// E_c(e^s) = e within [1e-10, 1e10] `r_scale` by the Illinois variant of regula falsi
+    /// (Dowell & Jarratt 1971), which keeps the bracket and converges superlinearly: about ten
+    /// evaluations against the forty of bisection for ln r to 1e-12 (the circular-orbit energy
+    /// rises monotonically with radius in every profile here). None when no circular orbit has
+    /// that energy (an unbound particle).
     pub fn circular_time_at_energy(&self, e: f64, r_scale: f64) -> Option<f64> {
-        let (mut lo, mut hi) = ((1e-10 * r_scale).ln(), (1e10 * r_scale).ln());
-        if !(e < self.circular(hi.exp()).0) {
+        let f = |s: f64| self.circular(s.exp()).0 - e;
+        let (mut a, mut b) = ((1e-10 * r_scale).ln(), (1e10 * r_scale).ln());
+        let (mut fa, mut fb) = (f(a), f(b));
+        if !(fb > 0.0) {
             return None;
         }
-        if e <= self.circular(lo.exp()).0 {
-            return Some(self.circular(lo.exp()).1);
+        if fa >= 0.0 {
+            return Some(self.circular(a.exp()).1);
         }
-        // 40 halvings of the 46 e-folds of the bracket: 1/Omega to better than 1e-10
-        for _ in 0..40 {
-            let mid = 0.5 * (lo + hi);
-            if self.circular(mid.exp()).0 < e {
-                lo = mid;
+        // the last two updates kept the same end: halve that end's value (Illinois)
+        let mut side = 0i8;
+        for _ in 0..200 {
+            if b - a < 1e-12 {
+                break;
+            }
+            let c = (a * fb - b * fa) / (fb - fa);
+            // a secant point at (or rounded outside) an end falls back to bisection
+            let c = if c > a && c < b { c } else { 0.5 * (a + b) };
+            let fc = f(c);
+            if fc == 0.0 {
+                return Some(self.circular(c.exp()).1);
+            }
+            if fc < 0.0 {
+                (a, fa) = (c, fc);
+                if side == -1 {
+                    fb *= 0.5;
+                }
+                side = -1;
             } else {
-                hi = mid;
+                (b, fb) = (c, fc);
+                if side == 1 {
+                    fa *= 0.5;
+                }
+                side = 1;
             }
         }
-        Some(self.circular((0.5 * (lo + hi)).exp()).1)
+        Some(self.circular((0.5 * (a + b)).exp()).1)
     }
 
     /// Acceleration and potential at offset `d` from the centre.
@@ -165,22 +188,21 @@ impl Stage for ExternalPotential {
         };
         let all = &mut state.particles.all;
         self.pot_ext.resize(all.len(), 0.0);
-        let mask = &ctx.active.mask;
         let centre = self.centre;
-        all.acc
-            .par_iter_mut()
-            .zip(all.pot.par_iter_mut())
-            .zip(self.pot_ext.par_iter_mut())
-            .zip(all.pos.par_iter())
-            .enumerate()
+        let pos = &all.pos;
+        // acceleration and potential of each active particle, then booked in index order
+        let field: Vec<(Vec3, f64)> = ctx
+            .active
+            .list
+            .par_iter()
             .with_min_len(crate::math::PAR_MIN_LEN)
-            .filter(|(i, _)| mask[*i])
-            .for_each(|(_, (((a, p), pe), x))| {
-                let (acc, pot) = profile.acc_pot(x - centre);
-                *a += acc;
-                *p += pot;
-                *pe = pot;
-            });
+            .map(|&i| profile.acc_pot(pos[i] - centre))
+            .collect();
+        for (&i, &(acc, pot)) in ctx.active.list.iter().zip(&field) {
+            all.acc[i] += acc;
+            all.pot[i] += pot;
+            self.pot_ext[i] = pot;
+        }
         Ok(())
     }
 
@@ -294,6 +316,46 @@ mod tests {
             assert!((t - (a * a * a / 2.0f64).sqrt()).abs() < 1e-10 * t, "a = {a}: {t}");
         }
         assert!(p.circular_time_at_energy(0.1, 1.0).is_none());
+    }
+
+    /// The slow exact twin: bisection in ln r to the last bit of the bracket.
+    fn circular_time_by_bisection(p: &Profile, e: f64, r_scale: f64) -> f64 {
+        let (mut lo, mut hi) = ((1e-10 * r_scale).ln(), (1e10 * r_scale).ln());
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if p.circular(mid.exp()).0 < e {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        p.circular((0.5 * (lo + hi)).exp()).1
+    }
+
+    #[test]
+    fn circular_time_agrees_with_bisection_in_every_profile() {
+        let profiles = [
+            Profile::PointMass { gm: 3.0, eps2: 0.01 },
+            Profile::Isothermal { vc2: 4e4, rc2: 0.25 },
+            Profile::Hernquist { gm: 2.0, a: 1.5 },
+            Profile::Nfw { gm_norm: 1e6, rs: 20.0 },
+        ];
+        for p in &profiles {
+            for r in [1e-3, 0.05, 0.7, 3.0, 40.0, 900.0] {
+                let e = p.circular(r).0;
+                let t = p.circular_time_at_energy(e, 1.0).unwrap();
+                let slow = circular_time_by_bisection(p, e, 1.0);
+                let exact = p.circular(r).1;
+                // deep in a cored or NFW centre E_c is flat in ln r, and rounding in E_c alone
+                // moves the root by ~1e-8; elsewhere the two agree to ~1e-12
+                let tol = if r < 0.01 { 1e-7 } else { 1e-10 };
+                assert!((t / slow - 1.0).abs() < tol, "{p:?} r = {r}: {t} vs bisection {slow}");
+                assert!((t / exact - 1.0).abs() < tol, "{p:?} r = {r}: {t} vs {exact}");
+            }
+        }
     }
 
     #[test]

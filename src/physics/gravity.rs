@@ -120,21 +120,10 @@ impl Gravity {
     fn grouped_forces(&self, state: &State, list: &[usize], g: f64) -> ForceList {
         let tree = &state.tree;
         // active tree slots, sorted; groups are disjoint subtrees in depth-first order, so
-        // their slot ranges increase and one pass hands each group its targets
+        // their slot ranges increase and one descent hands each group its targets
         let mut slots: Vec<u32> = list.iter().map(|&i| tree.slot[i]).collect();
         slots.par_sort_unstable();
-        let mut work: Vec<(u32, &[u32])> = Vec::new();
-        let mut rest: &[u32] = &slots;
-        for gr in tree.groups(self.group_size) {
-            let node = &tree.nodes[gr.node as usize];
-            let skip = rest.partition_point(|&k| k < node.start);
-            rest = &rest[skip..];
-            let take = rest.partition_point(|&k| k < node.start + node.count);
-            if take > 0 {
-                work.push((gr.node, &rest[..take]));
-                rest = &rest[take..];
-            }
-        }
+        let work = tree.groups_holding(self.group_size, &slots);
         work.par_iter()
             .map_init(InteractionList::default, |ilist, &(node, targets)| {
                 let idx: Vec<usize> = targets.iter().map(|&k| tree.order[k as usize] as usize).collect();

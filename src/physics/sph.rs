@@ -18,7 +18,7 @@ use crate::particles::Particles;
 use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams};
 use crate::physics::eos::Eos;
 use crate::physics::hydro_force::{balsara, hydro_rates_and_wake, GasState, HydroRates, PressureForm};
-use crate::pipeline::{DtVotes, Stage, State, StepCtx};
+use crate::pipeline::{ActiveSet, DtVotes, Stage, State, StepCtx};
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
 use crate::units::Dims;
 use rayon::prelude::*;
@@ -205,7 +205,7 @@ impl Stage for Density {
                 g.entropy[i] = self.eos.entropy_from_u(g.u[i], g.density[i]);
             }
         }
-        state.tree.update_h_gas(&state.particles.gas.h);
+        state.tree.update_h_gas_of(&state.particles.gas.h, targets);
         Ok(())
     }
 
@@ -346,27 +346,32 @@ impl HydroForce {
 
     /// u and A of the gas particles in `mask` (all when None) from their thermal variable
     /// predicted to tick `ti`, like the velocity in `predicted_velocity`.
-    fn set_predicted_thermal(eos: &Eos, p: &mut Particles, mask: Option<&[bool]>, ti: u64, tl: &Timeline) {
+    fn set_predicted_thermal(eos: &Eos, p: &mut Particles, active: Option<&ActiveSet>, ti: u64, tl: &Timeline) {
         let all = &p.all;
         let g = &mut p.gas;
         let (thermal, rate, rho) = (&g.thermal, &g.thermal_rate, &g.density);
-        g.u.par_iter_mut().zip(g.entropy.par_iter_mut()).enumerate().with_min_len(crate::math::PAR_MIN_LEN).for_each(
-            |(i, (u, a))| {
-                if mask.is_some_and(|m| !m[i]) {
-                    return;
-                }
-                let half = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
-                let elapsed = (ti as f64 - all.ti_begin[i] as f64) - half;
-                let x = (thermal[i] + rate[i] * elapsed * tl.tick).max(0.5 * thermal[i]);
-                if eos.integrates_entropy {
-                    *a = x;
-                    *u = eos.u_from_entropy(x, rho[i]);
-                } else {
-                    *u = x;
-                    *a = eos.entropy_from_u(x, rho[i]);
-                }
-            },
-        );
+        let predict = |i: usize, u: &mut f64, a: &mut f64| {
+            let half = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
+            let elapsed = (ti as f64 - all.ti_begin[i] as f64) - half;
+            let x = (thermal[i] + rate[i] * elapsed * tl.tick).max(0.5 * thermal[i]);
+            if eos.integrates_entropy {
+                *a = x;
+                *u = eos.u_from_entropy(x, rho[i]);
+            } else {
+                *u = x;
+                *a = eos.entropy_from_u(x, rho[i]);
+            }
+        };
+        match active {
+            Some(active) => active.for_each_mut2(&mut g.u, &mut g.entropy, predict),
+            None => {
+                g.u.par_iter_mut()
+                    .zip(g.entropy.par_iter_mut())
+                    .enumerate()
+                    .with_min_len(crate::math::PAR_MIN_LEN)
+                    .for_each(|(i, (u, a))| predict(i, u, a))
+            }
+        }
     }
 
     /// Shorten the step of inactive gas particle j so that it ends at the first tick after
@@ -580,7 +585,7 @@ impl Stage for HydroForce {
         Ok(())
     }
 
-    fn half_kick(&mut self, state: &mut State, mask: &[bool], tl: &Timeline, ti: u64, opening: bool) {
+    fn half_kick(&mut self, state: &mut State, active: &ActiveSet, tl: &Timeline, ti: u64, opening: bool) {
         let n_gas = state.particles.n_gas;
         let p = &mut state.particles;
         if n_gas == 0 || !p.gas.has_sph() || self.eos.kind == EosKind::Isothermal {
@@ -591,25 +596,23 @@ impl Stage for HydroForce {
         // without them (no force computed yet) the kick books the plain rate
         let v_force = state.vel_pred.get(..n_gas);
         let (wx, wy, wz, rho) = (&g.work_acc_x, &g.work_acc_y, &g.work_acc_z, &g.density);
-        g.thermal.par_iter_mut().zip(g.thermal_rate.par_iter_mut()).enumerate().filter(|(i, _)| mask[*i]).for_each(
-            |(i, (x, r))| {
-                // the kick just moved v by a tau: its mean velocity over the kick is v - a tau / 2
-                let tau = 0.5 * tl.dt_of_bin(all.time_bin[i]);
-                let v_mean = all.vel[i] - all.acc[i] * (0.5 * tau);
-                let w = Vec3::new(wx[i], wy[i], wz[i]);
-                let rate = *r + v_force.map_or(0.0, |v| kick_heating_correction(eos, w, rho[i], v_mean, v[i]));
-                // never below half its value in one kick: conduction or the P dV term of a
-                // violent compression cannot make A or u negative
-                *x = (*x + rate * tau).max(0.5 * *x);
-                if opening {
-                    // the step's rate includes the opening kick's share, so that the prediction
-                    // from the half-kicked value returns the value at the step's start
-                    *r = rate;
-                }
-            },
-        );
+        active.for_each_mut2(&mut g.thermal, &mut g.thermal_rate, |i, x, r| {
+            // the kick just moved v by a tau: its mean velocity over the kick is v - a tau / 2
+            let tau = 0.5 * tl.dt_of_bin(all.time_bin[i]);
+            let v_mean = all.vel[i] - all.acc[i] * (0.5 * tau);
+            let w = Vec3::new(wx[i], wy[i], wz[i]);
+            let rate = *r + v_force.map_or(0.0, |v| kick_heating_correction(eos, w, rho[i], v_mean, v[i]));
+            // never below half its value in one kick: conduction or the P dV term of a
+            // violent compression cannot make A or u negative
+            *x = (*x + rate * tau).max(0.5 * *x);
+            if opening {
+                // the step's rate includes the opening kick's share, so that the prediction
+                // from the half-kicked value returns the value at the step's start
+                *r = rate;
+            }
+        });
         if opening {
-            Self::set_predicted_thermal(&self.eos, p, Some(mask), ti, tl);
+            Self::set_predicted_thermal(&self.eos, p, Some(active), ti, tl);
         }
     }
 
@@ -693,8 +696,8 @@ mod tests {
         let k0: f64 =
             (0..n).map(|i| 0.5 * state.particles.all.mass[i] * state.particles.all.vel[i].norm_squared()).sum();
         for opening in [false, true] {
-            half_kick(&mut state.particles, &active.mask, &timeline);
-            force.half_kick(&mut state, &active.mask, &timeline, 0, opening);
+            half_kick(&mut state.particles, &active, &timeline);
+            force.half_kick(&mut state, &active, &timeline, 0, opening);
         }
         let e1 = kinetic_plus_thermal(&state.particles);
         let k1: f64 =

@@ -78,6 +78,11 @@ pub struct ActiveSet {
     pub mask: Vec<bool>,
 }
 
+/// Below this share of active particles the helpers loop over the active list alone (one
+/// thread: a few thousand cheap updates cost less than waking the pool), above it over every
+/// particle in parallel with the mask.
+const SPARSE_SHARE: usize = 8;
+
 impl ActiveSet {
     /// Every one of `n` particles active.
     pub fn all(n: usize) -> Self {
@@ -92,6 +97,146 @@ impl ActiveSet {
     /// True when nothing is active.
     pub fn is_empty(&self) -> bool {
         self.list.is_empty()
+    }
+
+    /// Make `list` (increasing, no repeats) the active set of `n` particles, updating the
+    /// mask in O(old + new active) rather than O(n).
+    pub fn set(&mut self, n: usize, list: Vec<usize>) {
+        if self.mask.len() != n {
+            self.mask.clear();
+            self.mask.resize(n, false);
+        } else {
+            for &i in &self.list {
+                self.mask[i] = false;
+            }
+        }
+        for &i in &list {
+            self.mask[i] = true;
+        }
+        self.list = list;
+    }
+
+    /// Follow a re-sort of the particles (new index k holds old particle `perm[k]`).
+    pub fn remap(&mut self, perm: &[usize]) {
+        let mut new_index = vec![0usize; perm.len()];
+        for (k, &old) in perm.iter().enumerate() {
+            new_index[old] = k;
+        }
+        let mut list: Vec<usize> = self.list.iter().map(|&i| new_index[i]).collect();
+        list.sort_unstable();
+        self.mask.clear();
+        self.set(perm.len(), list);
+    }
+
+    fn sparse(&self, n: usize) -> bool {
+        SPARSE_SHARE * self.list.len() < n
+    }
+
+    /// `f(i, &mut a[i])` for every active particle i below `a.len()`.
+    pub fn for_each_mut<A: Send>(&self, a: &mut [A], f: impl Fn(usize, &mut A) + Sync + Send) {
+        if self.sparse(a.len()) {
+            let n = a.len();
+            for &i in self.list.iter().take_while(|&&i| i < n) {
+                f(i, &mut a[i]);
+            }
+        } else {
+            let mask = &self.mask;
+            a.par_iter_mut()
+                .enumerate()
+                .with_min_len(crate::math::PAR_MIN_LEN)
+                .filter(|(i, _)| mask[*i])
+                .for_each(|(i, x)| f(i, x));
+        }
+    }
+
+    /// `f(i, &mut a[i], &mut b[i])` for every active particle i below `a.len()` (= `b.len()`).
+    pub fn for_each_mut2<A: Send, B: Send>(
+        &self,
+        a: &mut [A],
+        b: &mut [B],
+        f: impl Fn(usize, &mut A, &mut B) + Sync + Send,
+    ) {
+        debug_assert_eq!(a.len(), b.len());
+        if self.sparse(a.len()) {
+            let n = a.len();
+            for &i in self.list.iter().take_while(|&&i| i < n) {
+                f(i, &mut a[i], &mut b[i]);
+            }
+        } else {
+            let mask = &self.mask;
+            a.par_iter_mut()
+                .zip(b.par_iter_mut())
+                .enumerate()
+                .with_min_len(crate::math::PAR_MIN_LEN)
+                .filter(|(i, _)| mask[*i])
+                .for_each(|(i, (x, y))| f(i, x, y));
+        }
+    }
+}
+
+/// The particles of each time bin, so that a step finds its active particles in
+/// O(active) instead of scanning every particle's bin.
+///
+/// Every particle of bin b ends its step at the ticks divisible by 2^b, so the active set of
+/// tick ti is the union of the lists of bins 0..=trailing_zeros(ti), which `take_active`
+/// drains; the active particles are pushed back under their new bins once those are known.
+/// A particle whose bin changes while it is inactive (a limiter wake-up) is pushed under its
+/// new bin and leaves a stale entry under the old one, recognised (its bin differs from the
+/// list's) and dropped when that list is read.
+#[derive(Debug, Clone, Default)]
+pub struct BinLists {
+    lists: Vec<Vec<u32>>,
+}
+
+impl BinLists {
+    /// Lists of the particles with bins `bins`.
+    pub fn new(bins: &[u8]) -> Self {
+        let mut s = Self::default();
+        s.rebuild(bins);
+        s
+    }
+
+    /// Refill every list from `bins` (after a re-sort or a restart).
+    pub fn rebuild(&mut self, bins: &[u8]) {
+        self.lists.iter_mut().for_each(|l| l.clear());
+        for (i, &b) in bins.iter().enumerate() {
+            self.push(i, b);
+        }
+    }
+
+    /// File particle `i` under bin `b`.
+    pub fn push(&mut self, i: usize, b: u8) {
+        let b = b as usize;
+        if self.lists.len() <= b {
+            self.lists.resize_with(b + 1, Vec::new);
+        }
+        self.lists[b].push(i as u32);
+    }
+
+    /// Smallest bin holding a particle (stale entries at the ends of lists are dropped on the
+    /// way); None when empty.
+    pub fn smallest_bin(&mut self, bins: &[u8]) -> Option<u8> {
+        for (b, list) in self.lists.iter_mut().enumerate() {
+            while let Some(&i) = list.last() {
+                if bins[i as usize] as usize == b {
+                    return Some(b as u8);
+                }
+                list.pop();
+            }
+        }
+        None
+    }
+
+    /// Remove and return, increasing and without repeats, the particles of bins `0..=level`
+    /// (those active at a tick with `level` trailing zero bits).
+    pub fn take_active(&mut self, level: u32, bins: &[u8]) -> Vec<usize> {
+        let mut out = Vec::new();
+        for (b, list) in self.lists.iter_mut().enumerate().take(level as usize + 1) {
+            out.extend(list.drain(..).filter(|&i| bins[i as usize] as usize == b).map(|i| i as usize));
+        }
+        out.par_sort_unstable();
+        out.dedup();
+        out
     }
 }
 
@@ -162,5 +307,57 @@ impl DtVotes {
                     *r = code;
                 }
             });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::integrate::timeline::Timeline;
+
+    /// The slow exact twin of `BinLists::take_active`: every particle whose bin's step divides
+    /// the tick.
+    fn scan(bins: &[u8], ti: u64) -> Vec<usize> {
+        (0..bins.len()).filter(|&i| ti % Timeline::ticks_of_bin(bins[i]) == 0).collect()
+    }
+
+    /// Over many steps with bins changing at every step and wake-ups of inactive particles, the
+    /// lists give the active set the scan gives, and the mask follows the list.
+    #[test]
+    fn bin_lists_find_what_a_scan_finds() {
+        let n = 500;
+        let mut state = 12345u64;
+        let mut rand = move |m: u64| {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 33) % m
+        };
+        let mut bins: Vec<u8> = (0..n).map(|_| 3 + rand(5) as u8).collect();
+        let mut lists = BinLists::new(&bins);
+        let mut active = ActiveSet::all(n);
+        let mut ti = 0u64;
+        for _ in 0..400 {
+            let b_min = lists.smallest_bin(&bins).unwrap();
+            assert_eq!(b_min, *bins.iter().min().unwrap());
+            ti = Timeline::next_sync(ti, b_min);
+            let list = lists.take_active(ti.trailing_zeros(), &bins);
+            assert_eq!(list, scan(&bins, ti), "tick {ti}");
+            active.set(n, list);
+            assert_eq!(active.mask.iter().filter(|&&m| m).count(), active.len());
+            // new bins for the active particles (larger ones only where the tick allows)
+            for &i in &active.list {
+                let mut b = 1 + rand(7) as u8;
+                while ti % Timeline::ticks_of_bin(b) != 0 {
+                    b -= 1;
+                }
+                bins[i] = b;
+                lists.push(i, b);
+            }
+            // a wake-up: an inactive particle moved to a smaller bin that ends at a later tick
+            let j = rand(n as u64) as usize;
+            if !active.mask[j] && bins[j] > 1 {
+                bins[j] -= 1;
+                lists.push(j, bins[j]);
+            }
+        }
     }
 }

@@ -8,7 +8,7 @@
 pub mod context;
 pub mod timers;
 
-pub use context::{ActiveSet, DtVotes, State, StepCtx};
+pub use context::{ActiveSet, BinLists, DtVotes, State, StepCtx};
 pub use timers::Timers;
 
 use crate::config::{Config, CoolingModel, ExternalKind, GravitySolver, HydroSolver};
@@ -62,9 +62,9 @@ pub trait Stage: Send {
     /// Predict the quantities this stage evolves to tick `ti`, after every particle drifted
     /// there by `dt` [internal time].
     fn drift(&mut self, _state: &mut State, _tl: &Timeline, _ti: u64, _dt: f64) {}
-    /// Half-kick the quantities this stage integrates for the particles in `mask` by half
+    /// Half-kick the quantities this stage integrates for the `active` particles by half
     /// their bin's step; `opening` is true for the kick that starts a step.
-    fn half_kick(&mut self, _state: &mut State, _mask: &[bool], _tl: &Timeline, _ti: u64, _opening: bool) {}
+    fn half_kick(&mut self, _state: &mut State, _active: &ActiveSet, _tl: &Timeline, _ti: u64, _opening: bool) {}
     /// Adjust the time bins just assigned to the active particles, before the opening kick
     /// (the timestep limiter; it may also shorten inactive particles' steps).
     fn limit_bins(&mut self, _ctx: &StepCtx, _state: &mut State) -> Result<()> {
@@ -142,7 +142,7 @@ impl Pipeline {
     pub fn half_kick(
         &mut self,
         state: &mut State,
-        mask: &[bool],
+        active: &ActiveSet,
         tl: &Timeline,
         ti: u64,
         opening: bool,
@@ -150,7 +150,7 @@ impl Pipeline {
     ) {
         for s in &mut self.stages {
             let t0 = std::time::Instant::now();
-            s.half_kick(state, mask, tl, ti, opening);
+            s.half_kick(state, active, tl, ti, opening);
             timers.add(s.name(), t0.elapsed());
         }
     }

@@ -42,6 +42,11 @@ impl Timers {
         s
     }
 
+    /// Accumulated seconds per timer, in first-use order.
+    pub fn totals(&self) -> Vec<(&'static str, f64)> {
+        self.entries.iter().map(|e| (e.0, e.1.as_secs_f64())).collect()
+    }
+
     /// Multi-line summary: total seconds, share and calls per timer.
     pub fn summary(&self) -> String {
         let total: f64 = self.entries.iter().map(|e| e.1.as_secs_f64()).sum();

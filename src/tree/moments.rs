@@ -45,23 +45,31 @@ fn gather_in_order<T: Copy + Send + Sync + Default>(out: &mut Vec<T>, order: &[u
     out.par_iter_mut().zip(order.par_iter()).for_each(|(x, &i)| *x = src[i as usize]);
 }
 
+/// Subtrees with more particles than this aggregate their children in parallel.
+const PAR_SUBTREE: u32 = 16384;
+
 impl Tree {
     /// Recompute the particle copies (from `pos`, `mass`, `h_soft` indexed by particle) and every
     /// node's moments, keeping the structure. `h_gas` holds gas kernel radii for particles
     /// `0..h_gas.len()` (empty when there are none).
     pub fn refresh(&mut self, pos: &[Vec3], mass: &[f64], h_soft: &[f64], h_gas: &[f64]) {
-        let order = &self.order;
         // refill the tree-ordered copies in place (no fresh allocation, so no page faults)
-        gather_in_order(&mut self.pos, order, pos);
         if self.geometry_only {
             self.mass.clear();
             self.h_soft.clear();
         } else {
-            gather_in_order(&mut self.mass, order, mass);
-            gather_in_order(&mut self.h_soft, order, h_soft);
+            gather_in_order(&mut self.mass, &self.order, mass);
+            gather_in_order(&mut self.h_soft, &self.order, h_soft);
         }
+        self.refresh_positions(pos, h_gas);
+    }
+
+    /// `refresh` after the particles moved (and their kernel radii changed) but kept the masses
+    /// and softenings of the last `refresh` or build: the tree's copies of those are reused.
+    pub fn refresh_positions(&mut self, pos: &[Vec3], h_gas: &[f64]) {
+        gather_in_order(&mut self.pos, &self.order, pos);
+        fill_h_gas(&mut self.h_gas, &self.order, h_gas);
         let geometry_only = self.geometry_only;
-        fill_h_gas(&mut self.h_gas, order, h_gas);
         // leaves in parallel
         let (tp, tm, th, tg) = (&self.pos, &self.mass, &self.h_soft, &self.h_gas);
         let mut bounds: Vec<Bounds> = self
@@ -79,15 +87,11 @@ impl Tree {
                 leaf_moments(node, &tp[r.clone()], &tm[r.clone()], &th[r.clone()], h_gas_max)
             })
             .collect();
-        // internal nodes bottom-up: children have larger indices than their parent
-        for i in (0..self.nodes.len()).rev() {
-            if self.nodes[i].leaf {
-                continue;
-            }
-            bounds[i] = self.merge_children(i, &bounds);
+        // internal nodes bottom-up, disjoint subtrees in parallel
+        if !self.nodes.is_empty() {
+            aggregate(&mut self.nodes, &mut bounds, geometry_only);
         }
-        self.search.clear();
-        self.search.extend(self.nodes.iter().zip(&bounds).map(|(n, b)| {
+        let search_node = |n: &Node, b: &Bounds| {
             let (c, h) = ((b.lo + b.hi) * 0.5, (b.hi - b.lo) * 0.5);
             SearchNode {
                 centre: [c.x, c.y, c.z],
@@ -98,7 +102,63 @@ impl Tree {
                 skip: n.skip,
                 leaf: n.leaf as u32,
             }
-        }));
+        };
+        self.search.resize(self.nodes.len(), SearchNode::default());
+        self.search
+            .par_iter_mut()
+            .zip(self.nodes.par_iter().zip(bounds.par_iter()))
+            .with_min_len(1024)
+            .for_each(|(s, (n, b))| *s = search_node(n, b));
+    }
+
+    /// `update_h_gas` when only the particles `changed` (indices, increasing) have new kernel
+    /// radii: their copies, their leaves and those leaves' ancestors are updated, O(changed x
+    /// depth) instead of O(n); the nodes end exactly as a full `update_h_gas` leaves them.
+    pub fn update_h_gas_of(&mut self, h_gas: &[f64], changed: &[usize]) {
+        if 8 * changed.len() >= self.order.len() || self.h_gas.len() != self.order.len() {
+            return self.update_h_gas(h_gas);
+        }
+        let mut slots: Vec<u32> = changed.iter().map(|&i| self.slot[i]).collect();
+        for (&i, &k) in changed.iter().zip(&slots) {
+            self.h_gas[k as usize] = h_gas.get(i).copied().unwrap_or(0.0);
+        }
+        slots.sort_unstable();
+        // every node on the paths from the root to the changed slots, in depth-first order
+        let mut path = Vec::new();
+        let mut rest = &slots[..];
+        let mut i = 0;
+        while i < self.nodes.len() && !rest.is_empty() {
+            let n = &self.nodes[i];
+            let end = n.start + n.count;
+            if rest[0] >= end {
+                i += n.skip as usize;
+                continue;
+            }
+            path.push(i);
+            if n.leaf {
+                rest = &rest[rest.partition_point(|&k| k < end)..];
+                i += n.skip as usize;
+            } else {
+                i += 1;
+            }
+        }
+        // children follow their parents, so the reverse order updates children first
+        for &i in path.iter().rev() {
+            let n = &self.nodes[i];
+            let hg = if n.leaf {
+                let r = n.start as usize..(n.start + n.count) as usize;
+                self.h_gas[r].iter().copied().fold(0.0, f64::max)
+            } else {
+                let (end, mut c, mut hg) = (i + n.skip as usize, i + 1, 0.0f64);
+                while c < end {
+                    hg = hg.max(self.nodes[c].h_gas_max);
+                    c += self.nodes[c].skip as usize;
+                }
+                hg
+            };
+            self.nodes[i].h_gas_max = hg;
+            self.search[i].h_gas_max = hg;
+        }
     }
 
     /// Recompute only the nodes' largest gas kernel radii from `h_gas` (indexed by particle),
@@ -126,44 +186,68 @@ impl Tree {
             s.h_gas_max = n.h_gas_max;
         }
     }
+}
 
-    fn merge_children(&mut self, i: usize, bounds: &[Bounds]) -> Bounds {
-        let end = i + self.nodes[i].skip as usize;
-        let (mut mass, mut mx) = (0.0, Vec3::zeros());
-        let mut b = Bounds { lo: Vec3::repeat(f64::INFINITY), hi: Vec3::repeat(f64::NEG_INFINITY) };
-        let (mut hs, mut hg) = (0.0f64, 0.0f64);
-        let mut c = i + 1;
-        while c < end {
-            let ch = &self.nodes[c];
-            mass += ch.mass;
-            mx += ch.com * ch.mass;
-            b.lo = b.lo.inf(&bounds[c].lo);
-            b.hi = b.hi.sup(&bounds[c].hi);
-            hs = hs.max(ch.h_soft_max);
-            hg = hg.max(ch.h_gas_max);
-            c += ch.skip as usize;
-        }
-        let com = if mass > 0.0 { mx / mass } else { (b.lo + b.hi) * 0.5 };
-        let mut quad = [0.0; 6];
-        if !self.geometry_only {
-            let mut c = i + 1;
-            while c < end {
-                let ch = &self.nodes[c];
-                add6(&mut quad, &ch.quad);
-                add6(&mut quad, &quad_of(ch.mass, ch.com - com));
-                c += ch.skip as usize;
-            }
-        }
-        let n = &mut self.nodes[i];
-        n.mass = mass;
-        n.com = com;
-        n.quad = quad;
-        n.centre = (b.lo + b.hi) * 0.5;
-        n.side = (b.hi - b.lo).max();
-        n.h_soft_max = hs;
-        n.h_gas_max = hg;
-        b
+/// Moments and boxes of the internal nodes of the subtree `nodes` (its root first, depth
+/// first, `nodes.len()` = the root's `skip`) from its leaves', children before parents; the
+/// children's subtrees are disjoint slices, aggregated in parallel when large.
+fn aggregate(nodes: &mut [Node], bounds: &mut [Bounds], geometry_only: bool) {
+    let Some((root, mut rest)) = nodes.split_first_mut() else { return };
+    if root.leaf {
+        return;
     }
+    let (root_bounds, mut rest_bounds) = bounds.split_first_mut().expect("one bounds entry per node");
+    let mut children = Vec::with_capacity(8);
+    while !rest.is_empty() {
+        let k = rest[0].skip as usize;
+        let (c, r) = std::mem::take(&mut rest).split_at_mut(k);
+        let (cb, rb) = std::mem::take(&mut rest_bounds).split_at_mut(k);
+        children.push((c, cb));
+        (rest, rest_bounds) = (r, rb);
+    }
+    if root.count > PAR_SUBTREE {
+        children.par_iter_mut().for_each(|(c, b)| aggregate(c, b, geometry_only));
+    } else {
+        for (c, b) in children.iter_mut() {
+            aggregate(c, b, geometry_only);
+        }
+    }
+    *root_bounds = merge_children(root, children.iter().map(|(c, b)| (&c[0], &b[0])), geometry_only);
+}
+
+/// Set `node`'s moments from its children's (node, bounds) and return its bounds.
+fn merge_children<'a>(
+    node: &mut Node,
+    children: impl Iterator<Item = (&'a Node, &'a Bounds)> + Clone,
+    geometry_only: bool,
+) -> Bounds {
+    let (mut mass, mut mx) = (0.0, Vec3::zeros());
+    let mut b = Bounds { lo: Vec3::repeat(f64::INFINITY), hi: Vec3::repeat(f64::NEG_INFINITY) };
+    let (mut hs, mut hg) = (0.0f64, 0.0f64);
+    for (ch, cb) in children.clone() {
+        mass += ch.mass;
+        mx += ch.com * ch.mass;
+        b.lo = b.lo.inf(&cb.lo);
+        b.hi = b.hi.sup(&cb.hi);
+        hs = hs.max(ch.h_soft_max);
+        hg = hg.max(ch.h_gas_max);
+    }
+    let com = if mass > 0.0 { mx / mass } else { (b.lo + b.hi) * 0.5 };
+    let mut quad = [0.0; 6];
+    if !geometry_only {
+        for (ch, _) in children {
+            add6(&mut quad, &ch.quad);
+            add6(&mut quad, &quad_of(ch.mass, ch.com - com));
+        }
+    }
+    node.mass = mass;
+    node.com = com;
+    node.quad = quad;
+    node.centre = (b.lo + b.hi) * 0.5;
+    node.side = (b.hi - b.lo).max();
+    node.h_soft_max = hs;
+    node.h_gas_max = hg;
+    b
 }
 
 /// A leaf's bounding box and gas kernel radius alone (`Tree::geometry_only`).
@@ -234,6 +318,19 @@ mod tests {
                 assert_eq!(tree.pos[k], p1[tree.order[k] as usize]);
             }
         }
+        // new kernel radii for a few particles: the partial update ends where the full one does
+        let mut hg: Vec<f64> = (0..n).map(|k| 0.01 + 1e-4 * (k % 13) as f64).collect();
+        tree.update_h_gas(&hg);
+        let changed: Vec<usize> = (0..n).step_by(37).collect();
+        for &i in &changed {
+            hg[i] *= if i % 2 == 0 { 3.0 } else { 0.25 };
+        }
+        let mut full = tree.clone();
+        full.update_h_gas(&hg);
+        tree.update_h_gas_of(&hg, &changed);
+        assert_eq!(tree.h_gas, full.h_gas);
+        assert!(tree.nodes.iter().zip(&full.nodes).all(|(a, b)| a.h_gas_max == b.h_gas_max));
+        assert!(tree.search.iter().zip(&full.search).all(|(a, b)| a.h_gas_max == b.h_gas_max));
         let fresh = Tree::build(&p1, &mass, &h, &[], 16);
         // 90th percentile of the relative force error at theta = 0.4
         let err = |t: &Tree| {

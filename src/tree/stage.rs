@@ -52,7 +52,8 @@ impl Stage for TreeStage {
     fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
         let p = &state.particles;
         let n = p.len();
-        if self.h_soft.len() != n || self.h_soft_n_gas != p.n_gas {
+        let softenings_changed = self.h_soft.len() != n || self.h_soft_n_gas != p.n_gas;
+        if softenings_changed {
             self.h_soft = spline_support(p, &self.gravity);
             self.h_soft_n_gas = p.n_gas;
         }
@@ -64,18 +65,20 @@ impl Stage for TreeStage {
         let due = self.active_since_build as f64 > self.cfg.rebuild_fraction * n as f64;
         let overdue = self.active_since_build as f64 > 4.0 * self.cfg.rebuild_fraction * n as f64;
         let busy_step = 20 * ctx.active.len() >= n;
-        let stale = state.tree.len() != n || (due && (busy_step || overdue));
+        let stale = state.tree.len() != n || softenings_changed || (due && (busy_step || overdue));
         if stale {
             state.tree = Tree::default(); // free the old tree before building the new one
             let geometry_only = self.gravity.solver == GravitySolver::None;
             state.tree = Tree::build_with(&p.all.pos, &p.all.mass, h_soft, &p.gas.h, self.cfg.leaf_size, geometry_only);
+            // the forces of this step are computed at the positions the tree was built from
             self.active_since_build = 0;
             self.rebuilds += 1;
         } else {
-            state.tree.refresh(&p.all.pos, &p.all.mass, h_soft, &p.gas.h);
+            // masses and softenings are those of the build (a change rebuilds, above)
+            state.tree.refresh_positions(&p.all.pos, &p.gas.h);
+            self.active_since_build += ctx.active.len() as u64;
             self.refreshes += 1;
         }
-        self.active_since_build += ctx.active.len() as u64;
         Ok(())
     }
 
@@ -127,7 +130,9 @@ impl Stage for TreeStage {
         if t.order.len() != p.len() {
             return Err(bad());
         }
-        t.refresh(&p.all.pos, &p.all.mass, &spline_support(p, &self.gravity), &p.gas.h);
+        self.h_soft = spline_support(p, &self.gravity);
+        self.h_soft_n_gas = p.n_gas;
+        t.refresh(&p.all.pos, &p.all.mass, &self.h_soft, &p.gas.h);
         state.tree = t;
         Ok(())
     }

@@ -249,6 +249,29 @@ mod accuracy {
             .collect()
     }
 
+    /// The descent to the groups holding a few slots finds what filtering every group finds.
+    #[test]
+    fn groups_holding_matches_a_scan_of_every_group() {
+        let n = 5000;
+        let pos = hernquist_positions(n);
+        let tree = Tree::build(&pos, &vec![1.0; n], &vec![0.01; n], &[], 8);
+        for stride in [1usize, 7, 97, 1301, 4999] {
+            let slots: Vec<u32> = (0..n as u32).step_by(stride).collect();
+            let scan: Vec<(u32, Vec<u32>)> = tree
+                .groups(32)
+                .iter()
+                .map(|g| {
+                    let nd = &tree.nodes[g.node as usize];
+                    (g.node, slots.iter().copied().filter(|&k| k >= nd.start && k < nd.start + nd.count).collect())
+                })
+                .filter(|(_, v): &(u32, Vec<u32>)| !v.is_empty())
+                .collect();
+            let found: Vec<(u32, Vec<u32>)> =
+                tree.groups_holding(32, &slots).into_iter().map(|(g, v)| (g, v.to_vec())).collect();
+            assert_eq!(found, scan, "stride {stride}");
+        }
+    }
+
     /// Tree forces agree with direct summation, better for tighter opening.
     #[test]
     fn tree_matches_direct_and_converges() {
@@ -342,6 +365,32 @@ impl Tree {
             let n = &self.nodes[i];
             if n.leaf || n.count as usize <= max_size {
                 out.push(Group { node: i as u32 });
+                i += n.skip as usize;
+            } else {
+                i += 1;
+            }
+        }
+        out
+    }
+
+    /// The groups of `groups(max_size)` that hold any of the tree slots `slots` (increasing),
+    /// each with its share of them, in depth-first order. Only the paths to those slots are
+    /// visited, so the cost follows the number of slots rather than the size of the tree.
+    pub fn groups_holding<'a>(&self, max_size: usize, slots: &'a [u32]) -> Vec<(u32, &'a [u32])> {
+        let mut out = Vec::new();
+        let mut rest = slots;
+        let mut i = 0;
+        while i < self.nodes.len() && !rest.is_empty() {
+            let n = &self.nodes[i];
+            let end = n.start + n.count;
+            if rest[0] >= end {
+                i += n.skip as usize; // nothing in this subtree
+                continue;
+            }
+            if n.leaf || n.count as usize <= max_size {
+                let take = rest.partition_point(|&k| k < end);
+                out.push((i as u32, &rest[..take]));
+                rest = &rest[take..];
                 i += n.skip as usize;
             } else {
                 i += 1;

@@ -28,7 +28,7 @@ use crate::io::fields::{FieldData, Values};
 use crate::math::ordered_sum;
 use crate::particles::permute_vec;
 use crate::physics::eos::Eos;
-use crate::pipeline::{Stage, StageArrays, State, StepCtx};
+use crate::pipeline::{ActiveSet, Stage, StageArrays, State, StepCtx};
 use crate::units::{Dims, M_PROTON_CGS};
 use lambda::{CollapseParams, CoolingFunction};
 use rayon::prelude::*;
@@ -181,7 +181,7 @@ impl Stage for Cooling {
         Ok(())
     }
 
-    fn half_kick(&mut self, state: &mut State, mask: &[bool], tl: &Timeline, _ti: u64, opening: bool) {
+    fn half_kick(&mut self, state: &mut State, active: &ActiveSet, tl: &Timeline, _ti: u64, opening: bool) {
         let p = &mut state.particles;
         let n_gas = p.n_gas;
         if n_gas == 0 || !p.gas.has_sph() {
@@ -193,11 +193,11 @@ impl Stage for Cooling {
         let (eos, entropy) = (&this.eos, this.eos.integrates_entropy);
         let u_floor = this.function.u_floor() / this.cgs.u;
         // the active gas particles: (index, new thermal variable, energy radiated)
-        let updates: Vec<(usize, f64, f64)> = (0..n_gas)
-            .into_par_iter()
+        let gas_end = active.list.partition_point(|&i| i < n_gas);
+        let updates: Vec<(usize, f64, f64)> = active.list[..gas_end]
+            .par_iter()
             .with_min_len(crate::math::PAR_MIN_LEN)
-            .filter(|&i| mask[i])
-            .map(|i| {
+            .map(|&i| {
                 let rho = g.density[i];
                 let x = g.thermal[i];
                 let u = if entropy { eos.u_from_entropy(x, rho) } else { x };

@@ -1,5 +1,7 @@
 //! `galforge bench KIND`: throughput and accuracy benchmarks (never timed tests).
 
+pub mod steps;
+
 use crate::error::{Result, SimError};
 use crate::math::Vec3;
 use crate::physics::gravity::direct_acc_pot;
