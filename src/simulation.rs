@@ -575,6 +575,9 @@ impl Simulation {
         self.pipeline.permute(&perm);
         self.active.remap(&perm);
         self.bins.rebuild(&self.state.particles.all.time_bin);
+        if let Some(pin) = &mut self.bin_pin {
+            crate::particles::permute_vec(&mut pin.pinned, &perm);
+        }
         self.timers.add("reorder", t0.elapsed());
     }
 

@@ -7,6 +7,9 @@ Compares the first and last snapshot of RUN_DIR: gas and dark-matter density in 
 logarithmic shells between 2 softenings and r_200 (mass in the shell over its volume), the
 gas's mass-weighted temperature (from InternalEnergy, T proportional to u at fixed mu, so the
 ratio needs no mu), and from diagnostics.csv the total energy and angular momentum drift.
+Each shell's density change is also given in units of its shot noise, sqrt(1/n0 + 1/n1) for
+n0 and n1 particles in the shell (`*_max_dev_over_noise`, `*_chi2_per_shell`): with 2e4
+particles per component the inner shells hold a few hundred, whose noise exceeds 5%.
 Prints one JSON object. Centre: the centre of mass of the dark matter inside r_200 / 4,
 iterated (shrinking sphere), in each snapshot.
 """
@@ -80,6 +83,13 @@ def main():
         out[f"{k}_max_dev"] = float(np.max(np.abs(dev)))
         out[f"{k}_rms_dev"] = float(np.sqrt(np.mean(dev ** 2)))
         out[f"{k}_dev"] = dev.tolist()
+        if k != "T":
+            # shot noise of the ratio of two Poisson counts of n0 and n1 particles (an upper
+            # bound: the two snapshots share their particles, so they are correlated)
+            sigma = np.sqrt(1.0 / p0[f"n_{k}"] + 1.0 / np.maximum(p1[f"n_{k}"], 1))
+            z = dev / sigma
+            out[f"{k}_max_dev_over_noise"] = float(np.max(np.abs(z)))
+            out[f"{k}_chi2_per_shell"] = float(np.mean(z ** 2))
     out["n_gas_per_bin"] = p0["n_gas"].tolist()
     out["n_dm_per_bin"] = p0["n_dm"].tolist()
     d = np.genfromtxt(os.path.join(a.run, "diagnostics.csv"), delimiter=",", names=True)
