@@ -56,6 +56,7 @@ pub mod particles;
 pub mod physics;
 pub mod pipeline;
 pub mod simulation;
+pub mod stages;
 pub mod study;
 pub mod tree;
 pub mod units;

@@ -43,7 +43,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Run { config, set, restart, threads } => run(&config, &set, restart, threads),
         Command::Check { config, set } => {
             let cfg = Config::load(&config, &set)?;
-            let stages = galforge::pipeline::Pipeline::from_config(&cfg)?.names();
+            let stages = galforge::stages::from_config(&cfg)?.names();
             println!("{}: valid ({} stages: {})", config.display(), stages.len(), stages.join(", "));
             Ok(())
         }

@@ -179,7 +179,7 @@ impl Simulation {
         let t = &config.time;
         let timeline = Timeline::new(t.t_begin, t.t_end, t.dt_max)?;
         let output_ticks = output_schedule(&config, &timeline);
-        let pipeline = Pipeline::from_config(&config)?;
+        let pipeline = crate::stages::from_config(&config)?;
         let n = state.particles.len();
         Ok(Self {
             units,

@@ -321,6 +321,27 @@ mod tests {
         (0..bins.len()).filter(|&i| ti % Timeline::ticks_of_bin(bins[i]) == 0).collect()
     }
 
+    /// The list loop (few active) and the masked parallel loop (many) update the same entries.
+    #[test]
+    fn active_loops_touch_exactly_the_active_particles() {
+        let n = 10_000;
+        for stride in [3usize, 97] {
+            let mut set = ActiveSet::default();
+            set.set(n, (0..n).step_by(stride).collect());
+            let (mut a, mut b) = (vec![0.0f64; n], vec![0u32; n]);
+            set.for_each_mut(&mut a, |i, x| *x = i as f64 + 0.5);
+            set.for_each_mut2(&mut a, &mut b, |i, x, y| {
+                *x *= 2.0;
+                *y = i as u32;
+            });
+            for i in 0..n {
+                let on = i % stride == 0;
+                assert_eq!(a[i], if on { 2.0 * (i as f64 + 0.5) } else { 0.0 }, "stride {stride}");
+                assert_eq!(b[i], if on { i as u32 } else { 0 });
+            }
+        }
+    }
+
     /// Over many steps with bins changing at every step and wake-ups of inactive particles, the
     /// lists give the active set the scan gives, and the mask follows the list.
     #[test]

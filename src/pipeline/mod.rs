@@ -2,7 +2,7 @@
 //! configuration and run in a fixed order on the active particles.
 //!
 //! Adding physics means one new file with `impl Stage`, a config section and one line in
-//! `Pipeline::from_config`; its timestep limit, output fields, private per-particle state and
+//! `crate::stages::from_config`; its timestep limit, output fields, private per-particle state and
 //! checkpoint data come through the trait, so nothing else changes.
 
 pub mod context;
@@ -11,14 +11,9 @@ pub mod timers;
 pub use context::{ActiveSet, BinLists, DtVotes, State, StepCtx};
 pub use timers::Timers;
 
-use crate::config::{Config, CoolingModel, ExternalKind, GravitySolver, HydroSolver};
 use crate::error::Result;
 use crate::integrate::timeline::Timeline;
 use crate::io::fields::FieldData;
-use crate::physics::cooling::Cooling;
-use crate::physics::sph::{Density, HydroForce};
-use crate::physics::{external::ExternalPotential, gravity::Gravity};
-use crate::tree::stage::TreeStage;
 
 /// Named per-particle arrays a stage saves in a checkpoint.
 pub type StageArrays = Vec<(String, Vec<f64>)>;
@@ -78,29 +73,10 @@ pub struct Pipeline {
 }
 
 impl Pipeline {
-    /// Build the stages the configuration asks for, in the order of DESIGN.md: tree, density,
-    /// Jeans guard, hydro forces, gravity, external potential, cooling. Fails when a stage
-    /// cannot read its data (a cooling table).
-    pub fn from_config(cfg: &Config) -> Result<Self> {
-        let mut stages: Vec<Box<dyn Stage>> = Vec::new();
-        let hydro = cfg.hydro.solver == HydroSolver::Sph;
-        if cfg.gravity.solver == GravitySolver::Tree || hydro {
-            stages.push(Box::new(TreeStage::new(&cfg.tree, &cfg.gravity)));
-        }
-        if hydro {
-            stages.push(Box::new(Density::new(cfg)));
-            stages.push(Box::new(HydroForce::new(cfg)));
-        }
-        if cfg.gravity.solver != GravitySolver::None {
-            stages.push(Box::new(Gravity::new(&cfg.gravity, &cfg.tree, &cfg.timestep)));
-        }
-        if cfg.external.kind != ExternalKind::None {
-            stages.push(Box::new(ExternalPotential::new(&cfg.external, &cfg.timestep)));
-        }
-        if cfg.cooling.model != CoolingModel::None {
-            stages.push(Box::new(Cooling::new(cfg)?));
-        }
-        Ok(Self { stages })
+    /// The pipeline of `stages`, run in the given order (`stages::from_config` builds the
+    /// list a configuration asks for).
+    pub fn new(stages: Vec<Box<dyn Stage>>) -> Self {
+        Self { stages }
     }
 
     /// Names of the stages in order.

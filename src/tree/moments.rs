@@ -306,7 +306,12 @@ mod tests {
         let mass: Vec<f64> = (0..n).map(|k| 1.0 + (k % 7) as f64).collect();
         let h = vec![0.01; n];
         let mut tree = Tree::build(&p0, &mass, &h, &[], 16);
+        let mut moved_only = tree.clone();
         tree.refresh(&p1, &mass, &h, &[]);
+        // reusing the build's masses and softenings gives the same tree as re-gathering them
+        moved_only.refresh_positions(&p1, &[]);
+        assert_eq!(moved_only.nodes, tree.nodes);
+        assert_eq!(moved_only.search, tree.search);
         for node in &tree.nodes {
             let r = node.start as usize..(node.start + node.count) as usize;
             let m: f64 = r.clone().map(|k| tree.mass[k]).sum();

@@ -1,0 +1,36 @@
+//! The registry of stages: which `Stage` implementations a configuration asks for, in the
+//! order of DESIGN.md. It sits above both the pipeline (which knows only the trait and the
+//! ordering) and the physics modules (which implement the trait).
+
+use crate::config::{Config, CoolingModel, ExternalKind, GravitySolver, HydroSolver};
+use crate::error::Result;
+use crate::physics::cooling::Cooling;
+use crate::physics::sph::{Density, HydroForce};
+use crate::physics::{external::ExternalPotential, gravity::Gravity};
+use crate::pipeline::{Pipeline, Stage};
+use crate::tree::stage::TreeStage;
+
+/// Build the stages the configuration asks for, in the order of DESIGN.md: tree, density,
+/// Jeans guard, hydro forces, gravity, external potential, cooling. Fails when a stage cannot
+/// read its data (a cooling table).
+pub fn from_config(cfg: &Config) -> Result<Pipeline> {
+    let mut stages: Vec<Box<dyn Stage>> = Vec::new();
+    let hydro = cfg.hydro.solver == HydroSolver::Sph;
+    if cfg.gravity.solver == GravitySolver::Tree || hydro {
+        stages.push(Box::new(TreeStage::new(&cfg.tree, &cfg.gravity)));
+    }
+    if hydro {
+        stages.push(Box::new(Density::new(cfg)));
+        stages.push(Box::new(HydroForce::new(cfg)));
+    }
+    if cfg.gravity.solver != GravitySolver::None {
+        stages.push(Box::new(Gravity::new(&cfg.gravity, &cfg.tree, &cfg.timestep)));
+    }
+    if cfg.external.kind != ExternalKind::None {
+        stages.push(Box::new(ExternalPotential::new(&cfg.external, &cfg.timestep)));
+    }
+    if cfg.cooling.model != CoolingModel::None {
+        stages.push(Box::new(Cooling::new(cfg)?));
+    }
+    Ok(Pipeline::new(stages))
+}
