@@ -282,17 +282,21 @@ impl Stage for ExternalPotential {
 mod tests {
     use super::*;
 
-    /// Each profile's acceleration is minus the gradient of its potential, and the enclosed
-    /// mass follows from |a| r^2 / G for the spherical ones.
-    #[test]
-    fn acceleration_is_minus_grad_phi() {
-        let profiles = [
+    /// One profile of every kind, for the tests.
+    fn every_profile() -> [Profile; 4] {
+        [
             Profile::PointMass { gm: 2.0, eps2: 0.01 },
             Profile::Isothermal { vc2: 4.0, rc2: 0.04 },
             Profile::Hernquist { gm: 3.0, a: 0.7 },
             Profile::Nfw { gm_norm: 1.5, rs: 0.8 },
-        ];
-        for p in profiles {
+        ]
+    }
+
+    /// Each profile's acceleration is minus the gradient of its potential, and the enclosed
+    /// mass follows from |a| r^2 / G for the spherical ones.
+    #[test]
+    fn acceleration_is_minus_grad_phi() {
+        for p in every_profile() {
             for k in 1..30 {
                 let x = Vec3::new(0.13 * k as f64, -0.05 * k as f64, 0.07);
                 let (a, _) = p.acc_pot(x);
@@ -337,13 +341,7 @@ mod tests {
 
     #[test]
     fn circular_time_agrees_with_bisection_in_every_profile() {
-        let profiles = [
-            Profile::PointMass { gm: 3.0, eps2: 0.01 },
-            Profile::Isothermal { vc2: 4e4, rc2: 0.25 },
-            Profile::Hernquist { gm: 2.0, a: 1.5 },
-            Profile::Nfw { gm_norm: 1e6, rs: 20.0 },
-        ];
-        for p in &profiles {
+        for p in &every_profile() {
             for r in [1e-3, 0.05, 0.7, 3.0, 40.0, 900.0] {
                 let e = p.circular(r).0;
                 let t = p.circular_time_at_energy(e, 1.0).unwrap();
