@@ -417,6 +417,34 @@ fn draw_series(chart: &mut Chart<'_, '_>, s: &Series) -> Result<()> {
     Ok(())
 }
 
+/// The corner of the axes whose box (40% of the width, 30% of the height) holds the fewest
+/// points of the panel's series, where the legend covers least of the data (upper right on a
+/// tie).
+fn legend_corner(p: &Panel) -> SeriesLabelPosition {
+    let (x, y) = (p.range(p.x_range, |s| &s.x), p.range(p.y_range, |s| &s.y));
+    let fx = |v: f64| (v - x.0) / (x.1 - x.0);
+    let fy = |v: f64| (v - y.0) / (y.1 - y.0);
+    let corners = [
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::UpperLeft, false, true),
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::LowerLeft, false, false),
+    ];
+    let count = |right: bool, upper: bool| {
+        let in_x = |u: f64| if right { u > 0.6 } else { u < 0.4 };
+        let in_y = |u: f64| if upper { u > 0.7 } else { u < 0.3 };
+        p.series.iter().flat_map(|s| s.x.iter().zip(&s.y)).filter(|(a, b)| in_x(fx(**a)) && in_y(fy(**b))).count()
+    };
+    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight);
+    for (pos, right, upper) in corners {
+        let c = count(right, upper);
+        if c < best.0 {
+            best = (c, pos);
+        }
+    }
+    best.1
+}
+
 /// Draw the title at the top of a panel's cell and return the area below it.
 fn titled<'b>(area: &Area<'b>, p: &Panel) -> Result<Area<'b>> {
     area.titled(&p.title, (FAMILY, 17)).map_err(draw_err)
@@ -454,7 +482,7 @@ fn draw_panel(area: &Area<'_>, p: &Panel) -> Result<()> {
     if p.series.iter().any(|s| !s.label.is_empty()) {
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(legend_corner(p))
             .background_style(WHITE.mix(0.85))
             .border_style(rgb(BLACK))
             .label_font((FAMILY, 13))
