@@ -33,6 +33,7 @@ use crate::math::Vec3;
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
 use crate::tree::neighbours::separation;
 use crate::tree::Tree;
+use rayon::prelude::*;
 
 /// How the pressure force is symmetrised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -151,6 +152,31 @@ pub fn hydro_rates_and_wake<K: Kernel>(
     });
     let Ok((rates, wake)) = found;
     (rates, wake.into_iter().flatten().collect())
+}
+
+/// Every gas particle `hydro_rates_and_wake` may read for `targets`: the candidates of the
+/// same group walks (the same groups, boxes and reach), increasing, without repeats. A step
+/// with few active particles needs the per-particle pair inputs (pressure, sound speed,
+/// viscosity) of these alone.
+pub fn force_loop_candidates(
+    tree: &Tree,
+    pos: &[Vec3],
+    h: &[f64],
+    targets: &[usize],
+    period: Option<Vec3>,
+) -> Vec<u32> {
+    let n_gas = h.len();
+    let groups = Groups::new(tree, pos, targets, |i| GROUP_EXTENT * h[i]);
+    let found = groups.map(GroupCandidates::default, |gc, g, _: &mut [()]| {
+        let reach = groups.largest(g, |i| h[i]);
+        tree.gather_box(groups.bounding_box(g), reach, true, n_gas, period, gc);
+        Ok::<_, std::convert::Infallible>(gc.idx.clone())
+    });
+    let Ok((_, lists)) = found;
+    let mut all: Vec<u32> = lists.into_iter().flatten().chain(targets.iter().map(|&i| i as u32)).collect();
+    all.par_sort_unstable();
+    all.dedup();
+    all
 }
 
 /// A neighbour j of particle i with the separation d = x_i - x_j (nearest image) and

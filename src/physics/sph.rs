@@ -17,7 +17,9 @@ use crate::math::Vec3;
 use crate::particles::Particles;
 use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams};
 use crate::physics::eos::Eos;
-use crate::physics::hydro_force::{balsara, hydro_rates_and_wake, GasState, HydroRates, PressureForm};
+use crate::physics::hydro_force::{
+    balsara, force_loop_candidates, hydro_rates_and_wake, GasState, HydroRates, PressureForm,
+};
 use crate::pipeline::{ActiveSet, DtVotes, Stage, State, StepCtx};
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
 use crate::units::Dims;
@@ -301,26 +303,37 @@ impl HydroForce {
         }
     }
 
-    /// Pressure, sound speed and viscosity coefficient (alpha times the Balsara factor) of
-    /// every gas particle at the current tick, which the pair sums read for every neighbour.
-    fn fill_pair_inputs(&mut self, p: &Particles) {
+    /// Pressure, sound speed and viscosity coefficient (alpha times the Balsara factor) at the
+    /// current tick of every gas particle in `only` (all gas when None), which the pair sums
+    /// read for every neighbour; the other entries keep older values that the step never reads.
+    fn fill_pair_inputs(&mut self, p: &Particles, only: Option<&[u32]>) {
         let (g, n_gas, eos) = (&p.gas, p.n_gas, &self.eos);
         let balsara_on = self.hydro.balsara;
         for v in [&mut self.pressure, &mut self.sound_speed, &mut self.visc_alpha] {
             v.resize(n_gas, 0.0);
         }
-        self.pressure
-            .par_iter_mut()
-            .zip(self.sound_speed.par_iter_mut())
-            .zip(self.visc_alpha.par_iter_mut())
-            .enumerate()
-            .with_min_len(crate::math::PAR_MIN_LEN)
-            .for_each(|(i, ((pr, c), visc))| {
-                *pr = eos.pressure(g.density[i], g.u[i]);
-                *c = eos.sound_speed(g.density[i], *pr);
-                let f = if balsara_on { balsara(g.div_v[i], g.curl_v[i], *c, g.h[i]) } else { 1.0 };
-                *visc = g.alpha[i] * f;
-            });
+        let inputs = |i: usize| {
+            let pr = eos.pressure(g.density[i], g.u[i]);
+            let c = eos.sound_speed(g.density[i], pr);
+            let f = if balsara_on { balsara(g.div_v[i], g.curl_v[i], c, g.h[i]) } else { 1.0 };
+            (pr, c, g.alpha[i] * f)
+        };
+        match only {
+            Some(list) => {
+                for &i in list {
+                    let i = i as usize;
+                    (self.pressure[i], self.sound_speed[i], self.visc_alpha[i]) = inputs(i);
+                }
+            }
+            None => self
+                .pressure
+                .par_iter_mut()
+                .zip(self.sound_speed.par_iter_mut())
+                .zip(self.visc_alpha.par_iter_mut())
+                .enumerate()
+                .with_min_len(crate::math::PAR_MIN_LEN)
+                .for_each(|(i, ((pr, c), visc))| (*pr, *c, *visc) = inputs(i)),
+        }
     }
 
     fn form(&self) -> PressureForm {
@@ -470,7 +483,11 @@ impl Stage for HydroForce {
         let vel = gas_velocities(&state.vel_pred, state.particles.n_gas)?;
         let p = &state.particles;
         let g = &p.gas;
-        self.fill_pair_inputs(p);
+        // with few active particles only the force loop's candidates need their inputs
+        let sparse = 8 * targets.len() < n_gas;
+        let period = state.periodic();
+        let candidates = sparse.then(|| force_loop_candidates(&state.tree, &p.all.pos, &g.h, targets, period));
+        self.fill_pair_inputs(p, candidates.as_deref());
         let (pressure, c, visc) = (&self.pressure, &self.sound_speed, &self.visc_alpha);
         // the limiter looks at inactive neighbours only (active ones get new bins now): their
         // smallest bin bounds the new one (`vote_dt`), their largest says who caps (`bin_caps`)
@@ -705,6 +722,72 @@ mod tests {
         println!("K {k0:.6e} -> {k1:.6e}, K + U {e0:.12e} -> {e1:.12e}");
         assert!((k1 - k0).abs() > 0.01 * k0, "the kicks must do work: K {k0} -> {k1}");
         assert!((e1 - e0).abs() < 1e-12 * e0, "K + U changed by {:.3e}", e1 - e0);
+    }
+
+    /// With few active particles the force stage fills the pair inputs of the force loop's
+    /// candidates only; every other entry is NaN here, so a read of one would show. The rates
+    /// equal those from inputs filled for every particle, bit for bit.
+    #[test]
+    fn pair_inputs_of_the_candidates_alone_give_the_same_forces() {
+        let ic = crate::ic::hydro::uniform_box(&crate::ic::hydro::Tile::lattice(1), 12, 1.0, 1.0, 1.0).unwrap();
+        let mut p = ic.particles;
+        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract() - 0.5;
+        for k in 0..p.len() {
+            p.all.vel[k] = Vec3::new(f(k, 0.31), f(k, 0.47), f(k, 0.83));
+            p.gas.u[k] *= 1.0 + 0.5 * f(k, 0.61);
+        }
+        let n = p.len();
+        let mut cfg = Config::default();
+        cfg.run.boundary = Boundary::Periodic;
+        cfg.gravity.solver = GravitySolver::None;
+        let mut state = State::new(p, Boundary::Periodic, ic.box_size);
+        let units = cfg.units.units();
+        let timeline = Timeline::new(0.0, 1.0, 0.05).unwrap();
+        state.predict_velocities(0, &timeline);
+        let all = ActiveSet::all(n);
+        let ctx = |a| StepCtx { time: 0.0, ti_current: 0, units: &units, config: &cfg, active: a, timeline: &timeline };
+        let mut tree = crate::tree::stage::TreeStage::new(&cfg.tree, &cfg.gravity);
+        let (mut density, mut force) = (Density::new(&cfg), HydroForce::new(&cfg));
+        tree.run(&ctx(&all), &mut state).unwrap();
+        density.run(&ctx(&all), &mut state).unwrap();
+        let mut few = ActiveSet::default();
+        few.set(n, (0..n).step_by(53).collect());
+        assert!(8 * few.len() < n, "the sparse path needs fewer than n / 8 active");
+        // the reference: every particle's inputs, then the loop for the few
+        force.fill_pair_inputs(&state.particles, None);
+        let g = &state.particles.gas;
+        let bin_dt: Vec<f64> = (0..=timeline.max_bin).map(|b| timeline.dt_of_bin(b)).collect();
+        let s = GasState {
+            pos: &state.particles.all.pos,
+            vel: &state.vel_pred,
+            mass: &state.particles.all.mass,
+            rho: &g.density,
+            h: &g.h,
+            pressure: &force.pressure,
+            f_gradh: &g.f_gradh,
+            u: &g.u,
+            sound_speed: &force.sound_speed,
+            visc_alpha: &force.visc_alpha,
+            time_bin: &state.particles.all.time_bin[..n],
+            active: &few.mask[..n],
+            bin_dt: &bin_dt,
+            conduction_alpha: cfg.hydro.conduction_alpha,
+            form: force.form(),
+            period: state.periodic(),
+        };
+        let (reference, _) = hydro_rates_and_wake::<CubicSpline>(&s, &state.tree, &few.list, force.cfl);
+        // the stage's own sparse path, with every input poisoned first
+        for v in [&mut force.pressure, &mut force.sound_speed, &mut force.visc_alpha] {
+            v.iter_mut().for_each(|x| *x = f64::NAN);
+        }
+        for &i in &few.list {
+            state.particles.all.acc[i] = Vec3::zeros();
+        }
+        force.run(&ctx(&few), &mut state).unwrap();
+        for (&i, r) in few.list.iter().zip(&reference) {
+            assert_eq!(state.particles.all.acc[i], r.acc, "particle {i}");
+            assert_eq!(state.particles.gas.thermal_rate[i], force.thermal_rate(r, state.particles.gas.density[i]));
+        }
     }
 
     fn cd_stage() -> Density {
