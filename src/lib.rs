@@ -9,7 +9,8 @@
 //!  snapshots due before the next sync point (drift + predicted velocities)
 //!  drift all particles to the next sync point of the integer timeline; stages predict
 //!    their quantities (gas density, h, A or u) for every particle
-//!  active set = particles whose power-of-two step ends now
+//!  active set = particles whose power-of-two step ends now (from per-bin lists, O(active));
+//!    kicks, cooling and the limiter's bookkeeping touch only those
 //!  forces: Pipeline stages in order (tree, density, hydro, gravity, external potential,
 //!    cooling)
 //!  second half-kick (active; v and the stages' variables, then radiative cooling over the
@@ -22,7 +23,8 @@
 //! - [`config`]: TOML configuration, strict, one declaration per key.
 //! - [`units`]: internal units and cgs conversion.
 //! - [`particles`]: struct-of-arrays storage, gas first; space-filling-curve reorder.
-//! - [`pipeline`]: the `Stage` trait, step context, timers.
+//! - [`pipeline`]: the `Stage` trait, step context, active set and per-bin lists, timers.
+//! - [`stages`]: the registry that builds the pipeline a configuration asks for.
 //! - [`tree`]: the octree (Peano-Hilbert build, refresh, multipoles, gravity walk), the
 //!   neighbour search with walks shared by groups of nearby targets, and its stage.
 //! - [`physics`]: stages (SPH density and forces, equation of state, gravity by tree or direct
@@ -36,6 +38,7 @@
 //! - [`analysis`]: snapshot summaries, analytic solutions (Riemann, Sedov-Taylor, KH linear
 //!   theory), `galforge analyze` (test problems, cooling, galaxies) and PNG figures (plotters).
 //! - [`study`]: studies made of many runs (`galforge study overcooling`).
+//! - [`bench`]: `galforge bench gravity|hydro|steps`.
 //! - [`simulation`]: the run loop. [`diagnostics`]: conserved quantities and the log.
 
 // `!(x > 0.0)` is used on purpose: unlike `x <= 0.0` it also rejects NaN.
