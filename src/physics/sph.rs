@@ -22,6 +22,7 @@ use crate::physics::hydro_force::{
 };
 use crate::pipeline::{ActiveSet, DtVotes, Stage, State, StepCtx};
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
+use crate::tree::Tree;
 use crate::units::Dims;
 use rayon::prelude::*;
 
@@ -74,6 +75,46 @@ fn first_guess_h(p: &Particles, neighbours: f64) -> f64 {
     (3.0 * neighbours * per_particle / (4.0 * std::f64::consts::PI)).cbrt()
 }
 
+/// First smoothing lengths from the local gas density of the tree's nodes: for each of the
+/// largest nodes holding at most `scale x neighbours` particles, its gas mass over the volume
+/// of its particles' bounding box gives rho, and h = (3 N m / (4 pi rho))^(1/3) for its gas.
+/// Two scales (2 and 16 neighbour counts) are tried, the finer where its node holds at least
+/// half a neighbour count of gas; gas in no such node keeps `fallback`. In a halo whose
+/// density spans decades this starts every particle within a small factor of its solution,
+/// where one global guess sends the dense centre's first walks over far too many candidates.
+fn first_guess_h_from_tree(tree: &Tree, p: &Particles, neighbours: f64, fallback: f64) -> Vec<f64> {
+    let n_gas = p.n_gas;
+    let mut h = vec![fallback; n_gas];
+    let mut set = vec![false; n_gas];
+    for scale in [2.0, 16.0] {
+        let max_size = (scale * neighbours).ceil() as usize;
+        for g in tree.groups(max_size) {
+            let (node, box_) = (&tree.nodes[g.node as usize], &tree.search[g.node as usize]);
+            let slots = node.start as usize..(node.start + node.count) as usize;
+            let gas: Vec<usize> =
+                tree.order[slots].iter().map(|&i| i as usize).filter(|&i| i < n_gas && !set[i]).collect();
+            if (gas.len() as f64) < 0.5 * neighbours {
+                continue;
+            }
+            let mass: f64 = gas.iter().map(|&i| p.all.mass[i]).sum();
+            let side = box_.half.map(|x| 2.0 * x);
+            let largest = side.iter().copied().fold(0.0, f64::max);
+            // a flat or degenerate box counts as a cube slab no thinner than 1/10 of its side
+            let volume: f64 = side.iter().map(|&x| x.max(0.1 * largest)).product();
+            if !(volume > 0.0 && mass > 0.0) {
+                continue;
+            }
+            let per_particle = volume / gas.len() as f64;
+            let h_node = (3.0 * neighbours * per_particle / (4.0 * std::f64::consts::PI)).cbrt();
+            for i in gas {
+                h[i] = h_node;
+                set[i] = true;
+            }
+        }
+    }
+    h
+}
+
 /// The density and smoothing-length stage.
 pub struct Density {
     hydro: HydroConfig,
@@ -95,14 +136,22 @@ impl Density {
         Self { hydro: cfg.hydro.clone(), eos: Eos::new(&cfg.hydro), params, last_neighbours: (0, 0, 0.0) }
     }
 
-    /// First call: give every SPH array its length and h a starting value.
-    fn initialise(&self, p: &mut Particles) {
+    /// First call: give every SPH array its length and h a starting value (the ICs' own, else
+    /// a local estimate from the tree).
+    fn initialise(&self, p: &mut Particles, tree: &Tree) {
         let n = p.n_gas;
         let from_ics = p.gas.h.len() == n && p.gas.h.iter().all(|&h| h > 0.0 && h.is_finite());
-        let guess = if from_ics { 0.0 } else { first_guess_h(p, self.params.neighbours) };
+        let guess = (!from_ics).then(|| {
+            let fallback = first_guess_h(p, self.params.neighbours);
+            if tree.len() == p.len() {
+                first_guess_h_from_tree(tree, p, self.params.neighbours, fallback)
+            } else {
+                vec![fallback; n]
+            }
+        });
         p.gas.allocate_sph(n);
-        if !from_ics {
-            p.gas.h.iter_mut().for_each(|h| *h = guess);
+        if let Some(h) = guess {
+            p.gas.h = h;
         }
         let alpha0 = self.hydro.viscosity_alpha;
         p.gas.alpha.iter_mut().for_each(|a| *a = alpha0);
@@ -156,7 +205,7 @@ impl Stage for Density {
                     (2.0 * self.params.neighbours).ceil()
                 )));
             }
-            self.initialise(&mut state.particles);
+            self.initialise(&mut state.particles, &state.tree);
         }
         let targets = active_gas(ctx, n_gas);
         let mut params = self.params;
@@ -788,6 +837,43 @@ mod tests {
             assert_eq!(state.particles.all.acc[i], r.acc, "particle {i}");
             assert_eq!(state.particles.gas.thermal_rate[i], force.thermal_rate(r, state.particles.gas.density[i]));
         }
+    }
+
+    /// In a halo whose density spans decades, the tree's local estimate starts over 90% of the
+    /// gas within a factor 2 of its converged smoothing length and all of it within 15, where
+    /// the global guess is off by more than ten times as much in the centre.
+    #[test]
+    fn tree_first_guess_is_close_to_the_solution() {
+        let (mut p, _) = crate::ic::cooling_halo::make(&crate::ic::cooling_halo::CoolingHaloParams {
+            n: 20_000,
+            ..Default::default()
+        })
+        .unwrap();
+        let n = p.len();
+        p.gas.h.clear(); // as from a file without SmoothingLength
+        let cfg = Config::default();
+        let mut state = State::new(p, Boundary::Vacuum, Vec3::zeros());
+        let units = cfg.units.units();
+        let timeline = Timeline::new(0.0, 1.0, 0.05).unwrap();
+        state.predict_velocities(0, &timeline);
+        let all = ActiveSet::all(n);
+        let ctx = StepCtx { time: 0.0, ti_current: 0, units: &units, config: &cfg, active: &all, timeline: &timeline };
+        crate::tree::stage::TreeStage::new(&cfg.tree, &cfg.gravity).run(&ctx, &mut state).unwrap();
+        let nb = cfg.hydro.neighbours_in_use();
+        let global = first_guess_h(&state.particles, nb);
+        let guess = first_guess_h_from_tree(&state.tree, &state.particles, nb, global);
+        Density::new(&cfg).run(&ctx, &mut state).unwrap();
+        let h = &state.particles.gas.h;
+        let off = |x: f64, i: usize| (x / h[i]).max(h[i] / x);
+        let within = |f: &dyn Fn(usize) -> f64, k: f64| (0..n).filter(|&i| off(f(i), i) < k).count() as f64 / n as f64;
+        let worst = |f: &dyn Fn(usize) -> f64| (0..n).map(|i| off(f(i), i)).fold(0.0, f64::max);
+        let (tree2, global2) = (within(&|i| guess[i], 2.0), within(&|_| global, 2.0));
+        let (tree_worst, global_worst) = (worst(&|i| guess[i]), worst(&|_| global));
+        println!("within 2x: tree {tree2:.3}, global {global2:.3}; worst factor: tree {tree_worst:.2}, global {global_worst:.2}");
+        // measured: within 2x 0.936 (global 0.690), worst 9.5 (global 229)
+        assert!(tree2 > 0.9, "tree guess within 2x for {tree2:.3}");
+        assert!(tree_worst < 15.0, "tree guess off by {tree_worst:.2} somewhere");
+        assert!(global_worst > 10.0 * tree_worst, "the global guess is not far anywhere: the test shows nothing");
     }
 
     fn cd_stage() -> Density {
