@@ -1,7 +1,7 @@
 //! `galforge info SNAPSHOT`: header, counts, time, units, mass, energies and bounding box.
 
 use crate::error::{Result, SimError};
-use crate::io::ics::{open_hdf5, read_particles};
+use crate::io::ics::{is_hdf5, open_hdf5, read_particles};
 use crate::math::{ordered_sum, Vec3};
 use serde::Serialize;
 use std::path::Path;
@@ -37,13 +37,17 @@ pub struct SnapshotInfo {
 /// Read `path` and summarise it.
 pub fn snapshot_info(path: &Path) -> Result<SnapshotInfo> {
     let loaded = read_particles(path)?;
-    let file = open_hdf5(path)?;
+    // a GADGET binary file has no groups: no potentials, units or attributes to show
+    let file = if is_hdf5(path)? { Some(open_hdf5(path)?) } else { None };
     let p = &loaded.particles;
     let h = &loaded.header;
     let m = &p.all.mass;
     let ke = ordered_sum(p.len(), |i| 0.5 * m[i] * p.all.vel[i].norm_squared());
     let te = ordered_sum(p.n_gas, |i| m[i] * p.gas.u[i]);
-    let potential_energy = potential_energy(&file, path, m, p.n_gas)?;
+    let potential_energy = match &file {
+        Some(f) => potential_energy(f, path, m, p.n_gas)?,
+        None => None,
+    };
     let mut lo = Vec3::repeat(f64::INFINITY);
     let mut hi = Vec3::repeat(f64::NEG_INFINITY);
     for x in &p.all.pos {
@@ -54,6 +58,7 @@ pub fn snapshot_info(path: &Path) -> Result<SnapshotInfo> {
     let unit = |names: &[&str]| -> f64 {
         for n in names {
             let (g, a) = n.split_once('/').unwrap_or(("Units", n));
+            let Some(file) = &file else { break };
             if let Ok(v) = file.group(g).and_then(|g| g.attr(a)).and_then(|a| a.read_scalar::<f64>()) {
                 return v;
             }
@@ -82,7 +87,7 @@ pub fn snapshot_info(path: &Path) -> Result<SnapshotInfo> {
         potential_energy,
         bbox_min: [lo.x, lo.y, lo.z],
         bbox_max: [hi.x, hi.y, hi.z],
-        header: header_attrs(&file),
+        header: file.as_ref().map_or_else(|| vec![("format".into(), "GADGET binary".into())], header_attrs),
     })
 }
 

@@ -1,4 +1,5 @@
-//! Reading initial conditions (and galforge's own snapshots) in the GADGET/SWIFT HDF5 layout.
+//! Reading initial conditions (and galforge's own snapshots) in the GADGET/SWIFT HDF5 layout,
+//! and dispatching GADGET binary files (SnapFormat 1 and 2) to `gadget_binary`.
 //!
 //! Accepted: float or double values, 32- or 64-bit (signed or unsigned) IDs, masses from the
 //! `Masses` dataset or from `Header/MassTable` when the dataset is missing; missing optional
@@ -6,6 +7,7 @@
 //! log. Every problem is reported as one line naming the file and the dataset or attribute.
 
 use crate::error::{Result, SimError};
+use crate::io::gadget_binary;
 use crate::io::snapshot::N_TYPES;
 use crate::math::Vec3;
 use crate::particles::{Common, Gas, Particles, TYPE_DM, TYPE_GAS};
@@ -36,15 +38,32 @@ pub struct Loaded {
 
 const HDF5_SIGNATURE: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
 
+/// Offsets at which an HDF5 file may hold its signature (after a user block of 0, 512, ... bytes).
+const HDF5_SIGNATURE_OFFSETS: [usize; 5] = [0, 512, 1024, 2048, 4096];
+
+/// The first bytes of `path`: enough to see an HDF5 signature or a GADGET binary record marker.
+fn file_head(path: &Path) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let cannot = |e: std::io::Error| SimError::input(path, format!("cannot read file: {e}"));
+    let mut head = Vec::new();
+    std::fs::File::open(path).and_then(|f| f.take(4096 + 8).read_to_end(&mut head)).map_err(cannot)?;
+    Ok(head)
+}
+
+fn has_hdf5_signature(head: &[u8]) -> bool {
+    HDF5_SIGNATURE_OFFSETS.iter().any(|&o| head.len() >= o + 8 && &head[o..o + 8] == HDF5_SIGNATURE)
+}
+
+/// True when `path` is an HDF5 file (by its signature), false for any other file.
+pub fn is_hdf5(path: &Path) -> Result<bool> {
+    Ok(has_hdf5_signature(&file_head(path)?))
+}
+
 /// Open `path` as HDF5, with clear errors for a missing file or a file of another kind.
 pub fn open_hdf5(path: &Path) -> Result<File> {
-    let bytes = std::fs::read(path).map_err(|e| SimError::input(path, format!("cannot read file: {e}")))?;
-    let has_sig =
-        [0usize, 512, 1024, 2048, 4096].iter().any(|&o| bytes.len() >= o + 8 && &bytes[o..o + 8] == HDF5_SIGNATURE);
-    if !has_sig {
+    if !has_hdf5_signature(&file_head(path)?) {
         return Err(SimError::input(path, "not an HDF5 file (no HDF5 signature)"));
     }
-    drop(bytes);
     // No file locking when reading: HDF5 opens files without close-on-exec, so a child process
     // started meanwhile (a test harness, a pipeline script) can inherit a writer's lock and make
     // a later read fail although the writer has long closed the file.
@@ -54,21 +73,44 @@ pub fn open_hdf5(path: &Path) -> Result<File> {
         .map_err(|e| SimError::input(path, format!("cannot open as HDF5: {e}")))
 }
 
-/// Read particles from a GADGET/SWIFT-layout HDF5 file.
+/// Read particles from initial conditions or a snapshot, the format told by the file's first
+/// bytes: GADGET/SWIFT-layout HDF5 (the HDF5 signature) or GADGET binary, SnapFormat 1 or 2
+/// (its first record marker; `gadget_binary`).
 pub fn read_particles(path: &Path) -> Result<Loaded> {
+    let head = file_head(path)?;
+    let loaded = if has_hdf5_signature(&head) {
+        read_hdf5_particles(path)?
+    } else if gadget_binary::detect(&head).is_some() {
+        gadget_binary::read_particles(path)?
+    } else {
+        return Err(SimError::input(
+            path,
+            "not an HDF5 file (no HDF5 signature) nor a GADGET binary file (SnapFormat 1 or 2: first record marker 256, or 8 followed by HEAD)",
+        ));
+    };
+    check_unique_ids(path, &loaded.particles)?;
+    Ok(loaded)
+}
+
+/// Refuse particle types galforge does not evolve (2 to 5); `field` names the counts in the
+/// message, e.g. "Header/NumPart_ThisFile".
+pub(crate) fn check_supported_types(path: &Path, n_per_type: &[u64; N_TYPES], field: &str) -> Result<()> {
+    if let Some((t, n)) = n_per_type.iter().enumerate().skip(2).find(|(_, n)| **n > 0) {
+        return Err(SimError::input(
+            path,
+            format!(
+                "{field}[{t}] = {n}: particle type {t} is not supported (galforge evolves gas, type 0, and dark matter, type 1)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Read particles from a GADGET/SWIFT-layout HDF5 file.
+fn read_hdf5_particles(path: &Path) -> Result<Loaded> {
     let file = open_hdf5(path)?;
     let header = read_header(&file, path)?;
-    for t in 2..N_TYPES {
-        if header.n_per_type[t] > 0 {
-            return Err(SimError::input(
-                path,
-                format!(
-                    "Header/NumPart_ThisFile[{t}] = {}: particle type {t} is not supported (galforge evolves gas, type 0, and dark matter, type 1)",
-                    header.n_per_type[t]
-                ),
-            ));
-        }
-    }
+    check_supported_types(path, &header.n_per_type, "Header/NumPart_ThisFile")?;
     let mut notes = Vec::new();
     let gas = read_type(&file, path, &header, TYPE_GAS, &mut notes)?;
     let dm = read_type(&file, path, &header, TYPE_DM, &mut notes)?;
@@ -76,7 +118,6 @@ pub fn read_particles(path: &Path) -> Result<Loaded> {
     for p in &mut particles.all.pos {
         *p -= header.shift;
     }
-    check_unique_ids(path, &particles)?;
     Ok(Loaded { particles, header, notes })
 }
 
