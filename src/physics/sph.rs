@@ -724,6 +724,18 @@ mod tests {
         (0..p.n_gas).map(|i| p.all.mass[i] * (0.5 * p.all.vel[i].norm_squared() + p.gas.thermal[i])).sum()
     }
 
+    /// A periodic unit lattice of `n_side`^3 gas particles with pseudo-random velocities (so
+    /// viscosity acts everywhere), and its box.
+    fn stirred_lattice(n_side: usize) -> (Particles, Vec3) {
+        let ic = crate::ic::hydro::uniform_box(&crate::ic::hydro::Tile::lattice(1), n_side, 1.0, 1.0, 1.0).unwrap();
+        let mut p = ic.particles;
+        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract() - 0.5;
+        for k in 0..p.len() {
+            p.all.vel[k] = Vec3::new(f(k, 0.31), f(k, 0.47), f(k, 0.83));
+        }
+        (p, ic.box_size)
+    }
+
     /// One closing and one opening half-kick of a periodic lattice with random velocities
     /// (so viscosity acts everywhere), at rates from one force computation and with no drift
     /// between: in the energy formulation the kicks book as heat exactly the kinetic energy the
@@ -732,18 +744,13 @@ mod tests {
     #[test]
     fn kicks_book_the_work_of_the_hydro_forces_as_heat() {
         use crate::integrate::kick_drift::half_kick;
-        let ic = crate::ic::hydro::uniform_box(&crate::ic::hydro::Tile::lattice(1), 8, 1.0, 1.0, 1.0).unwrap();
-        let mut p = ic.particles;
-        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract() - 0.5;
-        for k in 0..p.len() {
-            p.all.vel[k] = Vec3::new(f(k, 0.31), f(k, 0.47), f(k, 0.83));
-        }
+        let (p, box_size) = stirred_lattice(8);
         let n = p.len();
         let mut cfg = Config::default();
         cfg.run.boundary = Boundary::Periodic;
         cfg.gravity.solver = GravitySolver::None;
         cfg.hydro.formulation = Formulation::Energy;
-        let mut state = State::new(p, Boundary::Periodic, ic.box_size);
+        let mut state = State::new(p, Boundary::Periodic, box_size);
         let units = cfg.units.units();
         let timeline = Timeline::new(0.0, 1.0, 0.05).unwrap();
         state.predict_velocities(0, &timeline);
@@ -778,18 +785,15 @@ mod tests {
     /// equal those from inputs filled for every particle, bit for bit.
     #[test]
     fn pair_inputs_of_the_candidates_alone_give_the_same_forces() {
-        let ic = crate::ic::hydro::uniform_box(&crate::ic::hydro::Tile::lattice(1), 12, 1.0, 1.0, 1.0).unwrap();
-        let mut p = ic.particles;
-        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract() - 0.5;
+        let (mut p, box_size) = stirred_lattice(12);
         for k in 0..p.len() {
-            p.all.vel[k] = Vec3::new(f(k, 0.31), f(k, 0.47), f(k, 0.83));
-            p.gas.u[k] *= 1.0 + 0.5 * f(k, 0.61);
+            p.gas.u[k] *= 1.0 + 0.5 * (((k as f64 + 0.5) * 0.61).fract() - 0.5);
         }
         let n = p.len();
         let mut cfg = Config::default();
         cfg.run.boundary = Boundary::Periodic;
         cfg.gravity.solver = GravitySolver::None;
-        let mut state = State::new(p, Boundary::Periodic, ic.box_size);
+        let mut state = State::new(p, Boundary::Periodic, box_size);
         let units = cfg.units.units();
         let timeline = Timeline::new(0.0, 1.0, 0.05).unwrap();
         state.predict_velocities(0, &timeline);
