@@ -103,6 +103,16 @@ impl Particles {
     }
 }
 
+/// The inverse of a re-sort `perm` (new index k holds old particle `perm[k]`): entry `old`
+/// holds the new index of old particle `old`.
+pub fn new_indices(perm: &[usize]) -> Vec<usize> {
+    let mut new_index = vec![0usize; perm.len()];
+    for (k, &old) in perm.iter().enumerate() {
+        new_index[old] = k;
+    }
+    new_index
+}
+
 /// Apply permutation `perm` to `v`: new `v[k]` = old `v[perm[k]]`.
 pub fn permute_vec<T: Clone>(v: &mut Vec<T>, perm: &[usize]) {
     if v.is_empty() {

@@ -118,13 +118,10 @@ impl ActiveSet {
 
     /// Follow a re-sort of the particles (new index k holds old particle `perm[k]`).
     pub fn remap(&mut self, perm: &[usize]) {
-        let mut new_index = vec![0usize; perm.len()];
-        for (k, &old) in perm.iter().enumerate() {
-            new_index[old] = k;
-        }
+        let new_index = crate::particles::new_indices(perm);
         let mut list: Vec<usize> = self.list.iter().map(|&i| new_index[i]).collect();
         list.sort_unstable();
-        self.mask.clear();
+        self.mask.clear(); // the old mask is in the old order: `set` starts a fresh one
         self.set(perm.len(), list);
     }
 

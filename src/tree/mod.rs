@@ -107,12 +107,9 @@ impl Tree {
             self.order.clear(); // stale: the tree stage rebuilds it
             return;
         }
-        let mut new_index = vec![0u32; perm.len()];
-        for (k, &old) in perm.iter().enumerate() {
-            new_index[old] = k as u32;
-        }
+        let new_index = crate::particles::new_indices(perm);
         for o in &mut self.order {
-            *o = new_index[*o as usize];
+            *o = new_index[*o as usize] as u32;
         }
         self.set_slots();
     }
