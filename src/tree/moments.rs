@@ -125,23 +125,7 @@ impl Tree {
         slots.sort_unstable();
         // every node on the paths from the root to the changed slots, in depth-first order
         let mut path = Vec::new();
-        let mut rest = &slots[..];
-        let mut i = 0;
-        while i < self.nodes.len() && !rest.is_empty() {
-            let n = &self.nodes[i];
-            let end = n.start + n.count;
-            if rest[0] >= end {
-                i += n.skip as usize;
-                continue;
-            }
-            path.push(i);
-            if n.leaf {
-                rest = &rest[rest.partition_point(|&k| k < end)..];
-                i += n.skip as usize;
-            } else {
-                i += 1;
-            }
-        }
+        self.descend_to(&slots, |_| false, |i, _| path.push(i));
         // children follow their parents, so the reverse order updates children first
         for &i in path.iter().rev() {
             let n = &self.nodes[i];

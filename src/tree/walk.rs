@@ -378,6 +378,29 @@ impl Tree {
     /// visited, so the cost follows the number of slots rather than the size of the tree.
     pub fn groups_holding<'a>(&self, max_size: usize, slots: &'a [u32]) -> Vec<(u32, &'a [u32])> {
         let mut out = Vec::new();
+        self.descend_to(
+            slots,
+            |n| n.leaf || n.count as usize <= max_size,
+            |i, share| {
+                if let Some(share) = share {
+                    out.push((i as u32, share));
+                }
+            },
+        );
+        out
+    }
+
+    /// Visit, depth first, every node on the paths from the root to the tree slots `slots`
+    /// (increasing), descending no further than the nodes where `stop` holds (leaves always
+    /// stop): `visit(i, None)` for a node passed through, `visit(i, Some(share))` for a stop
+    /// node with its share of the slots. Subtrees without slots are skipped, so the cost
+    /// follows the number of slots rather than the size of the tree.
+    pub fn descend_to<'a>(
+        &self,
+        slots: &'a [u32],
+        stop: impl Fn(&super::Node) -> bool,
+        mut visit: impl FnMut(usize, Option<&'a [u32]>),
+    ) {
         let mut rest = slots;
         let mut i = 0;
         while i < self.nodes.len() && !rest.is_empty() {
@@ -387,16 +410,16 @@ impl Tree {
                 i += n.skip as usize; // nothing in this subtree
                 continue;
             }
-            if n.leaf || n.count as usize <= max_size {
+            if n.leaf || stop(n) {
                 let take = rest.partition_point(|&k| k < end);
-                out.push((i as u32, &rest[..take]));
+                visit(i, Some(&rest[..take]));
                 rest = &rest[take..];
                 i += n.skip as usize;
             } else {
+                visit(i, None);
                 i += 1;
             }
         }
-        out
     }
 
     /// Gravity at the tree slots `targets` (all inside group node `group`), with one shared
