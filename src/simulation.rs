@@ -409,12 +409,14 @@ impl Simulation {
     fn compute_forces(&mut self) -> Result<()> {
         // the SPH stages need every velocity at this tick, active ones from their old
         // acceleration, which the zeroing below removes
+        let t0 = Instant::now();
         self.state.predict_velocities(self.clock.ti_current, &self.timeline);
         let all = &mut self.state.particles.all;
         self.active.for_each_mut2(&mut all.acc, &mut all.pot, |_, a, p| {
             *a = Vec3::zeros();
             *p = 0.0;
         });
+        self.timers.add("predict", t0.elapsed());
         let ctx = StepCtx {
             time: self.timeline.time(self.clock.ti_current),
             ti_current: self.clock.ti_current,

@@ -106,7 +106,7 @@ impl Candidates {
     fn filter(&mut self, group: &GroupCandidates, x: Vec3, reach: f64) {
         self.clear(reach);
         let r2 = reach * reach;
-        group.within(group.relative(x), |_| r2, |m, d, d2| self.push(group.idx[m], d, d2.sqrt()));
+        group.within(group.relative(x), |_| r2, |m, d, d2| self.push(group.index(m), d, d2.sqrt()));
     }
 }
 

@@ -170,7 +170,7 @@ pub fn force_loop_candidates(
     let found = groups.map(GroupCandidates::default, |gc, g, _: &mut [()]| {
         let reach = groups.largest(g, |i| h[i]);
         tree.gather_box(groups.bounding_box(g), reach, true, n_gas, period, gc);
-        Ok::<_, std::convert::Infallible>(gc.idx.clone())
+        Ok::<_, std::convert::Infallible>(gc.indices().to_vec())
     });
     let Ok((_, lists)) = found;
     let mut all: Vec<u32> = lists.into_iter().flatten().chain(targets.iter().map(|&i| i as u32)).collect();
@@ -195,8 +195,8 @@ fn pairs_within_kernels(s: &GasState, i: usize, group: &GroupCandidates, out: &m
     let h2 = s.h[i] * s.h[i];
     group.within(
         group.relative(s.pos[i]),
-        |m| h2.max(group.h2[m]),
-        |m, d, r2| out.push(Pair { j: group.idx[m], d, r2 }),
+        |m| h2.max(group.h2(m)),
+        |m, d, r2| out.push(Pair { j: group.index(m), d, r2 }),
     );
 }
 

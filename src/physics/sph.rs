@@ -502,7 +502,7 @@ impl HydroForce {
                     gc.relative(p.all.pos[i]),
                     |_| h2,
                     |m, _, _| {
-                        let j = gc.idx[m];
+                        let j = gc.index(m);
                         if p.all.time_bin[j as usize] > cap {
                             pairs.push((j, cap));
                         }

@@ -176,15 +176,18 @@ impl GroupBox {
 
 /// The particles a group may need, in tree order, as structure-of-arrays for vectorised scans:
 /// indices, positions relative to the group's centre (nearest image when periodic), and for a
-/// gather-scatter walk the squared kernel radii.
+/// gather-scatter walk the squared kernel radii. The arrays only grow; the first `len` entries
+/// are the candidates, so that a walk writes each leaf's particles without resizing.
 #[derive(Debug, Clone, Default)]
 pub struct GroupCandidates {
-    pub idx: Vec<u32>,
-    pub x: Vec<f64>,
-    pub y: Vec<f64>,
-    pub z: Vec<f64>,
-    /// Squared kernel radii h_j^2 (empty for a gather-only walk).
-    pub h2: Vec<f64>,
+    idx: Vec<u32>,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    /// Squared kernel radii h_j^2 (not written for a gather-only walk).
+    h2: Vec<f64>,
+    /// Number of candidates.
+    len: usize,
     /// The group's centre.
     centre: Vec3,
     /// Period when differences of relative positions may need wrapping again (the group's box
@@ -201,6 +204,24 @@ pub struct GroupCandidates {
 const SCAN_CHUNK: usize = 64;
 
 impl GroupCandidates {
+    /// Particle indices of the candidates.
+    #[inline]
+    pub fn indices(&self) -> &[u32] {
+        &self.idx[..self.len]
+    }
+
+    /// Particle index of candidate m.
+    #[inline]
+    pub fn index(&self, m: usize) -> u32 {
+        self.idx[m]
+    }
+
+    /// Squared kernel radius of candidate m (gather-scatter walks only).
+    #[inline]
+    pub fn h2(&self, m: usize) -> f64 {
+        self.h2[m]
+    }
+
     /// Position of a point relative to the group's centre, as the candidates' are.
     #[inline]
     pub fn relative(&self, x: Vec3) -> Vec3 {
@@ -212,7 +233,7 @@ impl GroupCandidates {
     /// `relative`). Distances are computed a chunk at a time in a loop the compiler vectorises.
     #[inline]
     pub fn within(&self, rel: Vec3, limit2: impl Fn(usize) -> f64, mut found: impl FnMut(usize, Vec3, f64)) {
-        let n = self.idx.len();
+        let n = self.len;
         let mut r2 = [0.0f64; SCAN_CHUNK];
         let mut start = 0;
         while start < n {
@@ -250,34 +271,32 @@ impl GroupCandidates {
     /// only past the kept ones, so the test's outcome costs no branch.
     #[inline]
     fn keep_from_leaf(&mut self, count: usize, test: impl Fn(usize) -> (u32, Vec3, f64, bool)) {
-        let start = self.idx.len();
+        let mut n = self.len;
         let scatter = self.keeps_h2;
-        self.idx.resize(start + count, 0);
-        self.x.resize(start + count, 0.0);
-        self.y.resize(start + count, 0.0);
-        self.z.resize(start + count, 0.0);
-        if scatter {
-            self.h2.resize(start + count, 0.0);
-        }
-        let mut n = start;
-        for slot in 0..count {
-            let (j, rel, h2, keep) = test(slot);
-            self.idx[n] = j;
-            self.x[n] = rel.x;
-            self.y[n] = rel.y;
-            self.z[n] = rel.z;
-            if scatter {
-                self.h2[n] = h2;
+        if self.idx.len() < n + count {
+            let grown = (n + count).max(2 * self.idx.len());
+            self.idx.resize(grown, 0);
+            for v in [&mut self.x, &mut self.y, &mut self.z, &mut self.h2] {
+                v.resize(grown, 0.0);
             }
-            n += usize::from(keep);
         }
-        self.idx.truncate(n);
-        self.x.truncate(n);
-        self.y.truncate(n);
-        self.z.truncate(n);
-        if scatter {
-            self.h2.truncate(n);
+        let (idx, x, y, z) = (&mut self.idx[n..], &mut self.x[n..], &mut self.y[n..], &mut self.z[n..]);
+        let h2 = &mut self.h2[n..];
+        let mut kept = 0;
+        for slot in 0..count {
+            // every particle is written at the next free entry; a rejected one is overwritten
+            let (j, rel, h2_j, keep) = test(slot);
+            idx[kept] = j;
+            x[kept] = rel.x;
+            y[kept] = rel.y;
+            z[kept] = rel.z;
+            if scatter {
+                h2[kept] = h2_j;
+            }
+            kept += usize::from(keep);
         }
+        n += kept;
+        self.len = n;
     }
 
     /// rel - x_m, wrapped to the nearest image when the group is large for its box.
@@ -305,11 +324,7 @@ impl Tree {
         period: Option<Vec3>,
         out: &mut GroupCandidates,
     ) {
-        out.idx.clear();
-        out.x.clear();
-        out.y.clear();
-        out.z.clear();
-        out.h2.clear();
+        out.len = 0;
         out.centre = b.centre;
         out.period = period;
         out.keeps_h2 = scatter;
@@ -404,11 +419,11 @@ mod tests {
                             assert!(inside, "member {i} outside its group's box");
                             let mut mine = Vec::new();
                             let h2 = h[i] * h[i];
-                            let limit2 = |m: usize| if scatter.is_some() { h2.max(c.h2[m]) } else { h2 };
+                            let limit2 = |m: usize| if scatter.is_some() { h2.max(c.h2(m)) } else { h2 };
                             c.within(c.relative(pos[i]), limit2, |m, d, r2| {
-                                let exact = separation(pos[i], pos[c.idx[m] as usize], period);
+                                let exact = separation(pos[i], pos[c.index(m) as usize], period);
                                 assert!((d - exact).norm() < 1e-12 && (d.norm_squared() - r2).abs() < 1e-12);
-                                mine.push(c.idx[m]);
+                                mine.push(c.index(m));
                             });
                             mine.sort_unstable();
                             let exact = brute_force_ball(&pos, pos[i], h[i], scatter, n_gas, period);
