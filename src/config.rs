@@ -288,6 +288,32 @@ pub struct GravityConfig {
     pub softening_dm: f64,
     /// Plummer-equivalent softening of gas [internal length]. Default 0.1.
     pub softening_gas: f64,
+    /// Plummer-equivalent softening of disk stars, GADGET type 2 [internal length]. Default:
+    /// `softening_dm`.
+    pub softening_disk: Option<f64>,
+    /// Plummer-equivalent softening of bulge stars, type 3 [internal length]. Default:
+    /// `softening_dm`.
+    pub softening_bulge: Option<f64>,
+    /// Plummer-equivalent softening of stars, type 4 [internal length]. Default: `softening_dm`.
+    pub softening_stars: Option<f64>,
+    /// Plummer-equivalent softening of boundary particles / black holes, type 5 [internal
+    /// length]. Default: `softening_dm`.
+    pub softening_bndry: Option<f64>,
+}
+
+impl GravityConfig {
+    /// Plummer-equivalent softening of GADGET particle type `t` [internal length].
+    pub fn softening_of_type(&self, t: usize) -> f64 {
+        let own = match t {
+            0 => Some(self.softening_gas),
+            2 => self.softening_disk,
+            3 => self.softening_bulge,
+            4 => self.softening_stars,
+            5 => self.softening_bndry,
+            _ => None,
+        };
+        own.unwrap_or(self.softening_dm)
+    }
 }
 
 impl Default for GravityConfig {
@@ -300,6 +326,10 @@ impl Default for GravityConfig {
             theta_max: 1.0,
             softening_dm: 0.1,
             softening_gas: 0.1,
+            softening_disk: None,
+            softening_bulge: None,
+            softening_stars: None,
+            softening_bndry: None,
         }
     }
 }
@@ -660,6 +690,16 @@ impl Config {
         positive("timestep.eta_external", self.timestep.eta_external)?;
         positive("gravity.softening_dm", self.gravity.softening_dm)?;
         positive("gravity.softening_gas", self.gravity.softening_gas)?;
+        for (key, v) in [
+            ("gravity.softening_disk", self.gravity.softening_disk),
+            ("gravity.softening_bulge", self.gravity.softening_bulge),
+            ("gravity.softening_stars", self.gravity.softening_stars),
+            ("gravity.softening_bndry", self.gravity.softening_bndry),
+        ] {
+            if let Some(v) = v {
+                positive(key, v)?;
+            }
+        }
         positive("gravity.error_tolerance", self.gravity.error_tolerance)?;
         positive("gravity.theta", self.gravity.theta)?;
         positive("gravity.theta_max", self.gravity.theta_max)?;

@@ -280,10 +280,9 @@ impl Simulation {
                 .map_err(|e| SimError::output(dir.join("used_config.toml"), e))?;
             self.diag = Some(DiagnosticsFile::create(&dir.join("diagnostics.csv"))?);
             let msg = format!(
-                "galforge run '{}': {} gas + {} dark matter particles, stages [{}], t = {} .. {}, {} snapshots planned",
+                "galforge run '{}': {}, stages [{}], t = {} .. {}, {} snapshots planned",
                 self.config.run.name,
-                self.state.particles.n_gas,
-                self.state.particles.n_dm(),
+                crate::particles::describe_counts(&self.state.particles.n_per_type()),
                 self.pipeline.names().join(", "),
                 self.timeline.t_begin,
                 self.timeline.t_end,
@@ -572,7 +571,7 @@ impl Simulation {
         }
         let t0 = Instant::now();
         let p = &self.state.particles;
-        let perm = hilbert_permutation(&p.all.pos, p.n_gas);
+        let perm = hilbert_permutation(&p.all.pos, &p.type_ranges());
         self.state.permute(&perm);
         self.pipeline.permute(&perm);
         self.active.remap(&perm);

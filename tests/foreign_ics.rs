@@ -117,6 +117,31 @@ impl Enc {
 /// flag_sfr, int flag_feedback, unsigned npartTotal[6], int flag_cooling, int num_files,
 /// double BoxSize, Omega0, OmegaLambda, HubbleParam, int flag_stellarage, int flag_metals,
 /// unsigned npartTotalHighWord[6], int flag_entropy_instead_u, padding.
+/// Types 2 and 3 (disk and bulge stars, as MakeNewDisk and GalIC write them) follow the dark
+/// matter in every block: the same bytes with HEAD counting 10 gas, 20 dark-matter, 6 disk and
+/// 4 bulge particles read back as those types, in that order, with their masses.
+#[test]
+fn disk_and_bulge_types_read_from_a_binary_file() {
+    let tmp = scratch();
+    let path = tmp.path().join("types.gadget");
+    let ic = sample(10, 30, false, 1);
+    let mut bytes = gadget_bytes(&ic, FORMAT1);
+    let counts: [i32; 6] = [10, 20, 6, 4, 0, 0];
+    for (t, &n) in counts.iter().enumerate() {
+        // HEAD data starts after its 4-byte record length: npart[6] at 0, npartTotal at 96
+        bytes[4 + 4 * t..8 + 4 * t].copy_from_slice(&n.to_le_bytes());
+        bytes[4 + 96 + 4 * t..8 + 96 + 4 * t].copy_from_slice(&(n as u32).to_le_bytes());
+    }
+    std::fs::write(&path, &bytes).unwrap();
+    let l = read_particles(&path).unwrap_or_else(|e| panic!("{e}"));
+    let p = &l.particles;
+    assert_eq!(p.n_per_type(), [10, 20, 6, 4, 0, 0]);
+    let want = expected(&ic, FORMAT1);
+    assert_eq!(p.all.pos, want.all.pos);
+    assert_eq!(p.all.mass, want.all.mass);
+    assert_eq!((p.part_type(29), p.part_type(30), p.part_type(35), p.part_type(36), p.part_type(39)), (1, 2, 2, 3, 3));
+}
+
 fn header(e: Enc, ic: &Ic, mass_table: [f64; 6]) -> Vec<u8> {
     let npart = [ic.n_gas as i32, ic.n_dm as i32, 0, 0, 0, 0];
     let mut h = Vec::new();
@@ -216,7 +241,7 @@ fn expected(ic: &Ic, st: Style) -> Particles {
         gas.density = ic.rho.iter().map(|&x| r(x)).collect();
         gas.h = ic.hsml.iter().map(|&x| r(x)).collect();
     }
-    Particles { n_gas: ic.n_gas, all, gas }
+    Particles::new(ic.n_gas, all, gas)
 }
 
 /// Read `path`, compare every field with `ic` as written in style `st`, and check that the same
@@ -430,10 +455,10 @@ fn broken_binary_files_exit_2_with_one_line_naming_the_block() {
     expect_info_error(&multi, &["multi.gadget", "num_files = 3", "multi-file"]);
 
     let mut bad = good.clone();
-    bad[4 + 8..4 + 12].copy_from_slice(&1i32.to_le_bytes()); // one particle of type 2
+    bad[4 + 8..4 + 12].copy_from_slice(&1i32.to_le_bytes()); // one type-2 particle the blocks lack
     let type2 = d.join("type2.gadget");
     std::fs::write(&type2, &bad).unwrap();
-    expect_info_error(&type2, &["type2.gadget", "npart[2] = 1", "not supported"]);
+    expect_info_error(&type2, &["type2.gadget", "block POS", "HEAD npart"]);
 
     let neither = d.join("neither.dat");
     std::fs::write(&neither, b"\x00\x01\x02\x03 not a snapshot").unwrap();

@@ -188,7 +188,7 @@ fn write_snapshot(path: &Path, g: &GalaxySnapshot, with_h: bool) {
     if with_h {
         gas.h = g.gas.h.clone();
     }
-    let p = Particles { n_gas: ng, all, gas };
+    let p = Particles::new(ng, all, gas);
     galforge::ic::write_ics(path, &p, Units::galactic(), Vec3::zeros(), false).unwrap();
 }
 

@@ -317,11 +317,11 @@ fn gas_and_dark_matter_evolve_together() {
         let pos: Vec<Vec3> = (0..n).map(|k| Vec3::new(f(k, 0.618), f(k, 0.7549), f(k, 0.5698))).collect();
         galforge::ic::hydro::gas_particles(pos, vec![Vec3::zeros(); n], vec![0.5 / n as f64; n], vec![0.05; n])
     };
-    let mut dm = galforge::particles::Particles {
-        n_gas: 0,
-        all: galforge::particles::Common::with_len(n),
-        gas: galforge::particles::Gas::with_len(0),
-    };
+    let mut dm = galforge::particles::Particles::new(
+        0,
+        galforge::particles::Common::with_len(n),
+        galforge::particles::Gas::with_len(0),
+    );
     for k in 0..n {
         dm.all.pos[k] = Vec3::new(f(k, 0.3819), f(k, 0.2451), f(k, 0.4302)) * 1.5;
         dm.all.mass[k] = 0.5 / n as f64;

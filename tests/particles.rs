@@ -14,15 +14,15 @@ fn particles(n_gas: usize, n_dm: usize) -> Particles {
     let mut gas = Gas::with_len(n_gas);
     gas.density = vec![1.0; n_gas];
     gas.h = (0..n_gas).map(|k| k as f64).collect();
-    Particles { n_gas, all, gas }
+    Particles::new(n_gas, all, gas)
 }
 
 #[test]
 fn lengths_agree_after_every_operation() {
     let mut p = particles(40, 60);
     p.check_lengths().unwrap();
-    let perm = hilbert_permutation(&p.all.pos, p.n_gas);
-    assert!(is_type_preserving(&perm, p.n_gas));
+    let perm = hilbert_permutation(&p.all.pos, &p.type_ranges());
+    assert!(is_type_preserving(&perm, &p.type_ranges()));
     let ids_before: Vec<u64> = p.all.id.clone();
     let h_of_id: Vec<(u64, f64)> = (0..40).map(|k| (p.all.id[k], p.gas.h[k])).collect();
     p.permute(&perm);
@@ -47,7 +47,7 @@ fn lengths_agree_after_every_operation() {
 fn hilbert_order_is_spatially_coherent() {
     // along the sorted order, consecutive particles are much closer than random pairs
     let p = particles(0, 4096);
-    let perm = hilbert_permutation(&p.all.pos, 0);
+    let perm = hilbert_permutation(&p.all.pos, &p.type_ranges());
     let step = |order: &[usize]| -> f64 {
         order.windows(2).map(|w| (p.all.pos[w[0]] - p.all.pos[w[1]]).norm()).sum::<f64>() / (order.len() - 1) as f64
     };

@@ -24,7 +24,7 @@ fn sample_particles(n_gas: usize, n_dm: usize) -> Particles {
     for (k, u) in gas.u.iter_mut().enumerate() {
         *u = 0.1 + k as f64;
     }
-    Particles { n_gas, all, gas }
+    Particles::new(n_gas, all, gas)
 }
 
 #[test]

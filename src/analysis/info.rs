@@ -19,6 +19,8 @@ pub struct SnapshotInfo {
     pub total_mass: f64,
     pub gas_mass: f64,
     pub dm_mass: f64,
+    /// Mass of each GADGET type.
+    pub mass_per_type: [f64; 6],
     /// cgs value of the internal length, mass and velocity units (1 where the file has none).
     pub unit_length_cm: f64,
     pub unit_mass_g: f64,
@@ -45,7 +47,7 @@ pub fn snapshot_info(path: &Path) -> Result<SnapshotInfo> {
     let ke = ordered_sum(p.len(), |i| 0.5 * m[i] * p.all.vel[i].norm_squared());
     let te = ordered_sum(p.n_gas, |i| m[i] * p.gas.u[i]);
     let potential_energy = match &file {
-        Some(f) => potential_energy(f, path, m, p.n_gas)?,
+        Some(f) => potential_energy(f, path, m, &p.n_per_type())?,
         None => None,
     };
     let mut lo = Vec3::repeat(f64::INFINITY);
@@ -79,6 +81,7 @@ pub fn snapshot_info(path: &Path) -> Result<SnapshotInfo> {
         total_mass: ordered_sum(p.len(), |i| m[i]),
         gas_mass: ordered_sum(p.n_gas, |i| m[i]),
         dm_mass: ordered_sum(p.n_dm(), |i| m[p.n_gas + i]),
+        mass_per_type: p.type_ranges().map(|r| ordered_sum(r.len(), |k| m[r.start + k])),
         unit_length_cm: ul,
         unit_mass_g: um,
         unit_velocity_cm_per_s: uv,
@@ -91,10 +94,10 @@ pub fn snapshot_info(path: &Path) -> Result<SnapshotInfo> {
     })
 }
 
-fn potential_energy(file: &hdf5::File, path: &Path, m: &[f64], n_gas: usize) -> Result<Option<f64>> {
+fn potential_energy(file: &hdf5::File, path: &Path, m: &[f64], n_per_type: &[usize; 6]) -> Result<Option<f64>> {
     let read = |name: &str| -> Result<Option<Vec<f64>>> {
         let mut out = Vec::new();
-        for (t, n) in [(0usize, n_gas), (1, m.len() - n_gas)] {
+        for (t, &n) in n_per_type.iter().enumerate() {
             if n == 0 {
                 continue;
             }
@@ -163,6 +166,15 @@ impl SnapshotInfo {
             "  mass            total {:.9e}  gas {:.9e}  dark matter {:.9e}\n",
             self.total_mass, self.gas_mass, self.dm_mass
         );
+        for t in 2..6 {
+            if self.num_part[t] > 0 {
+                let name = crate::particles::TYPE_NAMES[t];
+                s += &format!(
+                    "  PartType{t}       {} {name} particles, mass {:.9e}\n",
+                    self.num_part[t], self.mass_per_type[t]
+                );
+            }
+        }
         s += &format!(
             "  units (cgs)     length {:.6e} cm  mass {:.6e} g  velocity {:.6e} cm/s\n",
             self.unit_length_cm, self.unit_mass_g, self.unit_velocity_cm_per_s

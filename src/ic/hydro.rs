@@ -94,7 +94,7 @@ pub fn gas_particles(pos: Vec<Vec3>, vel: Vec<Vec3>, mass: Vec<f64>, u: Vec<f64>
     all.id = (1..=n as u64).collect();
     let mut gas = Gas::with_len(n);
     gas.u = u;
-    Particles { n_gas: n, all, gas }
+    Particles::new(n, all, gas)
 }
 
 fn check_positive(name: &str, v: f64) -> Result<()> {

@@ -72,7 +72,7 @@ pub fn make(p: &OrbitParams) -> Result<Particles> {
         all.vel[k] = normal.cross(&apo) * v_apo;
         all.mass[k] = p.particle_mass;
     }
-    Ok(Particles { n_gas: 0, all, gas: Gas::with_len(0) })
+    Ok(Particles::new(0, all, Gas::with_len(0)))
 }
 
 #[cfg(test)]

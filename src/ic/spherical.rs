@@ -1240,7 +1240,7 @@ impl Halo {
             com_pos: cp,
             com_vel: cv,
         };
-        let p = Particles { n_gas: 0, all, gas: Gas::with_len(0) };
+        let p = Particles::new(0, all, Gas::with_len(0));
         Ok((p, stats))
     }
 

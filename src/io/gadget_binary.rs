@@ -24,10 +24,10 @@
 //! refuses them), a U block holding entropy (flag_entropy_instead_u), 8-byte record markers.
 
 use crate::error::{Result, SimError};
-use crate::io::ics::{check_supported_types, InputHeader, Loaded};
+use crate::io::ics::{InputHeader, Loaded};
 use crate::io::snapshot::N_TYPES;
 use crate::math::Vec3;
-use crate::particles::{Common, Gas, Particles, TYPE_DM, TYPE_GAS};
+use crate::particles::{Common, Gas, Particles, TYPE_GAS};
 use std::collections::BTreeMap;
 use std::io::{BufReader, Read, Seek};
 use std::path::Path;
@@ -290,7 +290,6 @@ type Blocks = BTreeMap<&'static str, Vec<u8>>;
 /// Check HEAD, the particle types and the file count.
 fn checked_head<R: Read>(rec: &Records<'_, R>, data: &[u8]) -> Result<Head> {
     let head = parse_head(rec.path, data, rec.endian)?;
-    check_supported_types(rec.path, &head.npart, "GADGET binary block HEAD: npart")?;
     Ok(head)
 }
 
@@ -401,10 +400,10 @@ fn ids(path: &Path, e: Endian, b: &[u8], count: usize) -> Result<Vec<u64>> {
     })
 }
 
-/// Build galforge's particles (gas first, then dark matter: GADGET's type order) from the blocks.
+/// Build galforge's particles (in GADGET's type order, as the blocks hold them) from the blocks.
 fn assemble(path: &Path, e: Endian, head: &Head, blocks: &Blocks, notes: &mut Vec<String>) -> Result<Particles> {
-    let (n_gas, n_dm) = (head.npart[TYPE_GAS] as usize, head.npart[TYPE_DM] as usize);
-    let n = n_gas + n_dm;
+    let per_type = head.npart.map(|k| k as usize);
+    let (n_gas, n) = (per_type[TYPE_GAS], per_type.iter().sum::<usize>());
     let mut all = Common::with_len(n);
     let pos = blocks.get("POS").ok_or_else(|| SimError::input(path, "GADGET binary block POS: missing"))?;
     all.pos = vec3s(&floats(path, e, "POS", pos, 3 * n)?);
@@ -421,7 +420,7 @@ fn assemble(path: &Path, e: Endian, head: &Head, blocks: &Blocks, notes: &mut Ve
     if n_gas > 0 {
         read_gas(path, e, head, blocks, &mut gas, notes)?;
     }
-    Ok(Particles { n_gas, all, gas })
+    Ok(Particles::with_types(per_type, all, gas))
 }
 
 fn notes_line(path: &Path, block: &str, what: &str) -> String {
@@ -449,7 +448,7 @@ fn masses(path: &Path, e: Endian, head: &Head, block: Option<&Vec<u8>>) -> Resul
     };
     let mut out = Vec::new();
     let mut next = from_block.iter();
-    for t in [TYPE_GAS, TYPE_DM] {
+    for t in 0..N_TYPES {
         let k = head.npart[t] as usize;
         if head.mass[t] > 0.0 {
             out.extend(std::iter::repeat_n(head.mass[t], k));

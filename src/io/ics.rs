@@ -10,7 +10,7 @@ use crate::error::{Result, SimError};
 use crate::io::gadget_binary;
 use crate::io::snapshot::N_TYPES;
 use crate::math::Vec3;
-use crate::particles::{Common, Gas, Particles, TYPE_DM, TYPE_GAS};
+use crate::particles::{Common, Gas, Particles, TYPE_GAS};
 use hdf5::{File, Group};
 use std::path::Path;
 
@@ -92,29 +92,15 @@ pub fn read_particles(path: &Path) -> Result<Loaded> {
     Ok(loaded)
 }
 
-/// Refuse particle types galforge does not evolve (2 to 5); `field` names the counts in the
-/// message, e.g. "Header/NumPart_ThisFile".
-pub(crate) fn check_supported_types(path: &Path, n_per_type: &[u64; N_TYPES], field: &str) -> Result<()> {
-    if let Some((t, n)) = n_per_type.iter().enumerate().skip(2).find(|(_, n)| **n > 0) {
-        return Err(SimError::input(
-            path,
-            format!(
-                "{field}[{t}] = {n}: particle type {t} is not supported (galforge evolves gas, type 0, and dark matter, type 1)"
-            ),
-        ));
-    }
-    Ok(())
-}
-
 /// Read particles from a GADGET/SWIFT-layout HDF5 file.
 fn read_hdf5_particles(path: &Path) -> Result<Loaded> {
     let file = open_hdf5(path)?;
     let header = read_header(&file, path)?;
-    check_supported_types(path, &header.n_per_type, "Header/NumPart_ThisFile")?;
     let mut notes = Vec::new();
-    let gas = read_type(&file, path, &header, TYPE_GAS, &mut notes)?;
-    let dm = read_type(&file, path, &header, TYPE_DM, &mut notes)?;
-    let mut particles = gas.concat(dm);
+    let mut particles = read_type(&file, path, &header, TYPE_GAS, &mut notes)?;
+    for t in 1..N_TYPES {
+        particles = particles.concat(read_type(&file, path, &header, t, &mut notes)?);
+    }
     for p in &mut particles.all.pos {
         *p -= header.shift;
     }
@@ -195,7 +181,7 @@ fn read_attr_scalar(h: &Group, path: &Path, name: &str) -> Result<Option<f64>> {
 fn read_type(file: &File, path: &Path, hdr: &InputHeader, t: usize, notes: &mut Vec<String>) -> Result<Particles> {
     let n = hdr.n_per_type[t] as usize;
     let is_gas = t == TYPE_GAS;
-    let empty = Particles { n_gas: 0, all: Common::with_len(0), gas: Gas::with_len(0) };
+    let empty = Particles::new(0, Common::with_len(0), Gas::with_len(0));
     if n == 0 {
         return Ok(empty);
     }
@@ -213,7 +199,7 @@ fn read_type(file: &File, path: &Path, hdr: &InputHeader, t: usize, notes: &mut 
     match read_ids(&g, path, &gname, n)? {
         Some(ids) => all.id = ids,
         None => {
-            let offset = if is_gas { 0 } else { hdr.n_per_type[TYPE_GAS] };
+            let offset: u64 = hdr.n_per_type[..t].iter().sum();
             all.id = (1..=n as u64).map(|k| k + offset).collect();
             notes.push(format!("{}: /{gname}/ParticleIDs missing; numbered from {}", path.display(), offset + 1));
         }
@@ -235,7 +221,9 @@ fn read_type(file: &File, path: &Path, hdr: &InputHeader, t: usize, notes: &mut 
     if is_gas {
         read_gas_fields(&g, path, &gname, n, &mut gas, notes)?;
     }
-    Ok(Particles { n_gas: if is_gas { n } else { 0 }, all, gas })
+    let mut per_type = [0; N_TYPES];
+    per_type[t] = n;
+    Ok(Particles::with_types(per_type, all, gas))
 }
 
 fn read_gas_fields(

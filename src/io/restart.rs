@@ -10,7 +10,7 @@ use crate::io::h5;
 use crate::io::ics::open_hdf5;
 use crate::math::Vec3;
 use crate::particles::gas::SPH_ARRAY_NAMES;
-use crate::particles::{Common, Gas, Particles};
+use crate::particles::{Common, Gas, Particles, N_TYPES};
 use crate::pipeline::StageArrays;
 use crate::simulation::{Clock, OutputFrame};
 use hdf5::{File, Group};
@@ -63,6 +63,8 @@ fn write_file(tmp: &Path, ck: &CheckpointRef) -> hdf5::Result<()> {
         &[ck.clock.ti_current, ck.clock.step, ck.clock.next_output as u64, ck.clock.forces_computed as u64],
     )?;
     h5::attr_u64s(&m, "n_gas", &[ck.particles.n_gas as u64])?;
+    let per_type: Vec<u64> = ck.particles.n_per_type().iter().map(|&n| n as u64).collect();
+    h5::attr_u64s(&m, "n_per_type", &per_type)?;
     h5::attr_u64s(&m, "diagnostics_len", &[ck.diagnostics_len])?;
     let (b, s, l) = (ck.frame.box_size, ck.frame.shift, ck.period);
     h5::attr_f64s(&m, "frame", &[b.x, b.y, b.z, s.x, s.y, s.z, l.x, l.y, l.z])?;
@@ -106,8 +108,18 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     if clock.len() != 4 || n_gas.len() != 1 || dlen.len() != 1 || frame.len() != 9 {
         return Err(SimError::input(path, "checkpoint /Meta attributes have the wrong length"));
     }
+    // checkpoints before particle types 2-5 have n_gas alone: the rest is dark matter
+    let per_type = match m.attr("n_per_type") {
+        Ok(_) => {
+            let v = u64s("n_per_type")?;
+            let n: [u64; N_TYPES] =
+                v.try_into().map_err(|_| SimError::input(path, "checkpoint Meta/n_per_type: expected 6 counts"))?;
+            Some(n.map(|k| k as usize))
+        }
+        Err(_) => None,
+    };
     let p = f.group("Particles").map_err(|e| bad("/Particles", e))?;
-    let particles = read_particles(&p, path, n_gas[0] as usize)?;
+    let particles = read_particles(&p, path, n_gas[0] as usize, per_type)?;
     let stages = read_stages(&f, path)?;
     Ok(Checkpoint {
         config_toml,
@@ -128,7 +140,7 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     })
 }
 
-fn read_particles(p: &Group, path: &Path, n_gas: usize) -> Result<Particles> {
+fn read_particles(p: &Group, path: &Path, n_gas: usize, per_type: Option<[usize; N_TYPES]>) -> Result<Particles> {
     let bad = |what: &str, e: hdf5::Error| SimError::input(path, format!("checkpoint /Particles/{what}: {e}"));
     let f64s = |name: &str| p.dataset(name).and_then(|d| d.read_raw::<f64>()).map_err(|e| bad(name, e));
     let u64s = |name: &str| p.dataset(name).and_then(|d| d.read_raw::<u64>()).map_err(|e| bad(name, e));
@@ -149,7 +161,16 @@ fn read_particles(p: &Group, path: &Path, n_gas: usize) -> Result<Particles> {
     for (name, a) in SPH_ARRAY_NAMES.iter().zip(gas.sph_arrays_mut()) {
         *a = f64s(&format!("gas_{name}"))?;
     }
-    let particles = Particles { n_gas, all, gas };
+    let particles = match per_type {
+        Some(n) if n[0] == n_gas => Particles::with_types(n, all, gas),
+        Some(n) => {
+            return Err(SimError::input(
+                path,
+                format!("checkpoint Meta/n_per_type {n:?} disagrees with n_gas = {n_gas}"),
+            ));
+        }
+        None => Particles::new(n_gas, all, gas),
+    };
     particles.check_lengths().map_err(|m| SimError::input(path, format!("checkpoint arrays inconsistent: {m}")))?;
     Ok(particles)
 }

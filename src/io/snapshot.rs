@@ -13,13 +13,12 @@ use crate::error::{Result, SimError};
 use crate::io::fields::{FieldData, Values};
 use crate::io::h5::{self, H5Result};
 use crate::math::Vec3;
-use crate::particles::{Particles, TYPE_DM, TYPE_GAS};
+use crate::particles::{Particles, TYPE_GAS};
 use crate::units::{Dims, Units};
 use hdf5::{File, Group, Location};
 use std::path::{Path, PathBuf};
 
-/// Number of GADGET particle types in the header arrays.
-pub const N_TYPES: usize = 6;
+pub use crate::particles::N_TYPES;
 
 /// Everything a snapshot header needs besides the fields.
 pub struct SnapshotMeta<'a> {
@@ -44,8 +43,7 @@ pub struct SnapshotMeta<'a> {
 /// Acceleration when `forces_computed`, Density and SmoothingLength once a stage filled them).
 pub fn core_fields<'a>(p: &'a Particles, vel: &'a [Vec3], shift: Vec3, forces_computed: bool) -> Vec<FieldData<'a>> {
     let mut out = Vec::new();
-    for t in [TYPE_GAS, TYPE_DM] {
-        let r = p.type_range(t);
+    for (t, r) in p.type_ranges().into_iter().enumerate() {
         if r.is_empty() {
             continue;
         }
@@ -254,10 +252,7 @@ fn write_unit_attrs(loc: &Location, d: Dims, u: &Units) -> H5Result<()> {
     h5::attr_f64(loc, "h-scale exponent", 0.0)
 }
 
-/// Counts per GADGET type for `p` (gas in type 0, dark matter in type 1).
+/// Counts per GADGET type for `p`.
 pub fn counts(p: &Particles) -> [u64; N_TYPES] {
-    let mut n = [0u64; N_TYPES];
-    n[TYPE_GAS] = p.n_gas as u64;
-    n[TYPE_DM] = p.n_dm() as u64;
-    n
+    p.n_per_type().map(|n| n as u64)
 }

@@ -1,8 +1,9 @@
 //! Particle storage: struct of arrays, gas first.
 //!
-//! Gas particles occupy indices `0..n_gas` of the common arrays and dark matter the rest
-//! (GADGET's convention), so hydro loops zip over the first `n_gas` entries and gravity loops
-//! cover everything. Arrays are grouped by what writes them: `Common` for every particle,
+//! Gas particles occupy indices `0..n_gas` of the common arrays and the collisionless types
+//! follow in GADGET's type order (1 dark matter, 2 disk stars, 3 bulge stars, 4 stars,
+//! 5 boundary / black holes), each type one contiguous block, so hydro loops zip over the first
+//! `n_gas` entries and gravity loops cover everything. Arrays are grouped by what writes them: `Common` for every particle,
 //! `Gas` for gas only. Every operation keeps all lengths equal (`check_lengths`).
 
 pub mod common;
@@ -16,6 +17,12 @@ pub use gas::Gas;
 pub const TYPE_GAS: usize = 0;
 /// GADGET particle type of (high-resolution) dark matter.
 pub const TYPE_DM: usize = 1;
+/// GADGET particle type of disk stars (MakeNewDisk, GalIC, DICE).
+pub const TYPE_DISK: usize = 2;
+/// GADGET particle type of bulge stars.
+pub const TYPE_BULGE: usize = 3;
+/// Number of GADGET particle types.
+pub const N_TYPES: usize = 6;
 
 /// All particles of this process.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -26,9 +33,44 @@ pub struct Particles {
     pub all: Common,
     /// Gas-only arrays, each of length `n_gas`.
     pub gas: Gas,
+    /// Number of particles of the collisionless types 1 to 5, whose blocks follow the gas in
+    /// this order.
+    pub n_collisionless: [usize; N_TYPES - 1],
 }
 
 impl Particles {
+    /// `n_gas` gas particles first and every other particle dark matter.
+    pub fn new(n_gas: usize, all: Common, gas: Gas) -> Self {
+        let n_dm = all.len().saturating_sub(n_gas);
+        Self { n_gas, all, gas, n_collisionless: [n_dm, 0, 0, 0, 0] }
+    }
+
+    /// Particles with `n_per_type[t]` of each GADGET type t, in blocks of increasing type.
+    pub fn with_types(n_per_type: [usize; N_TYPES], all: Common, gas: Gas) -> Self {
+        let mut n_collisionless = [0; N_TYPES - 1];
+        n_collisionless.copy_from_slice(&n_per_type[1..]);
+        Self { n_gas: n_per_type[TYPE_GAS], all, gas, n_collisionless }
+    }
+
+    /// Number of particles of each GADGET type.
+    pub fn n_per_type(&self) -> [usize; N_TYPES] {
+        let mut n = [0; N_TYPES];
+        n[TYPE_GAS] = self.n_gas;
+        n[1..].copy_from_slice(&self.n_collisionless);
+        n
+    }
+
+    /// The index ranges of the six types' blocks.
+    pub fn type_ranges(&self) -> [std::ops::Range<usize>; N_TYPES] {
+        let n = self.n_per_type();
+        let mut start = 0;
+        std::array::from_fn(|t| {
+            let r = start..start + n[t];
+            start = r.end;
+            r
+        })
+    }
+
     /// Total number of particles.
     pub fn len(&self) -> usize {
         self.all.len()
@@ -39,48 +81,61 @@ impl Particles {
         self.len() == 0
     }
 
-    /// Number of dark-matter particles.
+    /// Number of dark-matter particles (type 1).
     pub fn n_dm(&self) -> usize {
-        self.len() - self.n_gas
+        self.n_collisionless[0]
     }
 
     /// GADGET particle type of particle `i`.
     pub fn part_type(&self, i: usize) -> usize {
-        if i < self.n_gas {
-            TYPE_GAS
-        } else {
-            TYPE_DM
+        let mut end = self.n_gas;
+        for (k, &n) in std::iter::once(&0).chain(&self.n_collisionless).enumerate() {
+            end += n;
+            if i < end {
+                return k;
+            }
         }
+        N_TYPES - 1
     }
 
-    /// Index range of particles of GADGET type `ptype`.
-    pub fn type_range(&self, ptype: usize) -> std::ops::Range<usize> {
-        match ptype {
-            TYPE_GAS => 0..self.n_gas,
-            TYPE_DM => self.n_gas..self.len(),
-            _ => 0..0,
+    /// The GADGET type of every particle, in index order.
+    pub fn part_types(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.len());
+        for (t, r) in self.type_ranges().into_iter().enumerate() {
+            out.extend(std::iter::repeat_n(t as u8, r.len()));
         }
+        out
+    }
+
+    /// Index range of particles of GADGET type `ptype` (empty beyond type 5).
+    pub fn type_range(&self, ptype: usize) -> std::ops::Range<usize> {
+        self.type_ranges().get(ptype).cloned().unwrap_or(0..0)
     }
 
     /// Verify that every array has the length it must have.
     pub fn check_lengths(&self) -> Result<(), String> {
         self.all.check_lengths()?;
         self.gas.check_lengths(self.n_gas)?;
-        if self.n_gas > self.len() {
-            return Err(format!("n_gas = {} exceeds the {} particles", self.n_gas, self.len()));
+        let typed: usize = self.n_per_type().iter().sum();
+        if typed != self.len() {
+            return Err(format!(
+                "the particle counts per type {:?} add up to {typed}, not the {} particles",
+                self.n_per_type(),
+                self.len()
+            ));
         }
         Ok(())
     }
 
     /// Reorder every array so that new index k holds old particle `perm[k]`. `perm` must map
-    /// gas onto gas (`perm[k] < n_gas` exactly when `k < n_gas`).
+    /// each type's block onto itself.
     pub fn permute(&mut self, perm: &[usize]) {
-        debug_assert!(reorder::is_type_preserving(perm, self.n_gas));
+        debug_assert!(reorder::is_type_preserving(perm, &self.type_ranges()));
         self.all.permute(perm);
         self.gas.permute(&perm[..self.n_gas]);
     }
 
-    /// Append particles of `other` (gas merged before dark matter).
+    /// Append particles of `other`, type by type (gas first).
     pub fn concat(mut self, other: Particles) -> Particles {
         // no copy when one side is empty (the common dark-matter-only or gas-only input)
         if other.is_empty() {
@@ -89,18 +144,32 @@ impl Particles {
         if self.is_empty() {
             return other;
         }
-        let gas_a = self.type_range(TYPE_GAS);
-        let gas_b = other.type_range(TYPE_GAS);
-        let dm_a = self.type_range(TYPE_DM);
-        let dm_b = other.type_range(TYPE_DM);
+        let (ranges_a, ranges_b) = (self.type_ranges(), other.type_ranges());
         let mut out = Common::default();
-        out.extend_from(&self.all, gas_a);
-        out.extend_from(&other.all, gas_b);
-        out.extend_from(&self.all, dm_a);
-        out.extend_from(&other.all, dm_b);
+        for (a, b) in ranges_a.into_iter().zip(ranges_b) {
+            out.extend_from(&self.all, a);
+            out.extend_from(&other.all, b);
+        }
+        let (na, nb) = (self.n_per_type(), other.n_per_type());
         self.gas.extend(&other.gas);
-        Particles { n_gas: self.n_gas + other.n_gas, all: out, gas: self.gas }
+        Particles::with_types(std::array::from_fn(|t| na[t] + nb[t]), out, self.gas)
     }
+}
+
+/// Names of the GADGET particle types in log lines.
+pub const TYPE_NAMES: [&str; N_TYPES] =
+    ["gas", "dark matter", "disk star", "bulge star", "star", "boundary / black hole"];
+
+/// "N gas + M dark matter particles" and the other types present, for log lines.
+pub fn describe_counts(n_per_type: &[usize; N_TYPES]) -> String {
+    let mut parts: Vec<String> = (0..N_TYPES)
+        .filter(|&t| t < 2 || n_per_type[t] > 0)
+        .map(|t| format!("{} {}", n_per_type[t], TYPE_NAMES[t]))
+        .collect();
+    if let Some(last) = parts.last_mut() {
+        last.push_str(" particles");
+    }
+    parts.join(" + ")
 }
 
 /// The inverse of a re-sort `perm` (new index k holds old particle `perm[k]`): entry `old`

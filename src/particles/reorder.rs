@@ -8,6 +8,7 @@
 
 use crate::math::Vec3;
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// Bits per dimension of the quantised coordinates (3 * 21 = 63-bit keys).
 pub const BITS: u32 = 21;
@@ -84,25 +85,30 @@ pub fn keys_in_cube(pos: &[Vec3], lo: Vec3, side: f64) -> Vec<u64> {
 
 /// Permutation sorting each particle type's block along the Hilbert curve: new index k holds
 /// old particle `perm[k]`. Ties keep their old order, so the result is deterministic.
-pub fn hilbert_permutation(pos: &[Vec3], n_gas: usize) -> Vec<usize> {
+pub fn hilbert_permutation(pos: &[Vec3], blocks: &[Range<usize>]) -> Vec<usize> {
     let (lo, side) = bounding_cube(pos);
     let keys = keys_in_cube(pos, lo, side);
     let mut perm: Vec<usize> = (0..pos.len()).collect();
-    perm[..n_gas].par_sort_by_key(|&i| (keys[i], i));
-    perm[n_gas..].par_sort_by_key(|&i| (keys[i], i));
+    for b in blocks {
+        perm[b.clone()].par_sort_by_key(|&i| (keys[i], i));
+    }
     perm
 }
 
-/// True when `perm` maps the gas block onto itself and is a permutation.
-pub fn is_type_preserving(perm: &[usize], n_gas: usize) -> bool {
+/// True when `perm` is a permutation that maps each of the `blocks` (which must cover the
+/// indices) onto itself.
+pub fn is_type_preserving(perm: &[usize], blocks: &[Range<usize>]) -> bool {
     let mut seen = vec![false; perm.len()];
-    for (k, &p) in perm.iter().enumerate() {
-        if p >= perm.len() || seen[p] || ((k < n_gas) != (p < n_gas)) {
-            return false;
+    for b in blocks {
+        for k in b.clone() {
+            let p = perm[k];
+            if p >= perm.len() || seen[p] || !b.contains(&p) {
+                return false;
+            }
+            seen[p] = true;
         }
-        seen[p] = true;
     }
-    true
+    seen.iter().all(|&s| s)
 }
 
 #[cfg(test)]
@@ -186,10 +192,16 @@ mod tests {
     }
 
     #[test]
-    fn permutation_keeps_gas_first() {
+    fn permutation_keeps_each_type_in_its_block() {
         let pos: Vec<Vec3> =
             (0..100).map(|i| Vec3::new((i * 37 % 101) as f64, (i * 11 % 13) as f64, i as f64)).collect();
-        let perm = hilbert_permutation(&pos, 30);
-        assert!(is_type_preserving(&perm, 30));
+        let blocks = [0..30, 30..70, 70..70, 70..100];
+        let perm = hilbert_permutation(&pos, &blocks);
+        assert!(is_type_preserving(&perm, &blocks));
+        assert!(perm[..30].iter().any(|&k| k != perm[0]) && perm != (0..100).collect::<Vec<_>>());
+        // a swap across blocks is refused
+        let mut bad = perm.clone();
+        bad.swap(29, 30);
+        assert!(!is_type_preserving(&bad, &blocks));
     }
 }

@@ -8,7 +8,7 @@ use crate::config::{ExternalConfig, ExternalCriterion, ExternalKind, TimestepCon
 use crate::error::Result;
 use crate::io::fields::{FieldData, Values};
 use crate::math::{ordered_sum, Vec3};
-use crate::particles::{permute_vec, TYPE_DM, TYPE_GAS};
+use crate::particles::{permute_vec, N_TYPES};
 use crate::pipeline::{DtVotes, Stage, StageArrays, State, StepCtx};
 use crate::units::Dims;
 use rayon::prelude::*;
@@ -243,8 +243,7 @@ impl Stage for ExternalPotential {
         if self.pot_ext.len() != state.particles.len() {
             return vec![];
         }
-        [TYPE_GAS, TYPE_DM]
-            .into_iter()
+        (0..N_TYPES)
             .map(|t| FieldData {
                 name: "ExternalPotential".into(),
                 ptype: t,

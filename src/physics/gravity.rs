@@ -9,7 +9,7 @@
 use crate::config::{GravityConfig, GravitySolver, OpeningCriterion, TimestepConfig, TreeConfig};
 use crate::error::Result;
 use crate::math::{ordered_sum, Vec3};
-use crate::particles::{permute_vec, Particles};
+use crate::particles::{permute_vec, Particles, N_TYPES};
 use crate::physics::softening::{force_kernel, pot_kernel, SPLINE_PER_PLUMMER};
 use crate::pipeline::{DtVotes, Stage, StageArrays, State, StepCtx};
 use crate::tree::walk::{InteractionList, Opening};
@@ -17,8 +17,11 @@ use rayon::prelude::*;
 
 /// Spline support h = 2.8 epsilon of every particle, gas first [internal length].
 pub fn spline_support(p: &Particles, cfg: &GravityConfig) -> Vec<f64> {
-    let (hg, hd) = (SPLINE_PER_PLUMMER * cfg.softening_gas, SPLINE_PER_PLUMMER * cfg.softening_dm);
-    (0..p.len()).map(|i| if i < p.n_gas { hg } else { hd }).collect()
+    let mut out = Vec::with_capacity(p.len());
+    for (t, r) in p.type_ranges().into_iter().enumerate() {
+        out.extend(std::iter::repeat_n(SPLINE_PER_PLUMMER * cfg.softening_of_type(t), r.len()));
+    }
+    out
 }
 
 /// Softened acceleration and potential at particle `i` from every other particle, by direct
@@ -161,12 +164,12 @@ impl Stage for Gravity {
     }
 
     fn vote_dt(&self, ctx: &StepCtx, state: &State, votes: &mut DtVotes) {
-        let n_gas = state.particles.n_gas;
+        let p = &state.particles;
         let (eta, acc) = (self.eta, &self.acc_norm);
-        let (eps_gas, eps_dm) = (self.cfg.softening_gas, self.cfg.softening_dm);
+        let eps_of_type: [f64; N_TYPES] = std::array::from_fn(|t| self.cfg.softening_of_type(t));
         // GADGET-2 (Springel 2005) eq. 34: dt = sqrt(2 eta epsilon / |a|).
         votes.vote_each(&ctx.active.list, "gravity", |i| {
-            let eps = if i < n_gas { eps_gas } else { eps_dm };
+            let eps = eps_of_type[p.part_type(i)];
             if acc[i] > 0.0 {
                 (2.0 * eta * eps / acc[i]).sqrt()
             } else {
@@ -219,5 +222,24 @@ mod tests {
         assert!((a0.x - 1.5 * 5.0 / 9.0).abs() < 1e-14);
         assert!((p0 + 1.5 * 5.0 / 3.0).abs() < 1e-14);
         assert!((a0 * 2.0 + a1 * 5.0).norm() < 1e-14);
+    }
+
+    /// Each type gets its own softening; types without one fall back to the dark matter's.
+    #[test]
+    fn spline_supports_follow_the_softening_of_each_type() {
+        use crate::particles::{Common, Gas};
+        let p = Particles::with_types([2, 3, 1, 1, 1, 1], Common::with_len(9), Gas::with_len(2));
+        let cfg = GravityConfig {
+            softening_gas: 0.1,
+            softening_dm: 0.2,
+            softening_disk: Some(0.3),
+            softening_bulge: Some(0.4),
+            softening_stars: None,
+            softening_bndry: Some(0.6),
+            ..GravityConfig::default()
+        };
+        let h: Vec<f64> = spline_support(&p, &cfg).iter().map(|h| h / SPLINE_PER_PLUMMER).collect();
+        let want = [0.1, 0.1, 0.2, 0.2, 0.2, 0.3, 0.4, 0.2, 0.6];
+        assert!(h.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-15), "{h:?}");
     }
 }
