@@ -196,6 +196,78 @@ pub struct GalaxyHaloArgs {
     pub u_from: UFromArg,
 }
 
+/// Halo profile of `ic disk-galaxy`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum DiskHaloArg {
+    /// Hernquist with the scale length of the NFW halo of the same inner density (SDH05).
+    Hernquist,
+    /// Truncated NFW.
+    Nfw,
+}
+
+/// Options of `ic disk-galaxy` (defaults: the Milky-Way-like galaxy of Springel, Di Matteo &
+/// Hernquist 2005).
+#[derive(Debug, Clone, clap::Args)]
+pub struct DiskGalaxyArgs {
+    /// Output file.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// M_200 of the dark-matter halo [Msun].
+    #[arg(long, default_value_t = 1e12, allow_negative_numbers = true)]
+    pub m200: f64,
+    /// Halo concentration c = r_200 / r_s.
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    pub concentration: f64,
+    /// Hubble constant [km/s/Mpc].
+    #[arg(long, default_value_t = 70.0, allow_negative_numbers = true)]
+    pub h0: f64,
+    /// Halo profile.
+    #[arg(long, value_enum, default_value_t = DiskHaloArg::Hernquist)]
+    pub halo: DiskHaloArg,
+    /// Disk mass (stars and gas) over M_200.
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
+    pub disk_fraction: f64,
+    /// Bulge mass over M_200 (0: no bulge).
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
+    pub bulge_fraction: f64,
+    /// Gas fraction of the disk mass.
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    pub gas_fraction: f64,
+    /// Disk scale length R_d [kpc].
+    #[arg(long, default_value_t = 3.5, allow_negative_numbers = true)]
+    pub disk_scale_length: f64,
+    /// Stellar sech^2 scale height over R_d.
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    pub disk_height: f64,
+    /// Bulge Hernquist scale length over R_d.
+    #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
+    pub bulge_scale: f64,
+    /// Smallest Toomre Q of the stellar disk.
+    #[arg(long, default_value_t = 1.5, allow_negative_numbers = true)]
+    pub toomre_q: f64,
+    /// Gas temperature [K] (isothermal disk).
+    #[arg(long, default_value_t = 1e4, allow_negative_numbers = true)]
+    pub gas_temperature: f64,
+    /// Number of halo particles.
+    #[arg(long, default_value_t = 100_000)]
+    pub n_halo: usize,
+    /// Number of stellar-disk particles.
+    #[arg(long, default_value_t = 100_000)]
+    pub n_disk: usize,
+    /// Number of bulge particles.
+    #[arg(long, default_value_t = 20_000)]
+    pub n_bulge: usize,
+    /// Number of gas particles.
+    #[arg(long, default_value_t = 20_000)]
+    pub n_gas: usize,
+    /// Seed of the random draws.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Adiabatic index (use the same value as hydro.gamma).
+    #[arg(long, default_value_t = 5.0 / 3.0, allow_negative_numbers = true)]
+    pub gamma: f64,
+}
+
 /// `--u-from` of `ic galaxy-halo`.
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum UFromArg {
@@ -328,6 +400,9 @@ pub enum IcProblem {
     /// A live NFW dark-matter halo and a rotating hydrostatic gas halo in their joint
     /// potential, in galactic units: the initial conditions of disk-galaxy formation.
     GalaxyHalo(GalaxyHaloArgs),
+    /// An equilibrium disk galaxy: live halo, exponential stellar disk (PartType2), bulge
+    /// (PartType3) and a gas disk in vertical hydrostatic equilibrium, in galactic units.
+    DiskGalaxy(DiskGalaxyArgs),
     /// Plummer (1911) sphere sampled from its isotropic distribution function.
     Plummer {
         #[command(flatten)]

@@ -152,6 +152,58 @@ fn study(kind: galforge::cli::StudyKind) -> Result<()> {
     Ok(())
 }
 
+fn disk_galaxy_ic(a: &galforge::cli::DiskGalaxyArgs) -> Result<()> {
+    use galforge::ic::disk_galaxy::{make, DiskGalaxyParams, HaloShape};
+    let params = DiskGalaxyParams {
+        m200_msun: a.m200,
+        concentration: a.concentration,
+        h0: a.h0,
+        halo: match a.halo {
+            galforge::cli::DiskHaloArg::Hernquist => HaloShape::Hernquist,
+            galforge::cli::DiskHaloArg::Nfw => HaloShape::Nfw,
+        },
+        disk_fraction: a.disk_fraction,
+        bulge_fraction: a.bulge_fraction,
+        gas_fraction: a.gas_fraction,
+        disk_scale_length: a.disk_scale_length,
+        disk_height: a.disk_height,
+        bulge_scale: a.bulge_scale,
+        toomre_q: a.toomre_q,
+        gas_temperature: a.gas_temperature,
+        n_halo: a.n_halo,
+        n_disk: a.n_disk,
+        n_bulge: a.n_bulge,
+        n_gas: a.n_gas,
+        seed: a.seed,
+        gamma: a.gamma,
+    };
+    let (p, s) = make(&params)?;
+    galforge::ic::write_ics(&a.out, &p, Units::galactic(), galforge::math::Vec3::zeros(), false)?;
+    let msun = Units::galactic().mass_g / galforge::units::MSUN_G;
+    println!(
+        "{}: disk galaxy, {} (galactic units)",
+        a.out.display(),
+        galforge::particles::describe_counts(&p.n_per_type())
+    );
+    println!("  r_200 = {:.2} kpc, V_200 = {:.1} km/s, halo scale length {:.2} kpc", s.r200, s.v200, s.halo_scale);
+    println!(
+        "  masses [Msun]: halo {:.4e}, stellar disk {:.4e}, bulge {:.4e}, gas {:.4e}",
+        s.m_halo * msun,
+        s.m_stars * msun,
+        s.m_bulge * msun,
+        s.m_gas * msun
+    );
+    println!(
+        "  v_c(2.2 R_d) = {:.1} km/s; stellar Q minimum {:.2} at R = {:.2} kpc (sigma_R^2 / sigma_z^2 = {:.2})",
+        s.v_c_22, s.q_min, s.r_q_min, s.f_radial
+    );
+    println!("  gas: rms height {:.3} kpc at R_d after {} potential solves", s.gas_z_rms_rd, s.hse_solves);
+    if s.negative_streaming > 0 {
+        eprintln!("warning: {} disk particles had a negative mean streaming v_phi^2 (set to 0)", s.negative_streaming);
+    }
+    Ok(())
+}
+
 fn galaxy_halo_ic(a: &galforge::cli::GalaxyHaloArgs) -> Result<()> {
     use galforge::cli::{GasProfileArg, JProfileArg, UFromArg};
     use galforge::ic::galaxy_halo::{make, GalaxyHaloParams, JProfile, UFrom};
@@ -351,6 +403,14 @@ fn ic_size(problem: &IcProblem) -> (u128, String, u64) {
         IcProblem::GalaxyHalo(a) => {
             (a.n_gas as u128 + a.n_dm as u128, format!("--n-gas {} --n-dm {}", a.n_gas, a.n_dm), IC_BYTES_PER_GAS)
         }
+        IcProblem::DiskGalaxy(a) => {
+            let n = [a.n_gas, a.n_halo, a.n_disk, a.n_bulge].iter().map(|&n| n as u128).sum();
+            (
+                n,
+                format!("--n-gas {} --n-halo {} --n-disk {} --n-bulge {}", a.n_gas, a.n_halo, a.n_disk, a.n_bulge),
+                IC_BYTES_PER_GAS,
+            )
+        }
         IcProblem::Plummer { halo } | IcProblem::Hernquist { halo } | IcProblem::Nfw { halo, .. } => {
             (halo.n as u128, format!("--n {}", halo.n), IC_BYTES_PER_DM)
         }
@@ -386,6 +446,7 @@ fn ic(problem: IcProblem) -> Result<()> {
             cooling_halo_ic(&out, &params)
         }
         IcProblem::GalaxyHalo(args) => galaxy_halo_ic(&args),
+        IcProblem::DiskGalaxy(args) => disk_galaxy_ic(&args),
         IcProblem::Plummer { halo } => halo_ic(halo, Profile::Plummer, "Plummer"),
         IcProblem::Hernquist { halo } => halo_ic(halo, Profile::Hernquist, "Hernquist"),
         IcProblem::Nfw { halo, concentration, r_decay } => {

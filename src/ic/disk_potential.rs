@@ -61,17 +61,27 @@ impl AxiGrid {
     pub fn new(r_scale: f64, r_max: f64, n_r: usize, z_scale: f64, z_max: f64, n_z: usize) -> Self {
         Self { r: stretched_nodes(r_scale, r_max, n_r), z: stretched_nodes(z_scale, z_max, n_z) }
     }
+}
 
-    /// Index of the cell holding x among `nodes` and the fraction of the way across it, or None
-    /// beyond the last node.
-    fn locate(nodes: &[f64], x: f64) -> Option<(usize, f64)> {
-        let last = nodes.len() - 1;
-        if !(x <= nodes[last]) {
-            return None;
-        }
-        let k = nodes.partition_point(|&n| n <= x).clamp(1, last) - 1;
-        Some((k, (x - nodes[k]) / (nodes[k + 1] - nodes[k])))
+/// Cell of the increasing `nodes` that holds x and the fraction of the way across it; None
+/// outside the nodes.
+pub fn locate(nodes: &[f64], x: f64) -> Option<(usize, f64)> {
+    let last = nodes.len() - 1;
+    if !(x >= nodes[0] && x <= nodes[last]) {
+        return None;
     }
+    let k = nodes.partition_point(|&n| n <= x).clamp(1, last) - 1;
+    Some((k, (x - nodes[k]) / (nodes[k + 1] - nodes[k])))
+}
+
+/// Bilinear interpolation at (x, y) of `values` given at the nodes `xs` x `ys` (entry
+/// i * ys.len() + j); None outside.
+pub fn bilinear(xs: &[f64], ys: &[f64], values: &[f64], x: f64, y: f64) -> Option<f64> {
+    let (i, a) = locate(xs, x)?;
+    let (j, b) = locate(ys, y)?;
+    let ny = ys.len();
+    let at = |di: usize, dj: usize| values[(i + di) * ny + j + dj];
+    Some((1.0 - a) * ((1.0 - b) * at(0, 0) + b * at(0, 1)) + a * ((1.0 - b) * at(1, 0) + b * at(1, 1)))
 }
 
 /// The potential and its gradient of one density on an `AxiGrid`.
@@ -149,11 +159,7 @@ impl AxiPotential {
 
     /// Bilinear interpolation of node values `v` at (R, |z|); None outside the grid.
     fn interpolate(&self, v: &[f64], r: f64, z: f64) -> Option<f64> {
-        let (i, a) = AxiGrid::locate(&self.grid.r, r)?;
-        let (j, b) = AxiGrid::locate(&self.grid.z, z.abs())?;
-        let nz = self.grid.z.len();
-        let at = |di: usize, dj: usize| v[(i + di) * nz + j + dj];
-        Some((1.0 - a) * ((1.0 - b) * at(0, 0) + b * at(0, 1)) + a * ((1.0 - b) * at(1, 0) + b * at(1, 1)))
+        bilinear(&self.grid.r, &self.grid.z, v, r, z.abs())
     }
 }
 

@@ -2,6 +2,7 @@
 //! units and writes them in the snapshot layout with `write_ics`.
 
 pub mod cooling_halo;
+pub mod disk_galaxy;
 pub mod disk_potential;
 pub mod galaxy_halo;
 pub mod glass;

@@ -12,6 +12,7 @@
 
 pub mod cooling;
 pub mod cooling_halo;
+pub mod disk_equilibrium;
 pub mod evrard;
 pub mod galaxy;
 pub mod gresho;
@@ -191,6 +192,9 @@ pub enum AnalyzeKind {
     /// Disk galaxy in a live dark-matter halo: cold gas, disk scale length and height, angular
     /// momentum loss, v_rot/sigma, rotation curve and profiles; maps with --plot DIR.
     Galaxy,
+    /// Isolated disk galaxy from `ic disk-galaxy`: the stellar disk's surface density, height,
+    /// Toomre Q and m = 2 amplitude in later snapshots against the first.
+    DiskEquilibrium,
 }
 
 impl AnalyzeKind {
@@ -274,6 +278,9 @@ pub struct AnalyzeArgs {
     /// galaxy: inner radius of the exponential scale-length fit [kpc] (default 1).
     #[arg(long, value_name = "KPC")]
     pub fit_r_min: Option<f64>,
+    /// disk-equilibrium: disk scale length R_d of the bins [kpc] (default 3.5, as `ic disk-galaxy`).
+    #[arg(long, value_name = "KPC")]
+    pub scale_length: Option<f64>,
 }
 
 /// Any analysis result, tagged by its kind in JSON.
@@ -289,6 +296,8 @@ pub enum Analysis {
     #[serde(rename = "cooling-halo")]
     CoolingHalo(cooling_halo::HaloResult),
     Galaxy(galaxy::GalaxyResult),
+    #[serde(rename = "disk-equilibrium")]
+    DiskEquilibrium(disk_equilibrium::DiskEquilibriumResult),
 }
 
 impl Analysis {
@@ -303,6 +312,7 @@ impl Analysis {
             Analysis::Cooling(r) => r.text(),
             Analysis::CoolingHalo(r) => r.text(),
             Analysis::Galaxy(r) => r.text(),
+            Analysis::DiskEquilibrium(r) => r.text(),
         }
     }
 }
@@ -319,7 +329,16 @@ fn check_options(a: &AnalyzeArgs) -> Result<()> {
         AnalyzeKind::Kh | AnalyzeKind::CoolingHalo | AnalyzeKind::Galaxy if n == 0 => {
             return Err(SimError::Usage(format!("analyze {name}: expected one or more snapshots, got none")));
         }
-        AnalyzeKind::Kh | AnalyzeKind::CoolingHalo | AnalyzeKind::Galaxy | AnalyzeKind::Cooling => {}
+        AnalyzeKind::DiskEquilibrium if n < 2 => {
+            return Err(SimError::Usage(format!(
+                "analyze {name}: expected two or more snapshots (the first is the reference), got {n}"
+            )));
+        }
+        AnalyzeKind::Kh
+        | AnalyzeKind::CoolingHalo
+        | AnalyzeKind::Galaxy
+        | AnalyzeKind::Cooling
+        | AnalyzeKind::DiskEquilibrium => {}
         _ if n != 1 => {
             return Err(SimError::Usage(format!(
                 "analyze {name}: expected one snapshot, got {n} (only kh, cooling-halo and galaxy take several)"
@@ -415,7 +434,20 @@ pub fn run(a: &AnalyzeArgs) -> Result<()> {
         }
         Ok(())
     };
+    if a.scale_length.is_some() && a.kind != AnalyzeKind::DiskEquilibrium {
+        return Err(SimError::Usage(format!("analyze {}: option --scale-length does not apply", a.kind.name())));
+    }
     let result = match a.kind {
+        AnalyzeKind::DiskEquilibrium => {
+            let r = disk_equilibrium::run_disk_equilibrium(&a.snapshots, a.scale_length.unwrap_or(3.5))?;
+            let analysis = Analysis::DiskEquilibrium(r);
+            if a.json {
+                println!("{}", serde_json::to_string(&analysis).map_err(|e| SimError::Usage(e.to_string()))?);
+            } else {
+                print!("{}", analysis.text());
+            }
+            return Ok(());
+        }
         AnalyzeKind::Galaxy => {
             let d = galaxy::GalaxyOptions::default();
             let o = galaxy::GalaxyOptions {
@@ -642,6 +674,7 @@ mod tests {
             r_disk: None,
             z_disk: None,
             fit_r_min: None,
+            scale_length: None,
         }
     }
 

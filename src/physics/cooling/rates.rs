@@ -150,16 +150,18 @@ pub fn primordial_cie(t: f64, n_h: f64, z: f64, x: f64) -> (f64, f64, f64) {
     (cooling_terms(t, &n, n_h, z).total(), n.e, n.mean_molecular_weight(x))
 }
 
+/// Specific energy u = k T / ((gamma - 1) mu(T) m_p) [erg g^-1] of primordial CIE gas at
+/// temperature `t` [K], with the equilibrium mean molecular weight mu(T).
+pub fn u_of_temperature(t: f64, gamma: f64, x: f64) -> f64 {
+    use crate::units::{K_BOLTZMANN_CGS, M_PROTON_CGS};
+    K_BOLTZMANN_CGS * t / ((gamma - 1.0) * Abundances::cie(t, x).mean_molecular_weight(x) * M_PROTON_CGS)
+}
+
 /// Temperature [K] of primordial CIE gas with specific energy `u` [erg g^-1], solving
 /// u = k T / ((gamma - 1) mu(T) m_p) with the equilibrium mu(T) by Brent's method (GSL),
 /// between 1 K and 1e10 K. The independent twin of the table's T(u) interpolation.
 pub fn temperature_of_u(u: f64, gamma: f64, x: f64) -> Option<f64> {
-    use crate::units::{K_BOLTZMANN_CGS, M_PROTON_CGS};
-    let u_of = |ln_t: f64| {
-        let t = ln_t.exp();
-        K_BOLTZMANN_CGS * t / ((gamma - 1.0) * Abundances::cie(t, x).mean_molecular_weight(x) * M_PROTON_CGS)
-    };
-    let f = move |ln_t: f64| (u_of(ln_t) / u).ln();
+    let f = move |ln_t: f64| (u_of_temperature(ln_t.exp(), gamma, x) / u).ln();
     rgsl::error::set_error_handler_off();
     let mut s = rgsl::RootFSolver::new(rgsl::RootFSolverType::brent())?;
     s.set(f, 0.0, 10.0 * std::f64::consts::LN_10).ok()?;

@@ -1,0 +1,236 @@
+//! `galforge ic disk-galaxy` (issue 14): the components, their masses and types, the stellar
+//! disk's exponential and sech^2 profiles, the circular speed the velocities were built on
+//! against a direct sum over the particles, the gas's vertical hydrostatic equilibrium, the
+//! Toomre Q of the sample, bad requests refused; and a short run without cooling.
+
+mod common;
+use common::*;
+use galforge::io::ics::read_particles;
+use galforge::math::Vec3;
+use galforge::particles::Particles;
+use std::path::Path;
+
+const G: f64 = 43007.1; // galactic units, kpc (km/s)^2 / (1e10 Msun), as Units::galactic()
+const RD: f64 = 3.5;
+const Z0: f64 = 0.35;
+
+fn make(dir: &Path) -> (Particles, String) {
+    let out = dir.join("ic.hdf5");
+    let o = galforge_ok(&[
+        "ic",
+        "disk-galaxy",
+        "--out",
+        s(&out),
+        "--n-halo",
+        "20000",
+        "--n-disk",
+        "6000",
+        "--n-bulge",
+        "1000",
+        "--n-gas",
+        "2000",
+        "--seed",
+        "3",
+    ]);
+    (read_particles(&out).unwrap().particles, String::from_utf8_lossy(&o.stdout).to_string())
+}
+
+/// The value after `key` in the generator's report, e.g. "v_c(2.2 R_d) = 212.5".
+fn reported(text: &str, key: &str) -> f64 {
+    let rest = &text[text.find(key).unwrap_or_else(|| panic!("no {key} in {text}")) + key.len()..];
+    rest.trim_start()
+        .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'))
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+fn centre_of_mass(p: &Particles) -> Vec3 {
+    let m: f64 = p.all.mass.iter().sum();
+    (0..p.len()).fold(Vec3::zeros(), |s, i| s + p.all.pos[i] * p.all.mass[i]) / m
+}
+
+#[test]
+fn components_profiles_and_circular_speed() {
+    let tmp = scratch();
+    let (p, report) = make(tmp.path());
+    assert_eq!(p.n_per_type(), [2000, 20000, 6000, 1000, 0, 0]);
+    // masses per type [1e10 Msun]: the Hernquist halo of 1e12 inside its sampling radius 100 a,
+    // (100 / 101)^2 of it; stellar disk 0.9 * 5e10; the bulge of 1e10 inside 100 a_b; gas 5e9
+    let mass = |t: usize| p.type_range(t).map(|i| p.all.mass[i]).sum::<f64>();
+    let inside_100a = (100.0f64 / 101.0).powi(2);
+    for (t, want) in [(0, 0.5), (1, 100.0 * inside_100a), (2, 4.5), (3, inside_100a)] {
+        assert!((mass(t) / want - 1.0).abs() < 1e-9, "type {t}: mass {} vs {want}", mass(t));
+    }
+    // the centre of mass is at rest; the disk's centre at the origin
+    let m_tot: f64 = p.all.mass.iter().sum();
+    let p_tot = (0..p.len()).fold(Vec3::zeros(), |s, i| s + p.all.vel[i] * p.all.mass[i]);
+    assert!(p_tot.norm() / m_tot < 1e-10);
+    let disk_sub = Particles::with_types(
+        [0, 0, 6000, 0, 0, 0],
+        {
+            let mut c = galforge::particles::Common::with_len(6000);
+            for (k, i) in p.type_range(2).enumerate() {
+                (c.pos[k], c.mass[k]) = (p.all.pos[i], p.all.mass[i]);
+            }
+            c
+        },
+        galforge::particles::Gas::with_len(0),
+    );
+    // shot noise of the centre: R_rms / sqrt(N) = 8.6 kpc / 77 per axis
+    assert!(centre_of_mass(&disk_sub).norm() < 0.5, "disk centre {:?}", centre_of_mass(&disk_sub));
+    let disk: Vec<usize> = p.type_range(2).collect();
+    // exponential surface density: the fraction of the disk inside R is 1 - (1 + x) e^-x
+    for x in [0.5f64, 1.0, 2.0, 3.0, 5.0] {
+        let inside = disk.iter().filter(|&&i| p.all.pos[i].xy().norm() < x * RD).count() as f64 / disk.len() as f64;
+        let want: f64 = 1.0 - (1.0 + x) * (-x).exp();
+        let noise = (want * (1.0 - want) / disk.len() as f64).sqrt();
+        assert!((inside - want).abs() < 4.0 * noise + 1e-9, "M(<{x} R_d): {inside} vs {want}");
+    }
+    // sech^2 layer: z_rms = pi z0 / (2 sqrt 3)
+    let z_rms = (disk.iter().map(|&i| p.all.pos[i].z.powi(2)).sum::<f64>() / disk.len() as f64).sqrt();
+    let want = std::f64::consts::PI * Z0 / (2.0 * 3f64.sqrt());
+    assert!((z_rms / want - 1.0).abs() < 0.05, "z_rms {z_rms} vs {want}");
+    // the circular speed the velocities were built on, against G M / R from a direct sum of
+    // every particle's pull at 64 points of the ring R = 2.2 R_d in the plane
+    let v_c = reported(&report, "v_c(2.2 R_d) =");
+    let r = 2.2 * RD;
+    let mut f_r = 0.0;
+    for k in 0..64 {
+        let phi = 2.0 * std::f64::consts::PI * k as f64 / 64.0;
+        let x = Vec3::new(r * phi.cos(), r * phi.sin(), 0.0);
+        let e = x / r;
+        for i in 0..p.len() {
+            let d = p.all.pos[i] - x;
+            f_r += G * p.all.mass[i] * d.dot(&e) / (d.norm_squared() + 0.05f64.powi(2)).powf(1.5);
+        }
+    }
+    let v_direct = (-f_r / 64.0 * r).sqrt();
+    println!("v_c(2.2 R_d): generator {v_c}, direct sum {v_direct:.1}");
+    assert!((v_direct / v_c - 1.0).abs() < 0.03, "v_c {v_c} vs direct sum {v_direct}");
+    // the stars stream below v_c (asymmetric drift), the gas nearly at it
+    let mean_vphi = |t: usize, lo: f64, hi: f64| {
+        let sel: Vec<usize> = p.type_range(t).filter(|&i| (lo..hi).contains(&p.all.pos[i].xy().norm())).collect();
+        sel.iter()
+            .map(|&i| {
+                let x = p.all.pos[i];
+                (x.x * p.all.vel[i].y - x.y * p.all.vel[i].x) / x.xy().norm()
+            })
+            .sum::<f64>()
+            / sel.len() as f64
+    };
+    let (stars, gas) = (mean_vphi(2, 1.8 * RD, 2.6 * RD), mean_vphi(0, 1.8 * RD, 2.6 * RD));
+    println!("mean v_phi at 1.8-2.6 R_d: stars {stars:.1}, gas {gas:.1} km/s");
+    assert!(stars < gas && stars > 0.75 * v_c && (gas / v_c - 1.0).abs() < 0.05, "stars {stars}, gas {gas}, v_c {v_c}");
+    // Toomre Q of the sample (sigma_R of the stars, kappa from the generator's flat-ish
+    // rotation curve estimated as sqrt(2) v_c / R) at the reported minimum radius
+    let r_q = reported(&report, "at R =");
+    let sel: Vec<usize> = disk.iter().copied().filter(|&i| (p.all.pos[i].xy().norm() - r_q).abs() < 0.5).collect();
+    let v_r: Vec<f64> = sel
+        .iter()
+        .map(|&i| {
+            let x = p.all.pos[i];
+            (x.x * p.all.vel[i].x + x.y * p.all.vel[i].y) / x.xy().norm()
+        })
+        .collect();
+    let sigma_r = (v_r.iter().map(|v| v * v).sum::<f64>() / v_r.len() as f64).sqrt();
+    let sigma_surface = 4.5 / (2.0 * std::f64::consts::PI * RD * RD) * (-r_q / RD).exp();
+    let q = sigma_r * (2f64.sqrt() * v_c / r_q) / (3.36 * G * sigma_surface);
+    println!("Q at R = {r_q}: {q:.2} from {} stars", sel.len());
+    assert!((q / 1.5 - 1.0).abs() < 0.2, "Q {q}");
+}
+
+/// The gas layer is in vertical hydrostatic equilibrium: the thin isothermal layer's rms
+/// height sqrt(<z^2>) against c_s / nu with nu^2 = 4 pi G rho_* the stars' midplane density
+/// (the stars dominate the vertical pull within the gas layer; the gas's own gravity and the
+/// halo add 10-20%).
+#[test]
+fn gas_layer_is_thin_and_hydrostatic() {
+    let tmp = scratch();
+    let (p, report) = make(tmp.path());
+    let z_rms_rd = reported(&report, "rms height");
+    let gas: Vec<usize> = p.type_range(0).filter(|&i| (p.all.pos[i].xy().norm() / RD - 1.0).abs() < 0.25).collect();
+    let z_rms = (gas.iter().map(|&i| p.all.pos[i].z.powi(2)).sum::<f64>() / gas.len() as f64).sqrt();
+    assert!((z_rms / z_rms_rd - 1.0).abs() < 0.15, "gas z_rms {z_rms} vs reported {z_rms_rd}");
+    // u of 1e4 K primordial gas in CIE (mostly neutral): c^2 = (gamma - 1) u
+    let u = p.gas.u[0];
+    let c = ((2.0 / 3.0) * u).sqrt();
+    let rho_star = 4.5 / (2.0 * std::f64::consts::PI * RD * RD) * (-1.0f64).exp() / (2.0 * Z0);
+    let nu = (4.0 * std::f64::consts::PI * G * rho_star).sqrt();
+    let ratio = z_rms_rd / (c / nu);
+    println!("gas rms height at R_d {z_rms_rd} kpc, c / nu = {:.4} kpc, ratio {ratio:.3}", c / nu);
+    assert!(ratio > 0.7 && ratio < 1.0, "ratio {ratio}");
+}
+
+#[test]
+fn bad_requests_exit_2_naming_the_option() {
+    let tmp = scratch();
+    let out = tmp.path().join("x.hdf5");
+    for (args, needle) in [
+        (vec!["--toomre-q", "-1"], "--toomre-q -1"),
+        (vec!["--concentration", "0.5"], "--concentration 0.5"),
+        (vec!["--disk-fraction", "-0.1"], "--disk-fraction -0.1"),
+        (vec!["--n-disk", "0"], "--n-disk 0"),
+        (vec!["--m200", "-5"], "--m200 -5"),
+        (vec!["--n-halo", "100000000000000"], "--n-halo 100000000000000"),
+    ] {
+        let mut a = vec!["ic", "disk-galaxy", "--out", s(&out)];
+        a.extend(args);
+        let o = galforge(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{a:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{a:?}: {err}");
+        assert!(err.contains(needle), "{a:?}: {err}");
+        assert!(!out.exists());
+    }
+}
+
+/// A small galaxy evolved for 25 Myr (a third of a vertical oscillation at 2 R_d) without
+/// cooling: energy conserved, the stellar surface density within 3 sigma of Poisson noise in
+/// every bin from 1 to 4 R_d, no bar (A2 < 0.1) and the median-based scale height within 15%.
+/// The 1 Gyr figures of the full-size default are in the README.
+#[test]
+fn small_galaxy_stays_in_equilibrium_for_25_myr() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ic.hdf5");
+    galforge_ok(&[
+        "ic",
+        "disk-galaxy",
+        "--out",
+        s(&ics),
+        "--n-halo",
+        "20000",
+        "--n-disk",
+        "10000",
+        "--n-bulge",
+        "2000",
+        "--n-gas",
+        "2000",
+    ]);
+    let out = tmp.path().join("out");
+    run_with(
+        "configs/disk_equilibrium.toml",
+        &ics,
+        &out,
+        &["time.t_end=0.0256", "output.interval=0.0256", "output.diagnostics_every=1"],
+    );
+    let o = galforge_ok(&[
+        "analyze",
+        "disk-equilibrium",
+        s(&out.join("snapshot_0000.hdf5")),
+        s(&out.join("snapshot_0001.hdf5")),
+        "--json",
+    ]);
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let c = &j["changes"][0];
+    println!("{c}");
+    let f = |k: &str| c[k].as_f64().unwrap();
+    assert!(f("sigma_change") < 3.0 * f("sigma_noise"), "{c}");
+    assert!(f("a2_max") < 0.1, "{c}");
+    assert!(f("z0_median_change") < 0.15, "{c}");
+    let (h, rows) = read_diagnostics(&out.join("diagnostics.csv"));
+    let e = column(&h, &rows, "e_total");
+    let de = (e[e.len() - 1] - e[0]).abs() / e[0].abs();
+    assert!(de < 1e-3, "energy drift {de}");
+}
