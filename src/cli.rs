@@ -403,6 +403,21 @@ pub enum IcProblem {
     /// An equilibrium disk galaxy: live halo, exponential stellar disk (PartType2), bulge
     /// (PartType3) and a gas disk in vertical hydrostatic equilibrium, in galactic units.
     DiskGalaxy(DiskGalaxyArgs),
+    /// Any file galforge reads (GADGET/SWIFT HDF5, multi-file sets, GADGET binary) written in
+    /// galforge's HDF5 layout, in the file's own units (or those of --units when it has none).
+    Convert {
+        /// Input file (for a multi-file set, any of its files).
+        input: PathBuf,
+        /// Output file.
+        out: PathBuf,
+        /// Units of the values when the input declares none (GADGET binary files never do).
+        #[arg(long, value_enum)]
+        units: Option<IcUnits>,
+        /// Keep the input's BoxSize as a periodic box (otherwise an isolated system, framed as
+        /// run snapshots are).
+        #[arg(long)]
+        periodic: bool,
+    },
     /// Plummer (1911) sphere sampled from its isotropic distribution function.
     Plummer {
         #[command(flatten)]

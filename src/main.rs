@@ -152,6 +152,33 @@ fn study(kind: galforge::cli::StudyKind) -> Result<()> {
     Ok(())
 }
 
+fn convert_ic(input: &Path, out: &Path, units: Option<galforge::cli::IcUnits>, periodic: bool) -> Result<()> {
+    let loaded = galforge::io::ics::read_particles(input)?;
+    let units = match (loaded.header.units, units) {
+        (Some(f), _) => f.to_units(),
+        (None, Some(u)) => units_of(u),
+        (None, None) => {
+            return Err(SimError::input(input, "the file declares no units: give them with --units"));
+        }
+    };
+    let b = loaded.header.box_size;
+    if periodic && !(b.min() > 0.0) {
+        return Err(SimError::input(input, format!("Header/BoxSize = {b:?}: --periodic needs a positive box")));
+    }
+    galforge::ic::write_ics(out, &loaded.particles, units, b, periodic)?;
+    println!(
+        "{} -> {}: {} ({})",
+        input.display(),
+        out.display(),
+        galforge::particles::describe_counts(&loaded.particles.n_per_type()),
+        if periodic { "periodic" } else { "isolated" }
+    );
+    for note in &loaded.notes {
+        println!("note: {note}");
+    }
+    Ok(())
+}
+
 fn disk_galaxy_ic(a: &galforge::cli::DiskGalaxyArgs) -> Result<()> {
     use galforge::ic::disk_galaxy::{make, DiskGalaxyParams, HaloShape};
     let params = DiskGalaxyParams {
@@ -415,6 +442,8 @@ fn ic_size(problem: &IcProblem) -> (u128, String, u64) {
             (halo.n as u128, format!("--n {}", halo.n), IC_BYTES_PER_DM)
         }
         IcProblem::Orbit { n, .. } => (*n as u128, format!("--n {n}"), IC_BYTES_PER_DM),
+        // the input file's particles are counted when it is read
+        IcProblem::Convert { input, .. } => (0, input.display().to_string(), IC_BYTES_PER_GAS),
     }
 }
 
@@ -447,6 +476,7 @@ fn ic(problem: IcProblem) -> Result<()> {
         }
         IcProblem::GalaxyHalo(args) => galaxy_halo_ic(&args),
         IcProblem::DiskGalaxy(args) => disk_galaxy_ic(&args),
+        IcProblem::Convert { input, out, units, periodic } => convert_ic(&input, &out, units, periodic),
         IcProblem::Plummer { halo } => halo_ic(halo, Profile::Plummer, "Plummer"),
         IcProblem::Hernquist { halo } => halo_ic(halo, Profile::Hernquist, "Hernquist"),
         IcProblem::Nfw { halo, concentration, r_decay } => {

@@ -120,6 +120,9 @@ pub struct Simulation {
     stop_flag: Arc<AtomicBool>,
     last_checkpoint: Instant,
     bin_pin: Option<BinPin>,
+    /// Notes on the initial conditions (defaulted fields, unit conversion) for the log, which
+    /// opens when the run starts.
+    ic_notes: Vec<String>,
 }
 
 /// A benchmark's control of the time bins (`galforge bench steps`): every particle that gets
@@ -144,11 +147,10 @@ pub fn snapshot_path(dir: &Path, k: usize) -> PathBuf {
 impl Simulation {
     /// Set up a fresh run: read the initial conditions, build the pipeline and timeline.
     pub fn new(config: Config) -> Result<Self> {
-        let loaded = read_particles(&config.ics.file)?;
+        let mut loaded = read_particles(&config.ics.file)?;
+        let units_note = loaded.convert_units(&config.units.units());
         let mut sim = Self::from_particles(config, loaded.particles, loaded.header.box_size)?;
-        for note in loaded.notes {
-            sim.log_info(&format!("note: {note}"));
-        }
+        sim.ic_notes = loaded.notes.into_iter().chain(units_note).collect();
         Ok(sim)
     }
 
@@ -198,6 +200,7 @@ impl Simulation {
             stop_flag: Arc::new(AtomicBool::new(false)),
             last_checkpoint: Instant::now(),
             bin_pin: None,
+            ic_notes: Vec::new(),
             config,
             state,
         })
@@ -289,6 +292,9 @@ impl Simulation {
                 self.output_ticks.len()
             );
             self.log_info(&msg);
+            for note in std::mem::take(&mut self.ic_notes) {
+                self.log_info(&format!("note: {note}"));
+            }
             self.log_memory("initial conditions read");
             self.start()?;
             self.log_memory("first force computation and snapshot");

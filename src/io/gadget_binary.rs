@@ -280,6 +280,8 @@ pub fn read_particles(path: &Path) -> Result<Loaded> {
         time: head.time,
         box_size: Vec3::repeat(head.box_size),
         shift: Vec3::zeros(),
+        units: None,
+        num_files: 1,
     };
     Ok(Loaded { particles, header, notes })
 }

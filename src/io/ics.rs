@@ -27,6 +27,70 @@ pub struct InputHeader {
     pub box_size: Vec3,
     /// Header/Shift, subtracted from Coordinates on reading (0 when absent).
     pub shift: Vec3,
+    /// The file's unit system from SWIFT's `/Units` (as swiftsimio reads it: U_L, U_M, U_t) or
+    /// GADGET's `/Parameters` (UnitLength_in_cm, UnitMass_in_g, UnitVelocity_in_cm_per_s);
+    /// None when the file has neither.
+    pub units: Option<FileUnits>,
+    /// Header/NumFilesPerSnapshot (1 when absent).
+    pub num_files: usize,
+}
+
+/// The cgs values of a file's length, mass and velocity units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FileUnits {
+    pub length_cm: f64,
+    pub mass_g: f64,
+    pub velocity_cm_s: f64,
+}
+
+impl FileUnits {
+    /// The same units as an internal `Units` (G derived).
+    pub fn to_units(self) -> crate::units::Units {
+        crate::units::Units::from_cgs(self.length_cm, self.mass_g, self.velocity_cm_s)
+    }
+}
+
+impl Loaded {
+    /// Express every quantity in `run` units when the file declares other units (positions,
+    /// smoothing lengths and the box by the length ratio, velocities by the velocity ratio,
+    /// masses by the mass ratio, u by the velocity ratio squared, densities by mass / length^3);
+    /// returns the note for the log, or None when nothing was converted.
+    pub fn convert_units(&mut self, run: &crate::units::Units) -> Option<String> {
+        let Some(f) = self.header.units else {
+            return Some("the file declares no units: its values are taken in the run's units".into());
+        };
+        let (l, m, v) = (f.length_cm / run.length_cm, f.mass_g / run.mass_g, f.velocity_cm_s / run.velocity_cm_s);
+        let same = |x: f64| (x - 1.0).abs() < 1e-12;
+        if same(l) && same(m) && same(v) {
+            return None;
+        }
+        // dimensionless units (every cgs factor 1) have no physical scale to convert through
+        let dimensionless = |a: f64, b: f64, c: f64| a == 1.0 && b == 1.0 && c == 1.0;
+        if dimensionless(f.length_cm, f.mass_g, f.velocity_cm_s)
+            || dimensionless(run.length_cm, run.mass_g, run.velocity_cm_s)
+        {
+            return Some(
+                "the file's units and the run's differ but one side is dimensionless: values taken as they are".into(),
+            );
+        }
+        let p = &mut self.particles;
+        p.all.pos.iter_mut().for_each(|x| *x *= l);
+        p.all.vel.iter_mut().for_each(|x| *x *= v);
+        p.all.mass.iter_mut().for_each(|x| *x *= m);
+        p.gas.u.iter_mut().for_each(|x| *x *= v * v);
+        p.gas.h.iter_mut().for_each(|x| *x *= l);
+        p.gas.density.iter_mut().for_each(|x| *x *= m / (l * l * l));
+        self.header.box_size *= l;
+        self.header.shift *= l;
+        self.header.mass_table.iter_mut().for_each(|x| *x *= m);
+        self.header.time *= l / v;
+        self.header.units =
+            Some(FileUnits { length_cm: run.length_cm, mass_g: run.mass_g, velocity_cm_s: run.velocity_cm_s });
+        Some(format!(
+            "converted from the file's units (length {:.6e} cm, mass {:.6e} g, velocity {:.6e} cm/s) to the run's",
+            f.length_cm, f.mass_g, f.velocity_cm_s
+        ))
+    }
 }
 
 /// Particles read from a file, its header, and notes on defaulted fields.
@@ -92,14 +156,72 @@ pub fn read_particles(path: &Path) -> Result<Loaded> {
     Ok(loaded)
 }
 
-/// Read particles from a GADGET/SWIFT-layout HDF5 file.
+/// Read particles from a GADGET/SWIFT-layout HDF5 file, or from every file of a multi-file set
+/// (`NAME.0.hdf5` ... `NAME.N-1.hdf5`, Header/NumFilesPerSnapshot = N) when given any of them:
+/// each type's particles in file order, the header (counts summed) from the first file.
 fn read_hdf5_particles(path: &Path) -> Result<Loaded> {
     let file = open_hdf5(path)?;
     let header = read_header(&file, path)?;
+    if header.num_files == 1 {
+        return read_hdf5_file(&file, path, header);
+    }
+    let parts = multi_file_parts(path, header.num_files)?;
+    let mut total: Option<Loaded> = None;
+    for part in &parts {
+        let f = open_hdf5(part)?;
+        let h = read_header(&f, part)?;
+        if h.num_files != header.num_files {
+            return Err(SimError::input(
+                part,
+                format!("Header/NumFilesPerSnapshot = {}: the set's first file says {}", h.num_files, header.num_files),
+            ));
+        }
+        let next = read_hdf5_file(&f, part, h)?;
+        total = Some(match total {
+            None => next,
+            Some(mut t) => {
+                for k in 0..N_TYPES {
+                    t.header.n_per_type[k] += next.header.n_per_type[k];
+                }
+                t.notes.extend(next.notes);
+                t.particles = t.particles.concat(next.particles);
+                t
+            }
+        });
+    }
+    total.ok_or_else(|| SimError::input(path, "multi-file set without files"))
+}
+
+/// The files `BASE.0.hdf5` ... `BASE.{n-1}.hdf5` of the set `path` belongs to.
+fn multi_file_parts(path: &Path, n: usize) -> Result<Vec<std::path::PathBuf>> {
+    let name = path.file_name().and_then(|s| s.to_str()).unwrap_or_default();
+    let base = name
+        .strip_suffix(".hdf5")
+        .and_then(|b| b.rsplit_once('.'))
+        .filter(|(_, k)| k.parse::<usize>().is_ok())
+        .map(|(b, _)| b)
+        .ok_or_else(|| {
+            SimError::input(
+                path,
+                format!(
+                    "Header/NumFilesPerSnapshot = {n}: a multi-file set must be named NAME.K.hdf5 (K = 0 .. {})",
+                    n - 1
+                ),
+            )
+        })?;
+    let parts: Vec<_> = (0..n).map(|k| path.with_file_name(format!("{base}.{k}.hdf5"))).collect();
+    if let Some(missing) = parts.iter().find(|p| !p.exists()) {
+        return Err(SimError::input(missing, format!("file {} of the {n}-file set is missing", missing.display())));
+    }
+    Ok(parts)
+}
+
+/// The particles of one HDF5 file with header `header`.
+fn read_hdf5_file(file: &File, path: &Path, header: InputHeader) -> Result<Loaded> {
     let mut notes = Vec::new();
-    let mut particles = read_type(&file, path, &header, TYPE_GAS, &mut notes)?;
+    let mut particles = read_type(file, path, &header, TYPE_GAS, &mut notes)?;
     for t in 1..N_TYPES {
-        particles = particles.concat(read_type(&file, path, &header, t, &mut notes)?);
+        particles = particles.concat(read_type(file, path, &header, t, &mut notes)?);
     }
     for p in &mut particles.all.pos {
         *p -= header.shift;
@@ -121,12 +243,19 @@ pub fn read_header(file: &File, path: &Path) -> Result<InputHeader> {
     for (k, v) in n.iter().take(N_TYPES).enumerate() {
         n_per_type[k] = *v;
     }
-    if let Ok(a) = h.attr("NumFilesPerSnapshot") {
-        let files: i64 = a.read_scalar().unwrap_or(1);
-        if files > 1 {
-            return Err(SimError::input(path, format!("Header/NumFilesPerSnapshot = {files}: multi-file snapshots are not supported; join the files first")));
+    let num_files = match h.attr("NumFilesPerSnapshot") {
+        Ok(a) => {
+            let files: i64 = a.read_raw::<i64>().ok().and_then(|v| v.first().copied()).unwrap_or(1);
+            if !(1..=100_000).contains(&files) {
+                return Err(SimError::input(
+                    path,
+                    format!("Header/NumFilesPerSnapshot = {files}: expected 1 to 100000"),
+                ));
+            }
+            files as usize
         }
-    }
+        Err(_) => 1,
+    };
     let mut mass_table = [0.0; N_TYPES];
     if h.attr("MassTable").is_ok() {
         for (k, v) in read_attr_vec::<f64>(&h, path, "MassTable")?.iter().take(N_TYPES).enumerate() {
@@ -148,7 +277,43 @@ pub fn read_header(file: &File, path: &Path) -> Result<InputHeader> {
             return Err(SimError::input(path, format!("Header/{name} = {v}: must be finite")));
         }
     }
-    Ok(InputHeader { n_per_type, mass_table, time, box_size, shift })
+    let units = read_units(file, path)?;
+    Ok(InputHeader { n_per_type, mass_table, time, box_size, shift, units, num_files })
+}
+
+/// `/Units` in SWIFT's names (U_L, U_M, U_t; velocity U_L / U_t), else `/Parameters` or `/Units`
+/// in GADGET's; all three values must be there and positive.
+fn read_units(file: &File, path: &Path) -> Result<Option<FileUnits>> {
+    let read = |group: &str, name: &str| -> Result<Option<f64>> {
+        let Ok(g) = file.group(group) else { return Ok(None) };
+        if g.attr(name).is_err() {
+            return Ok(None);
+        }
+        let v = read_attr_scalar(&g, path, name)?;
+        match v {
+            Some(x) if x > 0.0 && x.is_finite() => Ok(Some(x)),
+            other => Err(SimError::input(
+                path,
+                format!("/{group} attribute `{name}` = {other:?}: must be a positive number"),
+            )),
+        }
+    };
+    let swift = (
+        read("Units", "Unit length in cgs (U_L)")?,
+        read("Units", "Unit mass in cgs (U_M)")?,
+        read("Units", "Unit time in cgs (U_t)")?,
+    );
+    if let (Some(l), Some(m), Some(t)) = swift {
+        return Ok(Some(FileUnits { length_cm: l, mass_g: m, velocity_cm_s: l / t }));
+    }
+    for group in ["Parameters", "Units"] {
+        let g =
+            (read(group, "UnitLength_in_cm")?, read(group, "UnitMass_in_g")?, read(group, "UnitVelocity_in_cm_per_s")?);
+        if let (Some(l), Some(m), Some(v)) = g {
+            return Ok(Some(FileUnits { length_cm: l, mass_g: m, velocity_cm_s: v }));
+        }
+    }
+    Ok(None)
 }
 
 fn read_attr_vec<T: hdf5::H5Type>(h: &Group, path: &Path, name: &str) -> Result<Vec<T>> {
@@ -234,7 +399,7 @@ fn read_gas_fields(
     gas: &mut Gas,
     notes: &mut Vec<String>,
 ) -> Result<()> {
-    match read_scalar_field(g, path, gname, "InternalEnergy", n)? {
+    match read_scalar_field_named(g, path, gname, &["InternalEnergy", "InternalEnergies"], n)? {
         Some(u) => {
             if let Some((k, v)) = u.iter().enumerate().find(|(_, v)| **v < 0.0) {
                 return Err(SimError::input(path, format!("/{gname}/InternalEnergy[{k}] = {v}: must not be negative")));
@@ -243,10 +408,10 @@ fn read_gas_fields(
         }
         None => notes.push(format!("{}: /{gname}/InternalEnergy missing; set to zero", path.display())),
     }
-    if let Some(d) = read_scalar_field(g, path, gname, "Density", n)? {
+    if let Some(d) = read_scalar_field_named(g, path, gname, &["Density", "Densities"], n)? {
         gas.density = d;
     }
-    if let Some(h) = read_scalar_field(g, path, gname, "SmoothingLength", n)? {
+    if let Some(h) = read_scalar_field_named(g, path, gname, &["SmoothingLength", "SmoothingLengths"], n)? {
         gas.h = h;
     }
     Ok(())
@@ -275,6 +440,16 @@ fn read_vec3(g: &Group, path: &Path, gname: &str, name: &str, n: usize) -> Resul
         .map_err(|e| SimError::input(path, format!("/{gname}/{name}: cannot read as floating point: {e}")))?;
     check_finite(path, gname, name, &flat)?;
     Ok(Some(flat.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()))
+}
+
+/// The first of `names` that `g` holds (GADGET's singular names, SWIFT snapshots' plural ones).
+fn read_scalar_field_named(g: &Group, path: &Path, gname: &str, names: &[&str], n: usize) -> Result<Option<Vec<f64>>> {
+    for name in names {
+        if g.link_exists(name) {
+            return read_scalar_field(g, path, gname, name, n);
+        }
+    }
+    Ok(None)
 }
 
 fn read_scalar_field(g: &Group, path: &Path, gname: &str, name: &str, n: usize) -> Result<Option<Vec<f64>>> {
