@@ -162,7 +162,7 @@ fn convert_ic(input: &Path, out: &Path, units: Option<galforge::cli::IcUnits>, p
         }
     };
     let b = loaded.header.box_size;
-    if periodic && !(b.min() > 0.0) {
+    if periodic && b.min() <= 0.0 {
         return Err(SimError::input(input, format!("Header/BoxSize = {b:?}: --periodic needs a positive box")));
     }
     galforge::ic::write_ics(out, &loaded.particles, units, b, periodic)?;
