@@ -196,6 +196,15 @@ pub struct GalaxyHaloArgs {
     pub u_from: UFromArg,
 }
 
+/// `--radial-dispersion` of `ic disk-galaxy`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum RadialDispersionArg {
+    /// sigma_R^2 = f sigma_z^2, one f for the disk, min Q = --toomre-q.
+    Scaled,
+    /// sigma_R = Q 3.36 G Sigma / kappa at every radius.
+    QProfile,
+}
+
 /// Halo profile of `ic disk-galaxy`.
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum DiskHaloArg {
@@ -245,6 +254,10 @@ pub struct DiskGalaxyArgs {
     /// Smallest Toomre Q of the stellar disk.
     #[arg(long, default_value_t = 1.5, allow_negative_numbers = true)]
     pub toomre_q: f64,
+    /// How sigma_R follows from --toomre-q: sigma_R^2 a fixed multiple of sigma_z^2 with Q's
+    /// minimum the target (scaled), or Q the same at every radius (q-profile).
+    #[arg(long, value_enum, default_value_t = RadialDispersionArg::Scaled)]
+    pub radial_dispersion: RadialDispersionArg,
     /// Gas temperature [K] (isothermal disk).
     #[arg(long, default_value_t = 1e4, allow_negative_numbers = true)]
     pub gas_temperature: f64,

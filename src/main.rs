@@ -196,6 +196,10 @@ fn disk_galaxy_ic(a: &galforge::cli::DiskGalaxyArgs) -> Result<()> {
         disk_height: a.disk_height,
         bulge_scale: a.bulge_scale,
         toomre_q: a.toomre_q,
+        radial_dispersion: match a.radial_dispersion {
+            galforge::cli::RadialDispersionArg::QProfile => galforge::ic::disk_galaxy::RadialDispersion::QProfile,
+            galforge::cli::RadialDispersionArg::Scaled => galforge::ic::disk_galaxy::RadialDispersion::Scaled,
+        },
         gas_temperature: a.gas_temperature,
         n_halo: a.n_halo,
         n_disk: a.n_disk,

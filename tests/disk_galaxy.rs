@@ -234,3 +234,38 @@ fn small_galaxy_stays_in_equilibrium_for_25_myr() {
     let de = (e[e.len() - 1] - e[0]).abs() / e[0].abs();
     assert!(de < 1e-3, "energy drift {de}");
 }
+
+/// `--radial-dispersion q-profile` gives the same Q at every radius (here measured from the
+/// sample with the analysis' spherical kappa, which reads a few per cent low), `scaled` its
+/// minimum near 2 R_d and a rise outwards.
+#[test]
+fn q_profile_is_flat_and_scaled_rises_outwards() {
+    let tmp = scratch();
+    let q_of = |mode: &str| -> Vec<f64> {
+        let ics = tmp.path().join(format!("{mode}.hdf5"));
+        galforge_ok(&[
+            "ic",
+            "disk-galaxy",
+            "--out",
+            s(&ics),
+            "--n-halo",
+            "20000",
+            "--n-disk",
+            "20000",
+            "--n-bulge",
+            "2000",
+            "--gas-fraction",
+            "0",
+            "--radial-dispersion",
+            mode,
+        ]);
+        let o = galforge_ok(&["analyze", "disk-equilibrium", s(&ics), s(&ics), "--json"]);
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        j["states"][0]["q"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
+    };
+    let flat = q_of("q-profile");
+    let scaled = q_of("scaled");
+    println!("Q by bin: q-profile {flat:?}, scaled {scaled:?}");
+    assert!(flat.iter().all(|q| (q / 1.5 - 1.0).abs() < 0.12), "{flat:?}");
+    assert!(scaled[5] > 1.2 * scaled[1] && scaled.iter().all(|&q| q > 1.3), "{scaled:?}");
+}

@@ -65,6 +65,17 @@ pub enum HaloShape {
     Nfw,
 }
 
+/// How the stellar disk's radial dispersion is set from `--toomre-q`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RadialDispersion {
+    /// sigma_R^2 = f sigma_z^2(R, z) with one f for the whole disk, chosen so that the smallest
+    /// Q over 0.2-10 R_d is the target (the anisotropy of MakeNewDisk, SDH05).
+    Scaled,
+    /// sigma_R = Q 3.36 G Sigma / kappa at every R: Q equals the target everywhere, and the
+    /// centre, where kappa is large, stays cool.
+    QProfile,
+}
+
 /// Parameters of `ic disk-galaxy` (masses in Msun, lengths in kpc).
 #[derive(Debug, Clone)]
 pub struct DiskGalaxyParams {
@@ -88,6 +99,8 @@ pub struct DiskGalaxyParams {
     pub bulge_scale: f64,
     /// Smallest Toomre Q of the stellar disk.
     pub toomre_q: f64,
+    /// How sigma_R follows from Q.
+    pub radial_dispersion: RadialDispersion,
     /// Gas temperature [K].
     pub gas_temperature: f64,
     pub n_halo: usize,
@@ -114,6 +127,7 @@ impl Default for DiskGalaxyParams {
             disk_height: 0.1,
             bulge_scale: 0.2,
             toomre_q: 1.5,
+            radial_dispersion: RadialDispersion::Scaled,
             gas_temperature: 1e4,
             n_halo: 100_000,
             n_disk: 100_000,
@@ -377,6 +391,18 @@ impl Model {
         table.scaled(f)
     }
 
+    /// sigma_R^2 = (Q 3.36 G Sigma / kappa)^2 at R and the drift term (R / rho) d(rho
+    /// sigma_R^2)/dR = sigma_R^2 d ln(Sigma sigma_R^2) / d ln R (rho / Sigma does not depend on R).
+    fn q_profile_sigma2(&self, q: f64, r: f64) -> (f64, f64) {
+        let s2 =
+            |x: f64| (q * TOOMRE_STARS * self.g * self.sigma_stars(x)).powi(2) / self.kappa2(x).max(f64::MIN_POSITIVE);
+        let h = 1e-3 * r.max(1e-2 * self.rd);
+        let ln_p = |x: f64| (self.sigma_stars(x) * s2(x)).ln();
+        let dlnp_dlnr = (ln_p(r + h) - ln_p(r - h)) / (2.0 * h) * r;
+        let v = s2(r);
+        (v, v * dlnp_dlnr)
+    }
+
     /// Spherical component `h` (halo or bulge): positions from its own sample, velocities
     /// from the isotropic Jeans moments in the total potential.
     fn spherical_particles(&self, h: &Halo, n: usize, ptype: usize, seed: u64, r: &mut rgsl::Rng) -> Result<Particles> {
@@ -422,11 +448,14 @@ impl Model {
             let phi = 2.0 * PI * r.uniform();
             let x = Vec3::new(rr * phi.cos(), rr * phi.sin(), z);
             let sz2 = jeans.sigma2(rr, z) / jeans.scale;
-            let sr2 = jeans.sigma2(rr, z);
+            let (sr2, drift) = match p.radial_dispersion {
+                RadialDispersion::Scaled => (jeans.sigma2(rr, z), jeans.drift(rr, z)),
+                RadialDispersion::QProfile => self.q_profile_sigma2(p.toomre_q, rr),
+            };
             let kappa2 = self.kappa2(rr).max(0.0);
             let omega2 = self.gradient(rr, z.abs()).0 / rr;
             let sphi2 = sr2 * kappa2 / (4.0 * omega2);
-            let mean2 = self.v_c2(rr) + sr2 - sphi2 + jeans.drift(rr, z);
+            let mean2 = self.v_c2(rr) + sr2 - sphi2 + drift;
             if mean2 < 0.0 {
                 stats.negative_streaming += 1;
             }
