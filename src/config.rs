@@ -26,6 +26,40 @@ pub struct Config {
     pub hydro: HydroConfig,
     pub external: ExternalConfig,
     pub cooling: CoolingConfig,
+    pub jeans: JeansConfig,
+}
+
+/// What the Jeans guard does about self-gravitating gas it does not resolve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum JeansAction {
+    /// Diagnosis only: fields, columns and the end-of-run count.
+    #[default]
+    Off,
+    /// The diagnosis, and a log line whenever the unresolved mass fraction has changed by more
+    /// than `jeans.warn_step` since the last such line.
+    Warn,
+}
+
+/// `[jeans]`: the Jeans-resolution diagnosis of self-gravitating gas (Bate & Burkert 1997;
+/// Truelove et al. 1997), on whenever gas and self-gravity are both in the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JeansConfig {
+    /// "off" or "warn". Default "off" (the diagnosis itself is always on).
+    pub action: JeansAction,
+    /// Gas is unresolved where M_J / (N_ngb m) is below this factor [dimensionless]. Default
+    /// 1.5 (Bate & Burkert 1997).
+    pub factor: f64,
+    /// Change of the unresolved mass fraction that makes `warn` log a line [dimensionless].
+    /// Default 0.01.
+    pub warn_step: f64,
+}
+
+impl Default for JeansConfig {
+    fn default() -> Self {
+        Self { action: JeansAction::Off, factor: 1.5, warn_step: 0.01 }
+    }
 }
 
 /// Boundary conditions of the computational volume.
@@ -710,6 +744,8 @@ impl Config {
         if self.gravity.solver != GravitySolver::None && self.run.boundary == Boundary::Periodic {
             return Err("key `gravity.solver`: self-gravity in a periodic box needs Ewald summation, which galforge does not have yet; use run.boundary = \"vacuum\" or gravity.solver = \"none\"".into());
         }
+        positive("jeans.factor", self.jeans.factor)?;
+        positive("jeans.warn_step", self.jeans.warn_step)?;
         self.validate_hydro()?;
         self.validate_external()?;
         self.validate_cooling()

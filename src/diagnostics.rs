@@ -79,11 +79,12 @@ pub struct DiagnosticsFile {
 }
 
 impl DiagnosticsFile {
-    /// Create `path` afresh with its header.
-    pub fn create(path: &Path) -> Result<Self> {
+    /// Create `path` afresh with its header: `CSV_HEADER` and the stages' `extra` columns.
+    pub fn create(path: &Path, extra: &[&str]) -> Result<Self> {
         let f = File::create(path).map_err(|e| SimError::output(path, e))?;
         let mut d = Self { path: path.into(), out: BufWriter::new(f) };
-        writeln!(d.out, "{CSV_HEADER}").map_err(|e| SimError::output(path, e))?;
+        let tail: String = extra.iter().map(|c| format!(",{c}")).collect();
+        writeln!(d.out, "{CSV_HEADER}{tail}").map_err(|e| SimError::output(path, e))?;
         Ok(d)
     }
 
@@ -102,8 +103,20 @@ impl DiagnosticsFile {
     }
 
     /// Append one row.
-    pub fn row(&mut self, step: u64, time: f64, dt: f64, n_active: usize, synced: bool, c: &Conserved) -> Result<()> {
-        writeln!(
+    /// Append one row, `extra` the stages' columns.
+    #[allow(clippy::too_many_arguments)]
+    pub fn row(
+        &mut self,
+        step: u64,
+        time: f64,
+        dt: f64,
+        n_active: usize,
+        synced: bool,
+        c: &Conserved,
+        extra: &[f64],
+    ) -> Result<()> {
+        let tail: String = extra.iter().map(|v| format!(",{v:.17e}")).collect();
+        write!(
             self.out,
             "{step},{time:.17e},{dt:.17e},{n_active},{},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e}",
             synced as u8,
@@ -119,6 +132,7 @@ impl DiagnosticsFile {
             c.ang_mom.y,
             c.ang_mom.z
         )
+        .and_then(|_| writeln!(self.out, "{tail}"))
         .map_err(|e| SimError::output(&self.path, e))
     }
 

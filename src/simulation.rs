@@ -281,7 +281,8 @@ impl Simulation {
         if !self.clock.forces_computed {
             std::fs::write(dir.join("used_config.toml"), self.config.to_toml())
                 .map_err(|e| SimError::output(dir.join("used_config.toml"), e))?;
-            self.diag = Some(DiagnosticsFile::create(&dir.join("diagnostics.csv"))?);
+            self.diag =
+                Some(DiagnosticsFile::create(&dir.join("diagnostics.csv"), &self.pipeline.diagnostics_columns())?);
             let msg = format!(
                 "galforge run '{}': {}, stages [{}], t = {} .. {}, {} snapshots planned",
                 self.config.run.name,
@@ -504,8 +505,14 @@ impl Simulation {
             c.e_rad = self.pipeline.radiated_energy(&self.state);
             c
         });
+        let mut notes = Vec::new();
         if let (Some(d), Some(c)) = (self.diag.as_mut().filter(|_| row_due), &c) {
-            d.row(step, time, dt, n_active, synced, c)?;
+            let (extra, lines) = self.pipeline.diagnostics(&self.state);
+            d.row(step, time, dt, n_active, synced, c, &extra)?;
+            notes = lines;
+        }
+        for line in notes {
+            self.log_info(&line);
         }
         self.timers.add("diagnostics", t0.elapsed());
         let n = self.state.particles.len();

@@ -5,6 +5,7 @@
 use crate::config::{Config, CoolingModel, ExternalKind, GravitySolver, HydroSolver};
 use crate::error::Result;
 use crate::physics::cooling::Cooling;
+use crate::physics::jeans::JeansGuard;
 use crate::physics::sph::{Density, HydroForce};
 use crate::physics::{external::ExternalPotential, gravity::Gravity};
 use crate::pipeline::{Pipeline, Stage};
@@ -21,6 +22,9 @@ pub fn from_config(cfg: &Config) -> Result<Pipeline> {
     }
     if hydro {
         stages.push(Box::new(Density::new(cfg)));
+        if cfg.gravity.solver != GravitySolver::None {
+            stages.push(Box::new(JeansGuard::new(cfg)));
+        }
         stages.push(Box::new(HydroForce::new(cfg)));
     }
     if cfg.gravity.solver != GravitySolver::None {

@@ -6,5 +6,6 @@ pub mod eos;
 pub mod external;
 pub mod gravity;
 pub mod hydro_force;
+pub mod jeans;
 pub mod softening;
 pub mod sph;

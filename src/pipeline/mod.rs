@@ -65,6 +65,15 @@ pub trait Stage: Send {
     fn limit_bins(&mut self, _ctx: &StepCtx, _state: &mut State) -> Result<()> {
         Ok(())
     }
+    /// Names of the columns this stage adds to diagnostics.csv.
+    fn diagnostics_columns(&self) -> Vec<&'static str> {
+        vec![]
+    }
+    /// The values of those columns for the row being written (all particles at the current
+    /// tick), and a line for the log if the stage has one now.
+    fn diagnostics(&mut self, _state: &State) -> (Vec<f64>, Option<String>) {
+        (vec![], None)
+    }
 }
 
 /// The ordered list of stages of one run, with their timers.
@@ -95,6 +104,22 @@ impl Pipeline {
     }
 
     /// The stages' end-of-run lines, each prefixed by its stage's name.
+    /// Every stage's diagnostics columns, in stage order.
+    pub fn diagnostics_columns(&self) -> Vec<&'static str> {
+        self.stages.iter().flat_map(|s| s.diagnostics_columns()).collect()
+    }
+
+    /// Every stage's diagnostics values for one row, and the log lines they ask for.
+    pub fn diagnostics(&mut self, state: &State) -> (Vec<f64>, Vec<String>) {
+        let (mut values, mut lines) = (Vec::new(), Vec::new());
+        for s in &mut self.stages {
+            let (v, line) = s.diagnostics(state);
+            values.extend(v);
+            lines.extend(line);
+        }
+        (values, lines)
+    }
+
     pub fn reports(&self) -> Vec<String> {
         self.stages.iter().filter_map(|s| s.report().map(|r| format!("{}: {r}", s.name()))).collect()
     }

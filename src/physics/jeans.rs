@@ -1,0 +1,199 @@
+//! Jeans-resolution diagnosis of self-gravitating gas (issue 15, point 1). SPH resolves
+//! gravitational collapse only while the Jeans mass exceeds the mass of a kernel's worth of
+//! particles; below it, gas fragments for numerical reasons alone (Bate & Burkert 1997, MNRAS
+//! 288, 1060; Truelove et al. 1997, ApJ 489, L179). For every gas particle, with the adiabatic
+//! sound speed c_s of its EOS:
+//! - Jeans length lambda_J = (pi c_s^2 / (G rho))^(1/2),
+//! - Jeans mass M_J = (pi^(5/2) / 6) c_s^3 G^(-3/2) rho^(-1/2) (the mass of a sphere of diameter
+//!   lambda_J),
+//! - the ratios M_J / (N_ngb m) and lambda_J / h (h the kernel support), each unresolved below
+//!   `jeans.factor` (1.5 by default: Bate & Burkert's minimum resolvable mass 1.5 N_ngb m).
+//!
+//! The stage computes nothing per step: the census runs when a diagnostics row or a snapshot
+//! is written (one pass over the gas), so the step cost is unchanged.
+
+use crate::config::{Config, JeansAction};
+use crate::io::fields::{FieldData, Values};
+use crate::math::ordered_sum;
+use crate::physics::eos::Eos;
+use crate::pipeline::{Stage, State, StepCtx};
+use crate::units::Dims;
+use rayon::prelude::*;
+use std::f64::consts::PI;
+
+/// The diagnosis stage.
+pub struct JeansGuard {
+    eos: Eos,
+    /// Gravitational constant [internal units].
+    g: f64,
+    n_ngb: f64,
+    factor: f64,
+    action: JeansAction,
+    warn_step: f64,
+    /// Unresolved mass fraction at the last warning (or the first census).
+    reported: Option<f64>,
+    /// The last census, for the end-of-run report.
+    last: Option<Census>,
+}
+
+/// The Jeans ratios of one gas particle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JeansRatios {
+    /// M_J / (N_ngb m).
+    pub mass: f64,
+    /// lambda_J / h.
+    pub length: f64,
+}
+
+/// Jeans length and mass of gas of density `rho` and sound speed `c` with gravitational
+/// constant `g`: (lambda_J, M_J).
+pub fn jeans_length_and_mass(rho: f64, c: f64, g: f64) -> (f64, f64) {
+    let lambda = (PI * c * c / (g * rho)).sqrt();
+    let mass = PI.powf(2.5) / 6.0 * c * c * c / (g.powf(1.5) * rho.sqrt());
+    (lambda, mass)
+}
+
+/// Unresolved gas at one moment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Census {
+    /// Gas particles below the factor in M_J / (N_ngb m), and their mass over the gas mass.
+    pub n_unresolved: usize,
+    pub mass_fraction: f64,
+    /// Gas particles below the factor in lambda_J / h.
+    pub n_unresolved_length: usize,
+    /// Smallest M_J / (N_ngb m).
+    pub min_mass_ratio: f64,
+}
+
+impl JeansGuard {
+    pub fn new(cfg: &Config) -> Self {
+        Self {
+            eos: Eos::new(&cfg.hydro),
+            g: cfg.units.units().g_internal,
+            n_ngb: cfg.hydro.neighbours,
+            factor: cfg.jeans.factor,
+            action: cfg.jeans.action,
+            warn_step: cfg.jeans.warn_step,
+            reported: None,
+            last: None,
+        }
+    }
+
+    /// The ratios of every gas particle (empty before the first density computation).
+    pub fn ratios(&self, state: &State) -> Vec<JeansRatios> {
+        let p = &state.particles;
+        let g = &p.gas;
+        if g.density.len() != p.n_gas || g.h.len() != p.n_gas {
+            return vec![];
+        }
+        (0..p.n_gas)
+            .into_par_iter()
+            .map(|i| {
+                let rho = g.density[i];
+                let c = self.eos.sound_speed(rho, self.eos.pressure(rho, g.u[i]));
+                let (lambda, m_j) = jeans_length_and_mass(rho, c, self.g);
+                JeansRatios { mass: m_j / (self.n_ngb * p.all.mass[i]), length: lambda / g.h[i] }
+            })
+            .collect()
+    }
+
+    /// The census of `ratios` (mass-weighted with the gas masses of `state`).
+    fn census(&self, state: &State, ratios: &[JeansRatios]) -> Census {
+        let m = &state.particles.all.mass;
+        let unresolved = |r: &JeansRatios| r.mass < self.factor;
+        let m_gas = ordered_sum(ratios.len(), |i| m[i]);
+        let m_bad = ordered_sum(ratios.len(), |i| if unresolved(&ratios[i]) { m[i] } else { 0.0 });
+        Census {
+            n_unresolved: ratios.iter().filter(|r| unresolved(r)).count(),
+            mass_fraction: if m_gas > 0.0 { m_bad / m_gas } else { 0.0 },
+            n_unresolved_length: ratios.iter().filter(|r| r.length < self.factor).count(),
+            min_mass_ratio: ratios.iter().map(|r| r.mass).fold(f64::INFINITY, f64::min),
+        }
+    }
+}
+
+impl Stage for JeansGuard {
+    fn name(&self) -> &'static str {
+        "jeans"
+    }
+
+    fn run(&mut self, _ctx: &StepCtx, _state: &mut State) -> crate::error::Result<()> {
+        Ok(())
+    }
+
+    fn report(&self) -> Option<String> {
+        let c = self.last?;
+        Some(format!(
+            "{} gas particles ({:.4} of the gas mass) below {} N_ngb m in Jeans mass, {} below {} h in Jeans length, at the last diagnostics row; smallest M_J / (N_ngb m) {:.3e}",
+            c.n_unresolved, c.mass_fraction, self.factor, c.n_unresolved_length, self.factor, c.min_mass_ratio
+        ))
+    }
+
+    fn diagnostics_columns(&self) -> Vec<&'static str> {
+        vec!["jeans_unresolved", "jeans_unresolved_mass_fraction", "jeans_unresolved_length", "jeans_min_mass_ratio"]
+    }
+
+    fn diagnostics(&mut self, state: &State) -> (Vec<f64>, Option<String>) {
+        let ratios = self.ratios(state);
+        if ratios.is_empty() {
+            return (vec![0.0, 0.0, 0.0, f64::NAN], None);
+        }
+        let c = self.census(state, &ratios);
+        self.last = Some(c);
+        let moved = self.reported.is_none_or(|f| (c.mass_fraction - f).abs() > self.warn_step);
+        let note = (self.action == JeansAction::Warn && moved).then(|| {
+            format!(
+                "jeans: {} gas particles, {:.4} of the gas mass, have M_J < {} N_ngb m (smallest ratio {:.3e})",
+                c.n_unresolved, c.mass_fraction, self.factor, c.min_mass_ratio
+            )
+        });
+        if moved {
+            self.reported = Some(c.mass_fraction);
+        }
+        let values = vec![c.n_unresolved as f64, c.mass_fraction, c.n_unresolved_length as f64, c.min_mass_ratio];
+        (values, note)
+    }
+
+    fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {
+        let ratios = self.ratios(state);
+        if ratios.is_empty() {
+            return vec![];
+        }
+        let field = |name: &str, desc: &str, v: Vec<f64>| FieldData {
+            name: name.into(),
+            ptype: 0,
+            dims: Dims::NONE,
+            description: desc.into(),
+            values: Values::F64(v.into()),
+        };
+        vec![
+            field(
+                "JeansMassRatio",
+                "Jeans mass (pi^(5/2) / 6) c_s^3 G^(-3/2) rho^(-1/2) over N_ngb times the particle mass",
+                ratios.iter().map(|r| r.mass).collect(),
+            ),
+            field(
+                "JeansLengthRatio",
+                "Jeans length (pi c_s^2 / (G rho))^(1/2) over the kernel support h",
+                ratios.iter().map(|r| r.length).collect(),
+            ),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Jeans mass is the mass of a sphere of diameter lambda_J, and lambda_J^2 = pi c^2 /
+    /// (G rho), in three unit systems.
+    #[test]
+    fn jeans_mass_is_the_sphere_of_diameter_lambda() {
+        for (rho, c, g) in [(1.0, 1.0, 1.0), (3.7e-2, 0.21, 4.3e4), (2.0e5, 13.0, 6.674e-8)] {
+            let (lambda, m) = jeans_length_and_mass(rho, c, g);
+            let sphere = 4.0 * PI / 3.0 * (0.5 * lambda).powi(3) * rho;
+            assert!((m / sphere - 1.0).abs() < 1e-12, "{m} vs {sphere}");
+            assert!((lambda * lambda * g * rho / (PI * c * c) - 1.0).abs() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,71 @@
+//! The Jeans-resolution diagnosis (issue 15, point 1) on the gas disk of a small
+//! `ic disk-galaxy`: the snapshot's JeansMassRatio and JeansLengthRatio equal an independent
+//! evaluation of lambda_J = (pi c_s^2 / (G rho))^(1/2) and M_J = (pi^(5/2) / 6) c_s^3
+//! G^(-3/2) rho^(-1/2) from the snapshot's Density, InternalEnergy, Masses and
+//! SmoothingLength; diagnostics.csv's counts agree with the fields at the same time; "warn"
+//! logs the unresolved fraction.
+
+mod common;
+use common::*;
+
+#[test]
+fn jeans_fields_columns_and_warning_agree_with_an_independent_evaluation() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ic.hdf5");
+    galforge_ok(&[
+        "ic",
+        "disk-galaxy",
+        "--out",
+        s(&ics),
+        "--n-halo",
+        "4000",
+        "--n-disk",
+        "4000",
+        "--n-bulge",
+        "500",
+        "--n-gas",
+        "3000",
+        "--gas-temperature",
+        "1e4",
+        "--gas-fraction",
+        "0.5",
+    ]);
+    let out = tmp.path().join("out");
+    run_with(
+        "configs/disk_equilibrium.toml",
+        &ics,
+        &out,
+        &["time.t_end=0.004", "output.times=[0.004]", "jeans.action=\"warn\"", "hydro.neighbours=48"],
+    );
+    let snap = out.join("snapshot_0000.hdf5");
+    let f = hdf5::File::open(&snap).unwrap();
+    let g = f.group("PartType0").unwrap();
+    let read = |name: &str| -> Vec<f64> { g.dataset(name).unwrap().read_raw().unwrap() };
+    let (rho, u, m, h) = (read("Density"), read("InternalEnergy"), read("Masses"), read("SmoothingLength"));
+    let (mass_ratio, length_ratio) = (read("JeansMassRatio"), read("JeansLengthRatio"));
+    let (gamma, g_newton, n_ngb) = (5.0f64 / 3.0, 43007.1f64, 48.0);
+    let pi = std::f64::consts::PI;
+    let mut unresolved = 0;
+    for i in 0..rho.len() {
+        let c2 = gamma * (gamma - 1.0) * u[i];
+        let lambda = (pi * c2 / (g_newton * rho[i])).sqrt();
+        let m_j = pi.powf(2.5) / 6.0 * c2.powf(1.5) / (g_newton.powf(1.5) * rho[i].sqrt());
+        assert!((mass_ratio[i] / (m_j / (n_ngb * m[i])) - 1.0).abs() < 1e-4, "particle {i}");
+        assert!((length_ratio[i] / (lambda / h[i]) - 1.0).abs() < 1e-4, "particle {i}");
+        unresolved += usize::from(m_j / (n_ngb * m[i]) < 1.5);
+    }
+    let lo = mass_ratio.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = mass_ratio.iter().copied().fold(0.0, f64::max);
+    println!("{unresolved} of {} gas particles unresolved; M_J / (N_ngb m) from {lo:.3e} to {hi:.3e}", rho.len());
+    assert!(
+        unresolved > 0 && unresolved < rho.len(),
+        "the thin 1e4 K layer of a gas-rich disk is partly unresolved at this N"
+    );
+    let (hd, rows) = read_diagnostics(&out.join("diagnostics.csv"));
+    let last = column(&hd, &rows, "jeans_unresolved");
+    assert_eq!(*last.last().unwrap() as usize, unresolved);
+    let frac = column(&hd, &rows, "jeans_unresolved_mass_fraction");
+    assert!((frac.last().unwrap() - unresolved as f64 / rho.len() as f64).abs() < 1e-12, "equal gas masses");
+    let log = std::fs::read_to_string(out.join("galforge.log")).unwrap();
+    assert!(log.contains("jeans: ") && log.contains("of the gas mass, have M_J <"), "{log}");
+}
