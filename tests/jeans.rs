@@ -68,4 +68,7 @@ fn jeans_fields_columns_and_warning_agree_with_an_independent_evaluation() {
     assert!((frac.last().unwrap() - unresolved as f64 / rho.len() as f64).abs() < 1e-12, "equal gas masses");
     let log = std::fs::read_to_string(out.join("galforge.log")).unwrap();
     assert!(log.contains("jeans: ") && log.contains("of the gas mass, have M_J <"), "{log}");
+    // the softening regime: 2.8 * 0.05 kpc against the dense gas's h (hundreds of pc here)
+    let line = log.lines().find(|l| l.contains("gas softening support")).expect("regime line");
+    assert!(line.contains("regime eps << h") && line.contains("warning"), "{line}");
 }

@@ -11,6 +11,14 @@
 //!
 //! The stage computes nothing per step: the census runs when a diagnostics row or a snapshot
 //! is written (one pass over the gas), so the step cost is unchanged.
+//!
+//! **Softening against h** (issue 15, point 2): at the first diagnostics row and in the
+//! end-of-run report, the gas softening's spline support 2.8 eps over the median kernel
+//! support h of the densest 1% of the gas, and the regime it puts the run in: eps >> h (ratio
+//! above 2: gravity softer than the pressure scale, collapse below eps suppressed), eps ~ h
+//! (0.5 to 2, Bate & Burkert's recommendation eps = h), eps << h (below 0.5: self-gravity
+//! resolved below the kernel, where SPH pressure cannot resist it, the regime of artificial
+//! fragmentation; logged as a warning).
 
 use crate::config::{Config, JeansAction};
 use crate::io::fields::{FieldData, Values};
@@ -34,6 +42,10 @@ pub struct JeansGuard {
     reported: Option<f64>,
     /// The last census, for the end-of-run report.
     last: Option<Census>,
+    /// Spline support of the gas softening [internal length].
+    softening_support: f64,
+    /// The softening regime line, once measured.
+    regime: Option<String>,
 }
 
 /// The Jeans ratios of one gas particle.
@@ -76,7 +88,35 @@ impl JeansGuard {
             warn_step: cfg.jeans.warn_step,
             reported: None,
             last: None,
+            softening_support: crate::physics::softening::SPLINE_PER_PLUMMER * cfg.gravity.softening_gas,
+            regime: None,
         }
+    }
+
+    /// The regime line: 2.8 eps against the median h of the densest 1% of the gas.
+    fn softening_regime(&self, state: &State) -> Option<String> {
+        let g = &state.particles.gas;
+        if g.density.is_empty() || g.h.len() != g.density.len() {
+            return None;
+        }
+        let mut by_density: Vec<(f64, f64)> = g.density.iter().copied().zip(g.h.iter().copied()).collect();
+        by_density.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let n = (by_density.len() / 100).max(1);
+        let mut h: Vec<f64> = by_density[..n].iter().map(|x| x.1).collect();
+        h.sort_by(|a, b| a.total_cmp(b));
+        let h_dense = h[h.len() / 2];
+        let ratio = self.softening_support / h_dense;
+        let (regime, advice) = if ratio > 2.0 {
+            ("eps >> h", "gravity is softer than the kernel: collapse below the softening is suppressed")
+        } else if ratio >= 0.5 {
+            ("eps ~ h", "as Bate & Burkert (1997) recommend")
+        } else {
+            ("eps << h", "warning: self-gravity is resolved below the kernel, where pressure cannot resist it (artificial fragmentation; Bate & Burkert 1997)")
+        };
+        Some(format!(
+            "jeans: gas softening support 2.8 eps = {:.4e} against the median h = {h_dense:.4e} of the densest 1% of the gas ({n} particles): ratio {ratio:.3}, regime {regime}; {advice}",
+            self.softening_support
+        ))
     }
 
     /// The ratios of every gas particle (empty before the first density computation).
@@ -123,8 +163,9 @@ impl Stage for JeansGuard {
 
     fn report(&self) -> Option<String> {
         let c = self.last?;
+        let regime = self.regime.as_deref().map_or(String::new(), |r| format!("; {}", r.trim_start_matches("jeans: ")));
         Some(format!(
-            "{} gas particles ({:.4} of the gas mass) below {} N_ngb m in Jeans mass, {} below {} h in Jeans length, at the last diagnostics row; smallest M_J / (N_ngb m) {:.3e}",
+            "{} gas particles ({:.4} of the gas mass) below {} N_ngb m in Jeans mass, {} below {} h in Jeans length, at the last diagnostics row; smallest M_J / (N_ngb m) {:.3e}{regime}",
             c.n_unresolved, c.mass_fraction, self.factor, c.n_unresolved_length, self.factor, c.min_mass_ratio
         ))
     }
@@ -133,13 +174,20 @@ impl Stage for JeansGuard {
         vec!["jeans_unresolved", "jeans_unresolved_mass_fraction", "jeans_unresolved_length", "jeans_min_mass_ratio"]
     }
 
-    fn diagnostics(&mut self, state: &State) -> (Vec<f64>, Option<String>) {
+    fn diagnostics(&mut self, state: &State) -> (Vec<f64>, Vec<String>) {
         let ratios = self.ratios(state);
         if ratios.is_empty() {
-            return (vec![0.0, 0.0, 0.0, f64::NAN], None);
+            return (vec![0.0, 0.0, 0.0, f64::NAN], vec![]);
         }
         let c = self.census(state, &ratios);
         self.last = Some(c);
+        // the softening regime once, at the first row (the end-of-run report repeats it)
+        let first_regime = if self.regime.is_none() {
+            self.regime = self.softening_regime(state);
+            self.regime.clone()
+        } else {
+            None
+        };
         let moved = self.reported.is_none_or(|f| (c.mass_fraction - f).abs() > self.warn_step);
         let note = (self.action == JeansAction::Warn && moved).then(|| {
             format!(
@@ -151,7 +199,7 @@ impl Stage for JeansGuard {
             self.reported = Some(c.mass_fraction);
         }
         let values = vec![c.n_unresolved as f64, c.mass_fraction, c.n_unresolved_length as f64, c.min_mass_ratio];
-        (values, note)
+        (values, first_regime.into_iter().chain(note).collect())
     }
 
     fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {

@@ -70,9 +70,9 @@ pub trait Stage: Send {
         vec![]
     }
     /// The values of those columns for the row being written (all particles at the current
-    /// tick), and a line for the log if the stage has one now.
-    fn diagnostics(&mut self, _state: &State) -> (Vec<f64>, Option<String>) {
-        (vec![], None)
+    /// tick), and the lines for the log the stage has now.
+    fn diagnostics(&mut self, _state: &State) -> (Vec<f64>, Vec<String>) {
+        (vec![], vec![])
     }
 }
 
@@ -113,9 +113,9 @@ impl Pipeline {
     pub fn diagnostics(&mut self, state: &State) -> (Vec<f64>, Vec<String>) {
         let (mut values, mut lines) = (Vec::new(), Vec::new());
         for s in &mut self.stages {
-            let (v, line) = s.diagnostics(state);
+            let (v, more) = s.diagnostics(state);
             values.extend(v);
-            lines.extend(line);
+            lines.extend(more);
         }
         (values, lines)
     }
