@@ -229,6 +229,11 @@ fn disk_galaxy_ic(a: &galforge::cli::DiskGalaxyArgs) -> Result<()> {
         s.v_c_22, s.q_min, s.r_q_min, s.f_radial
     );
     println!("  gas: rms height {:.3} kpc at R_d after {} potential solves", s.gas_z_rms_rd, s.hse_solves);
+    println!(
+        "  Efstathiou, Lake & Negroponte (1982) epsilon_m = v_max / (G M_d / R_d)^(1/2) = {:.2}{}",
+        s.eln,
+        if s.eln < 1.1 { " (below 1.1: a bar is expected to form)" } else { "" }
+    );
     if s.negative_streaming > 0 {
         eprintln!("warning: {} disk particles had a negative mean streaming v_phi^2 (set to 0)", s.negative_streaming);
     }

@@ -95,6 +95,10 @@ fn components_profiles_and_circular_speed() {
     // the circular speed the velocities were built on, against G M / R from a direct sum of
     // every particle's pull at 64 points of the ring R = 2.2 R_d in the plane
     let v_c = reported(&report, "v_c(2.2 R_d) =");
+    // ELN's epsilon_m uses the peak of the rotation curve, at least v_c(2.2 R_d)
+    let eln = reported(&report, "(G M_d / R_d)^(1/2) =");
+    let floor = v_c / (G * 5.0 / RD).sqrt();
+    assert!(eln >= floor - 0.005 && eln < floor * 1.1, "epsilon_m {eln}, v_c(2.2 R_d) gives {floor}");
     let r = 2.2 * RD;
     let mut f_r = 0.0;
     for k in 0..64 {

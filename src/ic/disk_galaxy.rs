@@ -153,6 +153,10 @@ pub struct DiskGalaxyStats {
     pub m_gas: f64,
     /// Circular speed in the plane at 2.2 R_d.
     pub v_c_22: f64,
+    /// Efstathiou, Lake & Negroponte (1982) epsilon_m = v_max / (G M_d / R_d)^(1/2), with v_max
+    /// the largest circular speed within 10 R_d and M_d the disk mass: below about 1.1 the disk
+    /// is expected to form a bar.
+    pub eln: f64,
     /// sigma_R^2 / sigma_z^2 of the stellar disk.
     pub f_radial: f64,
     /// Smallest stellar Q and the radius where it is reached.
@@ -237,6 +241,8 @@ pub fn make(p: &DiskGalaxyParams) -> Result<(Particles, DiskGalaxyStats)> {
         v_c_22: (model.v_c2(2.2 * rd)).sqrt(),
         ..DiskGalaxyStats::default()
     };
+    let v_max = (1..=500).map(|k| model.v_c2(0.02 * rd * k as f64)).fold(0.0, f64::max).sqrt();
+    stats.eln = v_max / (g * (model.m_stars + model.m_gas) / rd).sqrt();
     let mut r = rng(p.seed)?;
     let disk_jeans = model.disk_dispersions(p, &mut stats);
     let mut parts: Vec<Particles> = Vec::new();
