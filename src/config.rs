@@ -39,6 +39,10 @@ pub enum JeansAction {
     /// The diagnosis, and a log line whenever the unresolved mass fraction has changed by more
     /// than `jeans.warn_step` since the last such line.
     Warn,
+    /// Stop at the end of the first step that leaves an active gas particle unresolved, after
+    /// writing a snapshot (`jeans_abort.hdf5`) and a checkpoint, with exit code 3 and one line
+    /// naming the particle.
+    Abort,
 }
 
 /// `[jeans]`: the Jeans-resolution diagnosis of self-gravitating gas (Bate & Burkert 1997;
@@ -46,7 +50,7 @@ pub enum JeansAction {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct JeansConfig {
-    /// "off" or "warn". Default "off" (the diagnosis itself is always on).
+    /// "off", "warn" or "abort". Default "off" (the diagnosis itself is always on).
     pub action: JeansAction,
     /// Gas is unresolved where M_J / (N_ngb m) is below this factor [dimensionless]. Default
     /// 1.5 (Bate & Burkert 1997).

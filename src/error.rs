@@ -22,14 +22,19 @@ pub enum SimError {
     /// A physics module met a state it cannot handle.
     #[error("{stage}: {msg}")]
     Physics { stage: &'static str, msg: String },
+    /// A guard stopped the run on purpose after writing a snapshot and a checkpoint
+    /// (`jeans.action = "abort"`): exit code 3.
+    #[error("{stage}: {msg}")]
+    Stopped { stage: &'static str, msg: String },
 }
 
 impl SimError {
-    /// Process exit code: 2 for bad input, 1 for internal failures.
+    /// Process exit code: 2 for bad input, 1 for internal failures, 3 for a guard's stop.
     pub fn exit_code(&self) -> i32 {
         match self {
             SimError::Config { .. } | SimError::Input { .. } | SimError::Usage(_) => 2,
             SimError::Output { .. } | SimError::Physics { .. } => 1,
+            SimError::Stopped { .. } => 3,
         }
     }
 

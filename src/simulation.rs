@@ -329,6 +329,9 @@ impl Simulation {
             if self.clock.ti_current >= self.timeline.ti_end {
                 break;
             }
+            if let Some((stage, reason)) = self.pipeline.stop_request() {
+                return Err(self.stop_for(stage, reason));
+            }
             if let Some(reason) = self.stop_reason(steps_this_run) {
                 let path = self.checkpoint()?;
                 self.log_info(&format!(
@@ -549,11 +552,37 @@ impl Simulation {
     }
 
     /// Write the next snapshot, velocities predicted to the current tick.
+    /// A guard's stop: a snapshot `STAGE_abort.hdf5` and a checkpoint, then the error that ends
+    /// the run with exit code 3 (the files' failure, if writing them fails).
+    fn stop_for(&mut self, stage: &'static str, reason: String) -> SimError {
+        let path = self.config.output.dir.join(format!("{stage}_abort.hdf5"));
+        let written = self.write_snapshot_to(&path).and_then(|_| self.checkpoint());
+        match written {
+            Ok(ck) => {
+                let msg = format!(
+                    "{reason} (step {}; snapshot {}, checkpoint {})",
+                    self.clock.step,
+                    path.display(),
+                    ck.display()
+                );
+                self.log_info(&format!("{stage}: {msg}"));
+                SimError::Stopped { stage, msg }
+            }
+            Err(e) => e,
+        }
+    }
+
     fn write_snapshot(&mut self) -> Result<()> {
+        let path = snapshot_path(&self.config.output.dir, self.clock.next_output);
+        self.write_snapshot_to(&path)?;
+        self.clock.next_output += 1;
+        Ok(())
+    }
+
+    /// Write a snapshot of the current state to `path` (outside the output schedule).
+    fn write_snapshot_to(&mut self, path: &Path) -> Result<()> {
         let t0 = Instant::now();
         let vel = predicted_velocities(&self.state.particles, self.clock.ti_current, &self.timeline);
-        let k = self.clock.next_output;
-        let path = snapshot_path(&self.config.output.dir, k);
         if self.state.boundary == Boundary::Vacuum && self.frame.fit(&self.state.particles.all.pos) {
             let msg = format!("note: particles left the output frame; BoxSize grown to {}", self.frame.box_size.x);
             self.log_info(&msg);
@@ -569,8 +598,7 @@ impl Simulation {
             config: Some(&self.config),
             flags: vec![],
         };
-        write_snapshot(&path, counts(&self.state.particles), &fields, &meta)?;
-        self.clock.next_output += 1;
+        write_snapshot(path, counts(&self.state.particles), &fields, &meta)?;
         self.timers.add("snapshot", t0.elapsed());
         let msg = format!("snapshot {} written at t = {}", path.display(), self.time());
         self.log_info(&msg);

@@ -72,3 +72,69 @@ fn jeans_fields_columns_and_warning_agree_with_an_independent_evaluation() {
     let line = log.lines().find(|l| l.contains("gas softening support")).expect("regime line");
     assert!(line.contains("regime eps << h") && line.contains("warning"), "{line}");
 }
+
+/// `jeans.action = "abort"` stops at the end of the first step with an unresolved active gas
+/// particle: exit 3, one line naming it (ID, density, temperature, ratio), and a snapshot
+/// (`jeans_abort.hdf5`) and a checkpoint in the output directory, where the named particle's
+/// JeansMassRatio is the one in the message.
+#[test]
+fn abort_writes_a_snapshot_and_a_checkpoint_and_names_the_particle() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ic.hdf5");
+    galforge_ok(&[
+        "ic",
+        "disk-galaxy",
+        "--out",
+        s(&ics),
+        "--n-halo",
+        "4000",
+        "--n-disk",
+        "4000",
+        "--n-bulge",
+        "500",
+        "--n-gas",
+        "3000",
+        "--gas-fraction",
+        "0.5",
+    ]);
+    let out = tmp.path().join("out");
+    let (ics_set, out_set) = (format!("ics.file={}", s(&ics)), format!("output.dir={}", s(&out)));
+    let o = galforge(&[
+        "run",
+        "configs/disk_equilibrium.toml",
+        "--set",
+        &ics_set,
+        "--set",
+        &out_set,
+        "--set",
+        "time.t_end=0.05",
+        "--set",
+        "jeans.action=\"abort\"",
+        "--set",
+        "hydro.neighbours=48",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    for needle in [
+        "gas particle ID ",
+        "density ",
+        "temperature ",
+        " K,",
+        "M_J / (N_ngb m) = ",
+        "jeans_abort.hdf5",
+        "restart.hdf5",
+    ] {
+        assert!(err.contains(needle), "{needle}: {err}");
+    }
+    assert!(out.join("jeans_abort.hdf5").exists() && out.join("restart.hdf5").exists());
+    let id: u64 = err.split("gas particle ID ").nth(1).unwrap().split_whitespace().next().unwrap().parse().unwrap();
+    let ratio: f64 =
+        err.split("M_J / (N_ngb m) = ").nth(1).unwrap().split_whitespace().next().unwrap().parse().unwrap();
+    let f = hdf5::File::open(out.join("jeans_abort.hdf5")).unwrap();
+    let g = f.group("PartType0").unwrap();
+    let ids: Vec<u64> = g.dataset("ParticleIDs").unwrap().read_raw().unwrap();
+    let ratios: Vec<f64> = g.dataset("JeansMassRatio").unwrap().read_raw().unwrap();
+    let k = ids.iter().position(|&x| x == id).expect("the named particle is gas");
+    assert!(ratio < 1.5 && (ratios[k] / ratio - 1.0).abs() < 1e-3, "field {} vs message {ratio}", ratios[k]);
+}

@@ -46,6 +46,10 @@ pub struct JeansGuard {
     softening_support: f64,
     /// The softening regime line, once measured.
     regime: Option<String>,
+    /// cm^2/s^2 per internal specific energy (0 for dimensionless units: no temperatures).
+    u_to_cgs: f64,
+    /// With `abort`: the first unresolved active particle found, described.
+    stop: Option<String>,
 }
 
 /// The Jeans ratios of one gas particle.
@@ -90,7 +94,50 @@ impl JeansGuard {
             last: None,
             softening_support: crate::physics::softening::SPLINE_PER_PLUMMER * cfg.gravity.softening_gas,
             regime: None,
+            u_to_cgs: {
+                let u = cfg.units.units();
+                if u.length_cm == 1.0 && u.mass_g == 1.0 && u.velocity_cm_s == 1.0 {
+                    0.0
+                } else {
+                    u.velocity_cm_s * u.velocity_cm_s
+                }
+            },
+            stop: None,
         }
+    }
+
+    /// M_J / (N_ngb m) of gas particle i of `state`.
+    fn mass_ratio(&self, state: &State, i: usize) -> f64 {
+        let (g, m) = (&state.particles.gas, state.particles.all.mass[i]);
+        let rho = g.density[i];
+        let c = self.eos.sound_speed(rho, self.eos.pressure(rho, g.u[i]));
+        jeans_length_and_mass(rho, c, self.g).1 / (self.n_ngb * m)
+    }
+
+    /// With `abort`, the active gas particle of smallest ID below the factor, described in one
+    /// line: ID, density, temperature (primordial CIE mean molecular weight) and ratio.
+    fn first_unresolved(&self, ctx: &StepCtx, state: &State) -> Option<String> {
+        let p = &state.particles;
+        let n_gas = p.n_gas;
+        let i = ctx
+            .active
+            .list
+            .iter()
+            .copied()
+            .filter(|&i| i < n_gas && self.mass_ratio(state, i) < self.factor)
+            .min_by_key(|&i| p.all.id[i])?;
+        let u = p.gas.u[i];
+        let t = (self.u_to_cgs > 0.0)
+            .then(|| crate::physics::cooling::rates::temperature_of_u(u * self.u_to_cgs, self.eos.gamma, 0.76))
+            .flatten()
+            .map_or("n/a".to_string(), |t| format!("{t:.4e} K"));
+        Some(format!(
+            "gas particle ID {} is Jeans-unresolved: density {:.4e}, temperature {t}, M_J / (N_ngb m) = {:.4e} < {} (jeans.action = \"abort\")",
+            p.all.id[i],
+            p.gas.density[i],
+            self.mass_ratio(state, i),
+            self.factor
+        ))
     }
 
     /// The regime line: 2.8 eps against the median h of the densest 1% of the gas.
@@ -157,8 +204,15 @@ impl Stage for JeansGuard {
         "jeans"
     }
 
-    fn run(&mut self, _ctx: &StepCtx, _state: &mut State) -> crate::error::Result<()> {
+    fn run(&mut self, ctx: &StepCtx, state: &mut State) -> crate::error::Result<()> {
+        if self.action == JeansAction::Abort && self.stop.is_none() {
+            self.stop = self.first_unresolved(ctx, state);
+        }
         Ok(())
+    }
+
+    fn stop_request(&self) -> Option<String> {
+        self.stop.clone()
     }
 
     fn report(&self) -> Option<String> {

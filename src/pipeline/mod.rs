@@ -65,6 +65,10 @@ pub trait Stage: Send {
     fn limit_bins(&mut self, _ctx: &StepCtx, _state: &mut State) -> Result<()> {
         Ok(())
     }
+    /// A reason to stop the run at the end of this step (a guard's abort), if the stage has one.
+    fn stop_request(&self) -> Option<String> {
+        None
+    }
     /// Names of the columns this stage adds to diagnostics.csv.
     fn diagnostics_columns(&self) -> Vec<&'static str> {
         vec![]
@@ -104,6 +108,11 @@ impl Pipeline {
     }
 
     /// The stages' end-of-run lines, each prefixed by its stage's name.
+    /// The first stage's request to stop, as (stage name, reason).
+    pub fn stop_request(&self) -> Option<(&'static str, String)> {
+        self.stages.iter().find_map(|s| s.stop_request().map(|r| (s.name(), r)))
+    }
+
     /// Every stage's diagnostics columns, in stage order.
     pub fn diagnostics_columns(&self) -> Vec<&'static str> {
         self.stages.iter().flat_map(|s| s.diagnostics_columns()).collect()
