@@ -137,4 +137,11 @@ fn abort_writes_a_snapshot_and_a_checkpoint_and_names_the_particle() {
     let ratios: Vec<f64> = g.dataset("JeansMassRatio").unwrap().read_raw().unwrap();
     let k = ids.iter().position(|&x| x == id).expect("the named particle is gas");
     assert!(ratio < 1.5 && (ratios[k] / ratio - 1.0).abs() < 1e-3, "field {} vs message {ratio}", ratios[k]);
+    // the snapshot reads in galforge info and in yt and pynbody
+    galforge_ok(&["info", s(&out.join("jeans_abort.hdf5"))]);
+    let python = std::env::var("GALFORGE_PYTHON")
+        .unwrap_or_else(|_| root().join(".venv/bin/python").to_str().unwrap().to_string());
+    let check = root().join("tools/check_readers.py");
+    let o = std::process::Command::new(python).args([s(&check), s(&out.join("jeans_abort.hdf5"))]).output().unwrap();
+    assert!(o.status.success(), "{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
 }

@@ -19,10 +19,13 @@ import h5py
 import numpy as np
 
 
+TYPES = [f"PartType{t}" for t in range(6)]
+
+
 def h5_positions(path):
     with h5py.File(path, "r") as f:
-        parts = [f[g]["Coordinates"][...] for g in ("PartType0", "PartType1") if g in f]
-        return np.concatenate(parts), [g for g in ("PartType0", "PartType1") if g in f]
+        groups = [g for g in TYPES if g in f]
+        return np.concatenate([f[g]["Coordinates"][...] for g in groups]), groups
 
 
 def check_yt(path, n_expected):
@@ -52,7 +55,7 @@ def check_pynbody(path, pos_h5):
     assert "GadgetHDF" in kind, f"pynbody chose {kind}, not GadgetHDFSnap"
     assert len(s) == len(pos_h5), f"pynbody sees {len(s)} particles, expected {len(pos_h5)}"
     pos = np.asarray(s["pos"])
-    # pynbody orders families gas, dm like the file; compare as sorted sets of rows
+    # pynbody orders families (gas, dm, stars) its own way; compare as sorted sets of rows
     a = np.sort(pos.view(np.float64).reshape(-1, 3), axis=0)
     b = np.sort(pos_h5, axis=0)
     assert np.allclose(a, b, rtol=1e-6, atol=0), "pynbody positions differ from the file's"
