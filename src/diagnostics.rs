@@ -178,9 +178,10 @@ impl Logger {
         Ok(Self { file: BufWriter::new(f), path: path.into(), bar, log_every: log_every.max(1) })
     }
 
-    /// A message that always reaches the terminal and the file.
+    /// A message that always reaches the terminal and the file (flushed, so that the file
+    /// follows the run: lines are rare, one every `log_every` steps).
     pub fn info(&mut self, msg: &str) {
-        let _ = writeln!(self.file, "{msg}");
+        let _ = writeln!(self.file, "{msg}").and_then(|_| self.file.flush());
         match &self.bar {
             Some(b) => b.println(msg),
             None => println!("{msg}"),
@@ -201,7 +202,7 @@ impl Logger {
             return;
         }
         let line = line();
-        let _ = writeln!(self.file, "{line}");
+        let _ = writeln!(self.file, "{line}").and_then(|_| self.file.flush());
         match &self.bar {
             Some(b) => b.set_message(format!("step {step}")),
             None => println!("{line}"),
