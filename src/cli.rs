@@ -205,6 +205,13 @@ pub enum RadialDispersionArg {
     QProfile,
 }
 
+/// Output format of `ic convert`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ConvertFormat {
+    Hdf5,
+    GadgetBinary,
+}
+
 /// Halo profile of `ic disk-galaxy`.
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum DiskHaloArg {
@@ -430,6 +437,10 @@ pub enum IcProblem {
         /// run snapshots are).
         #[arg(long)]
         periodic: bool,
+        /// Output format: galforge's HDF5, or GADGET binary (SnapFormat 1, double precision,
+        /// 64-bit IDs, a MASS block; no units, no frame: internal positions).
+        #[arg(long, value_enum, default_value_t = ConvertFormat::Hdf5)]
+        format: ConvertFormat,
     },
     /// Plummer (1911) sphere sampled from its isotropic distribution function.
     Plummer {

@@ -152,8 +152,25 @@ fn study(kind: galforge::cli::StudyKind) -> Result<()> {
     Ok(())
 }
 
-fn convert_ic(input: &Path, out: &Path, units: Option<galforge::cli::IcUnits>, periodic: bool) -> Result<()> {
+fn convert_ic(
+    input: &Path,
+    out: &Path,
+    units: Option<galforge::cli::IcUnits>,
+    periodic: bool,
+    format: galforge::cli::ConvertFormat,
+) -> Result<()> {
     let loaded = galforge::io::ics::read_particles(input)?;
+    if format == galforge::cli::ConvertFormat::GadgetBinary {
+        let h = &loaded.header;
+        galforge::io::gadget_binary::write_gadget_binary(out, &loaded.particles, h.time, h.box_size.max())?;
+        println!(
+            "{} -> {}: {} (GADGET binary, SnapFormat 1)",
+            input.display(),
+            out.display(),
+            galforge::particles::describe_counts(&loaded.particles.n_per_type())
+        );
+        return Ok(());
+    }
     let units = match (loaded.header.units, units) {
         (Some(f), _) => f.to_units(),
         (None, Some(u)) => units_of(u),
@@ -485,7 +502,7 @@ fn ic(problem: IcProblem) -> Result<()> {
         }
         IcProblem::GalaxyHalo(args) => galaxy_halo_ic(&args),
         IcProblem::DiskGalaxy(args) => disk_galaxy_ic(&args),
-        IcProblem::Convert { input, out, units, periodic } => convert_ic(&input, &out, units, periodic),
+        IcProblem::Convert { input, out, units, periodic, format } => convert_ic(&input, &out, units, periodic, format),
         IcProblem::Plummer { halo } => halo_ic(halo, Profile::Plummer, "Plummer"),
         IcProblem::Hernquist { halo } => halo_ic(halo, Profile::Hernquist, "Hernquist"),
         IcProblem::Nfw { halo, concentration, r_decay } => {

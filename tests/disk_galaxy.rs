@@ -273,3 +273,43 @@ fn q_profile_is_flat_and_scaled_rises_outwards() {
     assert!(flat.iter().all(|q| (q / 1.5 - 1.0).abs() < 0.12), "{flat:?}");
     assert!(scaled[5] > 1.2 * scaled[1] && scaled.iter().all(|&q| q > 1.3), "{scaled:?}");
 }
+
+/// The same galaxy written by `ic disk-galaxy` (HDF5) and converted to GADGET binary by `ic
+/// convert --format gadget-binary` runs to identical snapshots: every particle's position,
+/// velocity and gas energy bit for bit after the same 100-odd steps.
+#[test]
+fn hdf5_and_gadget_binary_ics_give_identical_runs() {
+    let tmp = scratch();
+    let (h5, bin) = (tmp.path().join("ic.hdf5"), tmp.path().join("ic.gadget"));
+    galforge_ok(&[
+        "ic",
+        "disk-galaxy",
+        "--out",
+        s(&h5),
+        "--n-halo",
+        "3000",
+        "--n-disk",
+        "3000",
+        "--n-bulge",
+        "500",
+        "--n-gas",
+        "1000",
+    ]);
+    galforge_ok(&["ic", "convert", s(&h5), s(&bin), "--format", "gadget-binary"]);
+    let run = |ics: &Path, name: &str| -> (galforge::particles::Particles, usize) {
+        let out = tmp.path().join(name);
+        run_with("configs/disk_equilibrium.toml", ics, &out, &["time.t_end=0.02", "output.times=[0.02]"]);
+        let (h, rows) = read_diagnostics(&out.join("diagnostics.csv"));
+        let steps = *column(&h, &rows, "step").last().unwrap() as usize;
+        (read_particles(&out.join("snapshot_0000.hdf5")).unwrap().particles, steps)
+    };
+    let (a, steps_a) = run(&h5, "from_hdf5");
+    let (b, steps_b) = run(&bin, "from_binary");
+    println!("{steps_a} steps");
+    assert!(steps_a >= 100 && steps_a == steps_b, "{steps_a} and {steps_b} steps");
+    assert_eq!(a.n_per_type(), b.n_per_type());
+    assert_eq!(a.all.id, b.all.id);
+    assert_eq!(a.all.pos, b.all.pos);
+    assert_eq!(a.all.vel, b.all.vel);
+    assert_eq!(a.gas.u, b.gas.u);
+}

@@ -20,8 +20,12 @@
 //! In SnapFormat 1 blocks are told apart by position only, so an optional block is recognised
 //! when the ones before it are present (HSML after RHO after U), and data after HSML is ignored.
 //!
-//! Not read: multi-file sets (num_files > 1), particle types 2 to 5 (refused as the HDF5 reader
-//! refuses them), a U block holding entropy (flag_entropy_instead_u), 8-byte record markers.
+//! Not read: multi-file sets (num_files > 1), a U block holding entropy
+//! (flag_entropy_instead_u), 8-byte record markers. Every particle type is read, in type order.
+//!
+//! `write_gadget_binary` writes SnapFormat 1, little-endian, double-precision values, 64-bit IDs
+//! and a MASS block for every particle (header masses 0), then U and, when the gas has them,
+//! HSML: the layout this reader reads back bit for bit.
 
 use crate::error::{Result, SimError};
 use crate::io::ics::{InputHeader, Loaded};
@@ -286,6 +290,49 @@ pub fn read_particles(path: &Path) -> Result<Loaded> {
     Ok(Loaded { particles, header, notes })
 }
 
+/// Write `p` as a GADGET binary file (SnapFormat 1; see the module notes) with header time
+/// `time` and BoxSize `box_size`, via a temporary file renamed to `path`.
+pub fn write_gadget_binary(path: &Path, p: &Particles, time: f64, box_size: f64) -> Result<()> {
+    let n = p.n_per_type();
+    let mut head = vec![0u8; HEADER_BYTES];
+    let put = |b: &mut [u8], at: usize, v: &[u8]| b[at..at + v.len()].copy_from_slice(v);
+    for (t, &k) in n.iter().enumerate() {
+        let k = i32::try_from(k).map_err(|_| {
+            SimError::output(path, format!("{k} particles of type {t}: more than a GADGET binary header holds"))
+        })?;
+        put(&mut head, 4 * t, &k.to_le_bytes());
+        put(&mut head, 96 + 4 * t, &(k as u32).to_le_bytes());
+    }
+    put(&mut head, 72, &time.to_le_bytes());
+    put(&mut head, 124, &1i32.to_le_bytes()); // num_files
+    put(&mut head, 128, &box_size.to_le_bytes());
+    let mut out = Vec::new();
+    let mut record = |data: &[u8]| {
+        let len = (data.len() as u32).to_le_bytes();
+        out.extend_from_slice(&len);
+        out.extend_from_slice(data);
+        out.extend_from_slice(&len);
+    };
+    let reals = |v: &mut dyn Iterator<Item = f64>| v.flat_map(f64::to_le_bytes).collect::<Vec<u8>>();
+    record(&head);
+    record(&reals(&mut p.all.pos.iter().flat_map(|x| [x.x, x.y, x.z])));
+    record(&reals(&mut p.all.vel.iter().flat_map(|x| [x.x, x.y, x.z])));
+    record(&p.all.id.iter().flat_map(|i| i.to_le_bytes()).collect::<Vec<u8>>());
+    record(&reals(&mut p.all.mass.iter().copied()));
+    if p.n_gas > 0 {
+        record(&reals(&mut p.gas.u.iter().copied()));
+        if p.gas.h.len() == p.n_gas {
+            // RHO comes before HSML in the block order; an absent density is written as 0
+            let rho = if p.gas.density.len() == p.n_gas { p.gas.density.clone() } else { vec![0.0; p.n_gas] };
+            record(&reals(&mut rho.into_iter()));
+            record(&reals(&mut p.gas.h.iter().copied()));
+        }
+    }
+    let tmp = crate::io::snapshot::temp_name(path);
+    std::fs::write(&tmp, &out).map_err(|e| SimError::output(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| SimError::output(path, e))
+}
+
 /// Raw data records of the blocks galforge reads, by name.
 type Blocks = BTreeMap<&'static str, Vec<u8>>;
 
@@ -500,7 +547,12 @@ fn read_gas(
         None => notes.push(notes_line(path, "U", "gas internal energy set to zero")),
     }
     if let Some(b) = blocks.get("RHO") {
-        gas.density = floats(path, e, "RHO", b, n_gas)?;
+        let rho = floats(path, e, "RHO", b, n_gas)?;
+        // a block of zeros (ICs written before any density, as write_gadget_binary does) is
+        // no density: the first density solve computes it
+        if rho.iter().any(|&x| x != 0.0) {
+            gas.density = rho;
+        }
     }
     if let Some(b) = blocks.get("HSML") {
         gas.h = floats(path, e, "HSML", b, n_gas)?;
