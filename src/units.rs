@@ -47,6 +47,11 @@ pub struct Units {
 }
 
 impl Units {
+    /// True for a system without a physical scale (every cgs factor exactly 1).
+    pub fn is_dimensionless(&self) -> bool {
+        self.length_cm == 1.0 && self.mass_g == 1.0 && self.velocity_cm_s == 1.0
+    }
+
     /// The galactic system: kpc, 1e10 Msun, km/s.
     pub fn galactic() -> Self {
         Self::from_cgs(KPC_CM, 1e10 * MSUN_G, 1e5)

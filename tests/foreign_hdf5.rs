@@ -9,10 +9,6 @@ use galforge::units::Units;
 use std::path::Path;
 use std::process::Command;
 
-fn python() -> String {
-    std::env::var("GALFORGE_PYTHON").unwrap_or_else(|_| root().join(".venv/bin/python").to_str().unwrap().to_string())
-}
-
 fn py(script: &str, args: &[&Path]) {
     let mut c = Command::new(python());
     c.args(["-c", script]);

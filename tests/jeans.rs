@@ -8,10 +8,10 @@
 mod common;
 use common::*;
 
-#[test]
-fn jeans_fields_columns_and_warning_agree_with_an_independent_evaluation() {
-    let tmp = scratch();
-    let ics = tmp.path().join("ic.hdf5");
+/// A small `ic disk-galaxy` whose disk is half gas at 1e4 K: most of its gas is below the
+/// Jeans resolution at this N.
+fn gas_rich_disk(dir: &std::path::Path) -> std::path::PathBuf {
+    let ics = dir.join("ic.hdf5");
     galforge_ok(&[
         "ic",
         "disk-galaxy",
@@ -30,6 +30,13 @@ fn jeans_fields_columns_and_warning_agree_with_an_independent_evaluation() {
         "--gas-fraction",
         "0.5",
     ]);
+    ics
+}
+
+#[test]
+fn jeans_fields_columns_and_warning_agree_with_an_independent_evaluation() {
+    let tmp = scratch();
+    let ics = gas_rich_disk(tmp.path());
     let out = tmp.path().join("out");
     run_with(
         "configs/disk_equilibrium.toml",
@@ -80,23 +87,7 @@ fn jeans_fields_columns_and_warning_agree_with_an_independent_evaluation() {
 #[test]
 fn abort_writes_a_snapshot_and_a_checkpoint_and_names_the_particle() {
     let tmp = scratch();
-    let ics = tmp.path().join("ic.hdf5");
-    galforge_ok(&[
-        "ic",
-        "disk-galaxy",
-        "--out",
-        s(&ics),
-        "--n-halo",
-        "4000",
-        "--n-disk",
-        "4000",
-        "--n-bulge",
-        "500",
-        "--n-gas",
-        "3000",
-        "--gas-fraction",
-        "0.5",
-    ]);
+    let ics = gas_rich_disk(tmp.path());
     let out = tmp.path().join("out");
     let (ics_set, out_set) = (format!("ics.file={}", s(&ics)), format!("output.dir={}", s(&out)));
     let o = galforge(&[
@@ -139,9 +130,7 @@ fn abort_writes_a_snapshot_and_a_checkpoint_and_names_the_particle() {
     assert!(ratio < 1.5 && (ratios[k] / ratio - 1.0).abs() < 1e-3, "field {} vs message {ratio}", ratios[k]);
     // the snapshot reads in galforge info and in yt and pynbody
     galforge_ok(&["info", s(&out.join("jeans_abort.hdf5"))]);
-    let python = std::env::var("GALFORGE_PYTHON")
-        .unwrap_or_else(|_| root().join(".venv/bin/python").to_str().unwrap().to_string());
     let check = root().join("tools/check_readers.py");
-    let o = std::process::Command::new(python).args([s(&check), s(&out.join("jeans_abort.hdf5"))]).output().unwrap();
+    let o = std::process::Command::new(python()).args([s(&check), s(&out.join("jeans_abort.hdf5"))]).output().unwrap();
     assert!(o.status.success(), "{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
 }

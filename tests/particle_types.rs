@@ -8,10 +8,6 @@ use common::*;
 use galforge::io::ics::read_particles;
 use std::process::Command;
 
-fn python() -> String {
-    std::env::var("GALFORGE_PYTHON").unwrap_or_else(|_| root().join(".venv/bin/python").to_str().unwrap().to_string())
-}
-
 /// An isolated mix of every type, in galactic-like dimensionless units: 64 gas, 200 dark
 /// matter, 120 disk, 40 bulge, 10 star particles and one black hole of mass 5 (type 5 from
 /// Header/MassTable, without a Masses dataset). IDs are unique and numbered by type.

@@ -147,18 +147,6 @@ fn fields_are_written_only_once_computed() {
     assert!(out.join("used_config.toml").exists());
 }
 
-fn python() -> String {
-    if let Ok(p) = std::env::var("GALFORGE_PYTHON") {
-        return p;
-    }
-    let venv = root().join(".venv/bin/python");
-    assert!(
-        venv.exists(),
-        "no Python with yt and pynbody: run tools/test.sh (it creates .venv) or set GALFORGE_PYTHON"
-    );
-    venv.to_str().unwrap().to_string()
-}
-
 fn check_readers(files: &[&Path]) {
     let mut args = vec![root().join("tools/check_readers.py").to_str().unwrap().to_string()];
     args.extend(files.iter().map(|f| f.to_str().unwrap().to_string()));

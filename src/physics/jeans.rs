@@ -96,7 +96,7 @@ impl JeansGuard {
             regime: None,
             u_to_cgs: {
                 let u = cfg.units.units();
-                if u.length_cm == 1.0 && u.mass_g == 1.0 && u.velocity_cm_s == 1.0 {
+                if u.is_dimensionless() {
                     0.0
                 } else {
                     u.velocity_cm_s * u.velocity_cm_s

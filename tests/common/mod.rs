@@ -87,3 +87,16 @@ pub fn expect_check_and_run_error(cfg: &Path, needles: &[&str]) {
         }
     }
 }
+
+/// The Python with h5py, yt and pynbody: $GALFORGE_PYTHON, else the .venv tools/test.sh makes.
+pub fn python() -> String {
+    if let Ok(p) = std::env::var("GALFORGE_PYTHON") {
+        return p;
+    }
+    let venv = root().join(".venv/bin/python");
+    assert!(
+        venv.exists(),
+        "no Python with yt and pynbody: run tools/test.sh (it creates .venv) or set GALFORGE_PYTHON"
+    );
+    venv.to_str().unwrap().to_string()
+}
