@@ -205,6 +205,15 @@ pub enum RadialDispersionArg {
     QProfile,
 }
 
+/// `--spherical-velocities` of `ic disk-galaxy`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum SphericalVelocitiesArg {
+    /// From the Eddington distribution function in the spherically averaged total potential.
+    Df,
+    /// Gaussian draws with the isotropic Jeans moments in the flattened total potential.
+    Jeans,
+}
+
 /// Output format of `ic convert`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ConvertFormat {
@@ -265,6 +274,11 @@ pub struct DiskGalaxyArgs {
     /// minimum the target (scaled), or Q the same at every radius (q-profile).
     #[arg(long, value_enum, default_value_t = RadialDispersionArg::Scaled)]
     pub radial_dispersion: RadialDispersionArg,
+    /// How the halo's and the bulge's velocities are drawn: from their distribution functions
+    /// f(E) in the spherically averaged total potential (df), or from Gaussians with the
+    /// isotropic Jeans moments in the flattened potential (jeans, as MakeNewDisk).
+    #[arg(long, value_enum, default_value_t = SphericalVelocitiesArg::Df)]
+    pub spherical_velocities: SphericalVelocitiesArg,
     /// Gas temperature [K] (isothermal disk).
     #[arg(long, default_value_t = 1e4, allow_negative_numbers = true)]
     pub gas_temperature: f64,

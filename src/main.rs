@@ -217,6 +217,10 @@ fn disk_galaxy_ic(a: &galforge::cli::DiskGalaxyArgs) -> Result<()> {
             galforge::cli::RadialDispersionArg::QProfile => galforge::ic::disk_galaxy::RadialDispersion::QProfile,
             galforge::cli::RadialDispersionArg::Scaled => galforge::ic::disk_galaxy::RadialDispersion::Scaled,
         },
+        spherical_velocities: match a.spherical_velocities {
+            galforge::cli::SphericalVelocitiesArg::Df => galforge::ic::disk_galaxy::SphericalVelocities::Df,
+            galforge::cli::SphericalVelocitiesArg::Jeans => galforge::ic::disk_galaxy::SphericalVelocities::Jeans,
+        },
         gas_temperature: a.gas_temperature,
         n_halo: a.n_halo,
         n_disk: a.n_disk,

@@ -145,6 +145,70 @@ fn components_profiles_and_circular_speed() {
     assert!((q / 1.5 - 1.0).abs() < 0.2, "Q {q}");
 }
 
+/// Isotropic Jeans sigma^2(r) = (1 / rho) int_r^inf rho G M(<r') / r'^2 dr' of a Hernquist
+/// tracer of scale `a` in the monopole of the whole sample (M(<r) counted from the particles;
+/// the normalisation of rho cancels): Binney & Tremaine (2008), eq. 4.216 with beta = 0.
+fn jeans_sigma2_in_sample(p: &Particles, a: f64) -> impl Fn(f64) -> f64 {
+    let mut by_r: Vec<(f64, f64)> = (0..p.len()).map(|i| (p.all.pos[i].norm(), p.all.mass[i])).collect();
+    by_r.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let cum: Vec<f64> = by_r
+        .iter()
+        .scan(0.0, |m, x| {
+            *m += x.1;
+            Some(*m)
+        })
+        .collect();
+    let radii: Vec<f64> = by_r.iter().map(|x| x.0).collect();
+    let mass_inside = move |r: f64| {
+        let k = radii.partition_point(|&x| x <= r);
+        if k == 0 {
+            0.0
+        } else {
+            cum[k - 1]
+        }
+    };
+    let rho = move |r: f64| a / (r * (r + a).powi(3));
+    move |r: f64| {
+        let (lo, hi, n) = (r.ln(), (1000.0 * a).ln(), 4000);
+        let h = (hi - lo) / n as f64;
+        let f = |k: usize| {
+            let x = (lo + h * k as f64).exp();
+            rho(x) * G * mass_inside(x) / (x * x) * x
+        };
+        let sum: f64 = (0..=n).map(|k| if k == 0 || k == n { 0.5 * f(k) } else { f(k) }).sum();
+        sum * h / rho(r)
+    }
+}
+
+/// `--spherical-velocities df` (the default): the halo's and the bulge's mean v^2 in radial
+/// shells against 3 sigma^2 of the isotropic Jeans equation in the monopole of the sampled
+/// galaxy, which the distribution functions' shared potential stands for.
+#[test]
+fn halo_and_bulge_speeds_follow_the_jeans_equation_of_the_whole_galaxy() {
+    let tmp = scratch();
+    let (p, report) = make(tmp.path());
+    let a_halo = reported(&report, "halo scale length");
+    for (ptype, a, lo, hi, bins) in [(1, a_halo, 0.05, 5.0, 6), (3, 0.2 * RD, 0.1, 5.0, 3)] {
+        let sigma2 = jeans_sigma2_in_sample(&p, a);
+        for b in 0..bins {
+            let edge = |k: usize| a * lo * (hi / lo).powf(k as f64 / bins as f64);
+            let sel: Vec<usize> =
+                p.type_range(ptype).filter(|&i| (edge(b)..edge(b + 1)).contains(&p.all.pos[i].norm())).collect();
+            let n = sel.len() as f64;
+            let v2: Vec<f64> = sel.iter().map(|&i| p.all.vel[i].norm_squared()).collect();
+            let mean = v2.iter().sum::<f64>() / n;
+            let noise = (v2.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt() / n.sqrt();
+            let want = sel.iter().map(|&i| 3.0 * sigma2(p.all.pos[i].norm())).sum::<f64>() / n;
+            println!(
+                "type {ptype}, r = {:.2}-{:.2} kpc, {n} particles: <v^2> {mean:.0} +- {noise:.0}, Jeans 3 sigma^2 {want:.0}",
+                edge(b),
+                edge(b + 1)
+            );
+            assert!((mean - want).abs() < 4.0 * noise + 0.02 * want, "type {ptype} bin {b}: {mean} vs {want}");
+        }
+    }
+}
+
 /// The gas layer is in vertical hydrostatic equilibrium: the thin isothermal layer's rms
 /// height sqrt(<z^2>) against c_s / nu with nu^2 = 4 pi G rho_* the stars' midplane density
 /// (the stars dominate the vertical pull within the gas layer; the gas's own gravity and the

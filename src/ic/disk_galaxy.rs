@@ -22,11 +22,17 @@
 //! potential, which includes the gas itself, so the profile and the potential are iterated
 //! until the gas's midplane density changes by less than 0.1% (SDH05 section 2.1).
 //!
-//! **Velocities** (Gaussian draws with the moments of the Jeans equations; Hernquist 1993, ApJS
-//! 86, 389; SDH05):
-//! - halo and bulge: isotropic, sigma^2 = (1 / rho) int_z^inf rho dPhi/dz' dz' in the total
-//!   potential, no net rotation, <v_phi^2> = sigma^2 + (R / rho) d(rho sigma^2)/dR + R dPhi/dR
-//!   (the radial axisymmetric Jeans equation, Binney & Tremaine 2008, eq. 4.222a);
+//! **Velocities**:
+//! - halo and bulge (`SphericalVelocities::Df`, the default): from each one's isotropic
+//!   distribution function f(E), the Eddington inversion (Binney & Tremaine 2008, eq. 4.46b) of
+//!   its density in the spherical average of the total potential: the other spherical component
+//!   and the disks averaged over spheres (`SphericalTable`) share the potential
+//!   (`spherical::Halo::sharing_potential`). Every speed is bound in that potential;
+//! - halo and bulge (`SphericalVelocities::Jeans`; Gaussian draws with the moments of the
+//!   Jeans equations, Hernquist 1993, ApJS 86, 389; SDH05): isotropic, sigma^2 = (1 / rho)
+//!   int_z^inf rho dPhi/dz' dz' in the total potential, no net rotation, <v_phi^2> = sigma^2 +
+//!   (R / rho) d(rho sigma^2)/dR + R dPhi/dR (the radial axisymmetric Jeans equation, Binney &
+//!   Tremaine 2008, eq. 4.222a), speeds below 0.95 of the local escape speed;
 //! - stellar disk: sigma_z^2 from the same vertical integral with the disk's density,
 //!   sigma_R^2 = f sigma_z^2 with f set so that Toomre's Q = sigma_R kappa / (3.36 G Sigma_*)
 //!   (Toomre 1964) has its minimum over the disk at `--toomre-q`, sigma_phi^2 = sigma_R^2 kappa^2 /
@@ -76,6 +82,18 @@ pub enum RadialDispersion {
     QProfile,
 }
 
+/// How the halo's and the bulge's velocities are drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SphericalVelocities {
+    /// From each component's isotropic distribution function f(E), the Eddington inversion of
+    /// its density in the spherical average of the total potential (halo, bulge and the
+    /// disks' monopole).
+    Df,
+    /// Gaussian draws with the isotropic moments of the axisymmetric Jeans equations in the
+    /// full (flattened) potential, as MakeNewDisk does (SDH05; Hernquist 1993).
+    Jeans,
+}
+
 /// Parameters of `ic disk-galaxy` (masses in Msun, lengths in kpc).
 #[derive(Debug, Clone)]
 pub struct DiskGalaxyParams {
@@ -101,6 +119,8 @@ pub struct DiskGalaxyParams {
     pub toomre_q: f64,
     /// How sigma_R follows from Q.
     pub radial_dispersion: RadialDispersion,
+    /// How the halo's and the bulge's velocities are drawn.
+    pub spherical_velocities: SphericalVelocities,
     /// Gas temperature [K].
     pub gas_temperature: f64,
     pub n_halo: usize,
@@ -128,6 +148,7 @@ impl Default for DiskGalaxyParams {
             bulge_scale: 0.2,
             toomre_q: 1.5,
             radial_dispersion: RadialDispersion::Scaled,
+            spherical_velocities: SphericalVelocities::Df,
             gas_temperature: 1e4,
             n_halo: 100_000,
             n_disk: 100_000,
@@ -247,14 +268,18 @@ pub fn make(p: &DiskGalaxyParams) -> Result<(Particles, DiskGalaxyStats)> {
     let disk_jeans = model.disk_dispersions(p, &mut stats);
     let mut parts: Vec<Particles> = Vec::new();
     parts.push(model.gas_particles(p, &mut r));
-    let halo = model.spherical_particles(&model.halo, p.n_halo, TYPE_DM, p.seed, &mut r)?;
+    let disks = model.disks_spherical_average();
+    let bulge_density = |x: f64| model.bulge.as_ref().map_or(0.0, |b| b.density(x));
+    let halo_others = |x: f64| bulge_density(x) + disks.density(x);
+    let halo = model.spherical_particles(p, &model.halo, &halo_others, p.n_halo, TYPE_DM, p.seed, &mut r)?;
     // the halo is sampled inside `Halo::default_r_max` (100 a for Hernquist: 98% of M_200)
     stats.m_halo = halo.all.mass.iter().sum();
     parts.push(halo);
     parts.push(model.disk_particles(p, &disk_jeans, &mut r, &mut stats));
     if model.m_bulge > 0.0 {
         let bulge = model.bulge.as_ref().ok_or_else(|| SimError::Usage("bulge model missing".into()))?;
-        parts.push(model.spherical_particles(bulge, p.n_bulge, TYPE_BULGE, p.seed + 1, &mut r)?);
+        let bulge_others = |x: f64| model.halo.density(x) + disks.density(x);
+        parts.push(model.spherical_particles(p, bulge, &bulge_others, p.n_bulge, TYPE_BULGE, p.seed + 1, &mut r)?);
     }
     let mut out = parts.into_iter().fold(Particles::new(0, Common::with_len(0), Gas::with_len(0)), Particles::concat);
     out.all.id = (1..=out.len() as u64).collect();
@@ -409,9 +434,37 @@ impl Model {
         (v, v * dlnp_dlnr)
     }
 
-    /// Spherical component `h` (halo or bulge): positions from its own sample, velocities
-    /// from the isotropic Jeans moments in the total potential.
-    fn spherical_particles(&self, h: &Halo, n: usize, ptype: usize, seed: u64, r: &mut rgsl::Rng) -> Result<Particles> {
+    /// The stellar and gas disks' density averaged over spheres, tabulated.
+    fn disks_spherical_average(&self) -> SphericalTable {
+        // the z integral resolves the thinner of the two layers
+        let thinnest = |r: f64| if self.m_gas > 0.0 { self.z0.min(self.gas.z_rms(r)) } else { self.z0 };
+        SphericalTable::average(&|r, z| self.rho_stars(r, z) + self.gas.density(r, z), self.rd, &thinnest)
+    }
+
+    /// Spherical component `h` (halo or bulge), with `others` the spherical average of every
+    /// other component's density: positions from its own sample; velocities from its
+    /// distribution function in the shared spherical potential (`SphericalVelocities::Df`),
+    /// or from the isotropic Jeans moments in the total potential.
+    #[allow(clippy::too_many_arguments)]
+    fn spherical_particles(
+        &self,
+        p: &DiskGalaxyParams,
+        h: &Halo,
+        others: &dyn Fn(f64) -> f64,
+        n: usize,
+        ptype: usize,
+        seed: u64,
+        r: &mut rgsl::Rng,
+    ) -> Result<Particles> {
+        let mut per_type = [0; N_TYPES];
+        per_type[ptype] = n;
+        if p.spherical_velocities == SphericalVelocities::Df {
+            let (sample, drawn) = h.sharing_potential(others)?.sample(n, None, seed)?;
+            let mut all = sample.all;
+            // as below: the density centre back on the disk's
+            all.pos.iter_mut().for_each(|x| *x += drawn.com_pos);
+            return Ok(Particles::with_types(per_type, all, Gas::with_len(0)));
+        }
         let (sample, drawn) = h.sample(n, None, seed)?;
         let r_max = h.default_r_max();
         let rho = |rr: f64, z: f64| h.density((rr * rr + z * z).sqrt());
@@ -432,8 +485,6 @@ impl Model {
             let v_max = ESCAPE_FRACTION * (-2.0 * self.potential(rr, z)).sqrt();
             *v = bound_draw(v_max, || (gauss(r, s2.sqrt()), gauss(r, vphi2.sqrt()), gauss(r, s2.sqrt())), x);
         }
-        let mut per_type = [0; N_TYPES];
-        per_type[ptype] = n;
         Ok(Particles::with_types(per_type, all, Gas::with_len(0)))
     }
 
@@ -590,6 +641,73 @@ impl GasDisk {
         let col: Vec<f64> = self.z.iter().map(|&z| self.ln_shape(r, z).exp()).collect();
         let z2: Vec<f64> = self.z.iter().zip(&col).map(|(z, c)| z * z * c).collect();
         (trapezoid(&self.z, &z2) / trapezoid(&self.z, &col)).sqrt()
+    }
+}
+
+/// A density averaged over spheres, rho_s(r) = (1 / r) int_0^r rho(sqrt(r^2 - z^2), z) dz for
+/// a density symmetric in z, on log-spaced radii from 1e-3 R_d to `SPHERICAL_R_MAX` R_d,
+/// interpolated linearly in (ln r, ln rho); the central value inside, the last segment's power
+/// law (steeper than r^-40 for the default disk) beyond.
+struct SphericalTable {
+    ln_r: Vec<f64>,
+    ln_rho: Vec<f64>,
+}
+
+/// Outer radius of `SphericalTable`, in disk scale lengths (e^-50 of the disk is beyond).
+const SPHERICAL_R_MAX: f64 = 50.0;
+
+impl SphericalTable {
+    /// Average `rho(R, z)` of a disk of scale length `rd` and height `z_s(R)`: the z integral
+    /// is taken in z = z_s sinh(w), which resolves the layer at every radius (Simpson, 1024
+    /// intervals).
+    fn average(rho: &dyn Fn(f64, f64) -> f64, rd: f64, z_s: &dyn Fn(f64) -> f64) -> Self {
+        const N_R: usize = 600;
+        const N_W: usize = 1024;
+        let (lo, hi) = ((1e-3 * rd).ln(), (SPHERICAL_R_MAX * rd).ln());
+        let ln_r: Vec<f64> = (0..N_R).map(|i| lo + (hi - lo) * i as f64 / (N_R - 1) as f64).collect();
+        let ln_rho = ln_r
+            .iter()
+            .map(|&lr| {
+                let r = lr.exp();
+                let z0 = z_s(r);
+                let w_max = (r / z0).asinh();
+                let f = |w: f64| {
+                    let z = (z0 * w.sinh()).min(r);
+                    rho((r * r - z * z).max(0.0).sqrt(), z) * z0 * w.cosh()
+                };
+                let h = w_max / N_W as f64;
+                let sum: f64 = (0..=N_W)
+                    .map(|k| {
+                        let c = if k == 0 || k == N_W {
+                            1.0
+                        } else if k % 2 == 1 {
+                            4.0
+                        } else {
+                            2.0
+                        };
+                        c * f(k as f64 * h)
+                    })
+                    .sum();
+                (sum * h / 3.0 / r).max(f64::MIN_POSITIVE).ln()
+            })
+            .collect();
+        SphericalTable { ln_r, ln_rho }
+    }
+
+    fn density(&self, r: f64) -> f64 {
+        let n = self.ln_r.len();
+        if !(r > 0.0) {
+            return self.ln_rho[0].exp();
+        }
+        let x = r.ln();
+        if x <= self.ln_r[0] {
+            return self.ln_rho[0].exp();
+        }
+        // beyond the last node the last segment's power law continues: no cliff for the
+        // Eddington inversion's splines to ring on
+        let i = self.ln_r.partition_point(|&v| v <= x).clamp(1, n - 1);
+        let w = (x - self.ln_r[i - 1]) / (self.ln_r[i] - self.ln_r[i - 1]);
+        (self.ln_rho[i - 1] + w * (self.ln_rho[i] - self.ln_rho[i - 1])).exp()
     }
 }
 

@@ -47,6 +47,9 @@ const TABLE_STEP: f64 = 0.02;
 /// The NFW tables end where 4 pi r^3 rho has fallen below exp(-TAIL_LN_CUT) of its value at
 /// r_vir: the mass beyond is negligible in double precision.
 const TAIL_LN_CUT: f64 = 46.0;
+/// Outer node (units of a) of the shared-potential tables of Plummer and Hernquist tracers:
+/// beyond it the source's mass enters through its total, Keplerian.
+const SHARED_X_OUT: f64 = 1e4;
 /// Default r_max of Plummer and Hernquist halos, in units of a.
 const DEFAULT_R_MAX_OVER_A: f64 = 100.0;
 /// Safety factor on the scanned maximum of the speed distribution.
@@ -201,9 +204,14 @@ impl Quad {
         Err(physics(format!("GSL {what} over [{a:e}, {b:e}] did not converge ({last:?})")))
     }
 
-    /// int_a^b f(x) dx by GSL QAG (21-point Gauss-Kronrod).
+    /// int_a^b f(x) dx by GSL QAG: 21-point Gauss-Kronrod, then at the same tolerance the
+    /// 61-point rule, whose error estimate still converges where a spline-built integrand
+    /// (the shared potential's) is only piecewise smooth and the 21-point one reports roundoff.
     fn qag(&mut self, f: impl Fn(f64) -> f64, a: f64, b: f64) -> Result<f64> {
-        self.retry("QAG", a, b, |ws, tol| ws.qag(&f, a, b, 0.0, tol, QUAD_LIMIT, GaussKronrodRule::Gauss21))
+        self.retry("QAG", a, b, |ws, tol| {
+            ws.qag(&f, a, b, 0.0, tol, QUAD_LIMIT, GaussKronrodRule::Gauss21)
+                .or_else(|_| ws.qag(&f, a, b, 0.0, tol, QUAD_LIMIT, GaussKronrodRule::Gauss61))
+        })
     }
 
     /// int_a^b f(x) dx by GSL QAGS (integrable end-point singularities allowed).
@@ -360,8 +368,76 @@ struct NfwTables {
     x_out: f64,
     y_of_s: Table,
     s_of_y: Table,
+    pot: PotentialTable,
+}
+
+/// The relative potential of a tabulated spherical source: t = ln((Psi_0 - Psi) / Psi)
+/// against s = ln x on the source's nodes, continued as the Keplerian potential of its whole
+/// mass to 1000 times the last node (so that the natural-spline end condition t'' = 0 holds
+/// where t is indeed straight), and its inverse. Psi = M / x + Q and Psi_0 - Psi = P - M / x
+/// (no cancellation at small radii), Psi_0 = P + Q (Binney & Tremaine 2008, §2.2.1).
+struct PotentialTable {
+    psi0: f64,
     t_of_s: Table,
     s_of_t: Table,
+}
+
+impl PotentialTable {
+    fn new(s: &[f64], src: &Cumulative, what: &str) -> Result<PotentialTable> {
+        let n = s.len();
+        let psi0 = src.p[0] + src.q[0];
+        let m_pot = src.mass[n - 1] + src.m_out[n - 1];
+        let mut t: Vec<f64> = (0..n)
+            .map(|i| {
+                let x = s[i].exp();
+                ((src.p[i] - src.mass[i] / x) / (src.mass[i] / x + src.q[i])).ln()
+            })
+            .collect();
+        let mut s_ext = s.to_vec();
+        let k_ext = (1000f64.ln() / TABLE_STEP).ceil() as usize;
+        for i in 1..=k_ext {
+            let sx = s[n - 1] + 1000f64.ln() * i as f64 / k_ext as f64;
+            let psi = m_pot / sx.exp();
+            s_ext.push(sx);
+            t.push(((psi0 - psi) / psi).ln());
+        }
+        Ok(PotentialTable { psi0, t_of_s: Table::new(&s_ext, &t, what)?, s_of_t: Table::new(&t, &s_ext, what)? })
+    }
+
+    /// (Psi, Psi_0 - Psi) at x.
+    fn psi_depth(&self, x: f64) -> (f64, f64) {
+        let e = self.t_of_s.eval(x.ln()).exp();
+        (self.psi0 / (1.0 + e), self.psi0 * e / (1.0 + e))
+    }
+
+    /// Radius where the relative potential is `psi` (`depth` = Psi_0 - psi).
+    fn x_of_psi(&self, psi: f64, depth: f64) -> f64 {
+        self.s_of_t.eval((depth / psi).ln()).exp()
+    }
+}
+
+/// Nodes in s = ln x from `breaks[0]` to the last break, at most `TABLE_STEP` apart, with every
+/// break a node (at least 8 intervals between two breaks).
+fn log_nodes(breaks: &[f64]) -> Vec<f64> {
+    let mut s = Vec::new();
+    let last = breaks.len() - 2;
+    for (j, w) in breaks.windows(2).enumerate() {
+        let k = (((w[1] - w[0]) / TABLE_STEP).ceil() as usize).max(8);
+        let end = if j == last { k + 1 } else { k };
+        s.extend((0..end).map(|i| w[0] + (w[1] - w[0]) * i as f64 / k as f64));
+    }
+    s
+}
+
+/// Matter besides the profile's own (and its gas) inside the same potential, e.g. a disk and
+/// a bulge around a halo: the mass table and potential of everything together, and the other
+/// matter's density (ln, splined), so that a tracer's Eddington inversion sees the whole
+/// potential.
+struct OtherMatter {
+    x_out: f64,
+    pot: PotentialTable,
+    mass: MassTable,
+    ln_rho: Table,
 }
 
 enum Shape {
@@ -378,6 +454,7 @@ struct Model {
     m_tot: f64,
     psi0: f64,
     gas: Option<Box<GasPart>>,
+    other: Option<Box<OtherMatter>>,
 }
 
 /// Gas sharing the potential of a truncated NFW halo (units r_s = 1, M_200 = 1): its density,
@@ -491,8 +568,8 @@ impl Cumulative {
 impl Model {
     fn new(profile: Profile, quad: &mut Quad) -> Result<Model> {
         Ok(match profile {
-            Profile::Plummer => Model { shape: Shape::Plummer, m_tot: 1.0, psi0: 1.0, gas: None },
-            Profile::Hernquist => Model { shape: Shape::Hernquist, m_tot: 1.0, psi0: 1.0, gas: None },
+            Profile::Plummer => Model { shape: Shape::Plummer, m_tot: 1.0, psi0: 1.0, gas: None, other: None },
+            Profile::Hernquist => Model { shape: Shape::Hernquist, m_tot: 1.0, psi0: 1.0, gas: None, other: None },
             Profile::Nfw { concentration, r_decay_over_rs } => {
                 Self::nfw(NfwDensity::new(concentration, r_decay_over_rs), None, quad)?
             }
@@ -520,13 +597,7 @@ impl Model {
                 )));
             }
         }
-        let (s_min, s_c, s_out) = (TABLE_X_MIN.ln(), c.ln(), x_out.ln());
-        let mut s = Vec::new();
-        for (lo, hi, last) in [(s_min, s_c, false), (s_c, s_out, true)] {
-            let k = (((hi - lo) / TABLE_STEP).ceil() as usize).max(8);
-            let end = if last { k + 1 } else { k };
-            s.extend((0..end).map(|i| lo + (hi - lo) * i as f64 / k as f64));
-        }
+        let s = log_nodes(&[TABLE_X_MIN.ln(), c.ln(), x_out.ln()]);
         let n = s.len();
         let gas_density = match gas {
             None => None,
@@ -557,35 +628,42 @@ impl Model {
         };
         let src = pot.as_ref().unwrap_or(&dm);
         let m_tot = dm.mass[n - 1] + dm.m_out[n - 1];
-        let m_pot = src.mass[n - 1] + src.m_out[n - 1];
-        let psi0 = src.p[0] + src.q[0];
-        let mut y = Vec::with_capacity(n);
-        let mut t = Vec::with_capacity(n);
-        for (i, si) in s.iter().enumerate() {
-            let x = si.exp();
-            let psi = src.mass[i] / x + src.q[i];
-            let depth = src.p[i] - src.mass[i] / x;
-            y.push((dm.mass[i] / dm.m_out[i]).ln());
-            t.push((depth / psi).ln());
-        }
-        // The potential table continues, Keplerian, to 1000 x_out, so that the natural-spline
-        // end condition (t'' = 0) holds where t is indeed straight.
-        let mut s_ext = s.clone();
-        let k_ext = (1000f64.ln() / TABLE_STEP).ceil() as usize;
-        for i in 1..=k_ext {
-            let sx = s_out + 1000f64.ln() * i as f64 / k_ext as f64;
-            let psi = m_pot / sx.exp();
-            s_ext.push(sx);
-            t.push(((psi0 - psi) / psi).ln());
-        }
+        let y: Vec<f64> = (0..n).map(|i| (dm.mass[i] / dm.m_out[i]).ln()).collect();
+        let pot = PotentialTable::new(&s, src, "NFW potential table")?;
+        let psi0 = pot.psi0;
         let tables = NfwTables {
             x_out,
             y_of_s: Table::new(&s, &y, "NFW mass table")?,
             s_of_y: Table::new(&y, &s, "NFW inverse mass table")?,
-            t_of_s: Table::new(&s_ext, &t, "NFW potential table")?,
-            s_of_t: Table::new(&t, &s_ext, "NFW inverse potential table")?,
+            pot,
         };
-        Ok(Model { shape: Shape::Nfw(d, Box::new(tables)), m_tot, psi0, gas: gas_part })
+        Ok(Model { shape: Shape::Nfw(d, Box::new(tables)), m_tot, psi0, gas: gas_part, other: None })
+    }
+
+    /// This profile as a tracer of the potential of itself (and its gas) together with other
+    /// matter of density `rho_other(x)` (same units), which must fall faster than x^-3: the
+    /// source is tabulated on nodes from `TABLE_X_MIN` to `SHARED_X_OUT` (NFW: to the end of its
+    /// tables, r_vir a node) and the potential built as for NFW. The profile's own mass and radii are
+    /// unchanged; everything that reads the potential reads the shared one.
+    fn with_other_matter(mut self, rho_other: &dyn Fn(f64) -> f64, quad: &mut Quad) -> Result<Model> {
+        let x_out = match self.shape {
+            Shape::Nfw(_, ref t) => t.x_out,
+            _ => SHARED_X_OUT,
+        };
+        let s = match self.x_break() {
+            Some(xb) => log_nodes(&[TABLE_X_MIN.ln(), xb.ln(), x_out.ln()]),
+            None => log_nodes(&[TABLE_X_MIN.ln(), x_out.ln()]),
+        };
+        let src = |x: f64| self.rho(x) + self.rho_gas(x) + rho_other(x);
+        let cum = Cumulative::new(&src, &s, x_out, quad)?;
+        let pot = PotentialTable::new(&s, &cum, "shared potential table")?;
+        let mass = MassTable::new(&s, &cum.mass, &cum.m_out, "shared mass table")?;
+        // f64::MIN_POSITIVE floors the logarithm where the other matter has ended
+        let ln_rho: Vec<f64> = s.iter().map(|&si| rho_other(si.exp()).max(f64::MIN_POSITIVE).ln()).collect();
+        let ln_rho = Table::new(&s, &ln_rho, "density table of the other matter")?;
+        self.psi0 = pot.psi0;
+        self.other = Some(Box::new(OtherMatter { x_out, pot, mass, ln_rho }));
+        Ok(self)
     }
 
     /// The dark matter's share of the NFW shape (1 without gas).
@@ -593,8 +671,11 @@ impl Model {
         self.gas.as_ref().map_or(1.0, |g| g.dm_frac)
     }
 
-    /// Mass inside x of the potential's source (dark matter and gas).
+    /// Mass inside x of the potential's source (dark matter, gas and other matter).
     fn mass_pot(&self, x: f64) -> f64 {
+        if let Some(o) = &self.other {
+            return o.mass.mass(x);
+        }
         match &self.gas {
             Some(g) => g.pot_mass.mass(x),
             None => self.mass(x),
@@ -603,7 +684,7 @@ impl Model {
 
     /// Density of the potential's source.
     fn rho_pot(&self, x: f64) -> f64 {
-        self.rho(x) + self.rho_gas(x)
+        self.rho(x) + self.rho_gas(x) + self.other.as_ref().map_or(0.0, |o| o.ln_rho.eval(x.ln()).exp())
     }
 
     /// Gas density (0 without gas).
@@ -678,6 +759,9 @@ impl Model {
 
     /// (Psi, Psi_0 - Psi) at x, the second accurate at small radii.
     fn psi_depth(&self, x: f64) -> (f64, f64) {
+        if let Some(o) = &self.other {
+            return o.pot.psi_depth(x);
+        }
         match &self.shape {
             // Plummer: Psi = G M / sqrt(r^2 + a^2)
             Shape::Plummer => {
@@ -686,16 +770,14 @@ impl Model {
             }
             // Hernquist (1990): Psi = G M / (r + a)
             Shape::Hernquist => (1.0 / (1.0 + x), x / (1.0 + x)),
-            Shape::Nfw(_, t) => {
-                let e = t.t_of_s.eval(x.ln()).exp();
-                (self.psi0 / (1.0 + e), self.psi0 * e / (1.0 + e))
-            }
+            Shape::Nfw(_, t) => t.pot.psi_depth(x),
         }
     }
 
     /// d^2 Psi / dx^2 = -4 pi G rho + 2 G M / r^3 (from d Psi / dr = -G M / r^2).
     fn d2psi(&self, x: f64) -> f64 {
         match &self.shape {
+            _ if self.other.is_some() => -4.0 * PI * self.rho_pot(x) + 2.0 * self.mass_pot(x) / x.powi(3),
             Shape::Plummer => (2.0 * x * x - 1.0) * (1.0 + x * x).powf(-2.5),
             Shape::Hernquist => 2.0 / (1.0 + x).powi(3),
             Shape::Nfw(..) => -4.0 * PI * self.rho_pot(x) + 2.0 * self.mass_pot(x) / x.powi(3),
@@ -704,11 +786,14 @@ impl Model {
 
     /// Radius where the relative potential is `psi`, given also `depth` = Psi_0 - psi.
     fn x_of_psi(&self, psi: f64, depth: f64) -> f64 {
+        if let Some(o) = &self.other {
+            return o.pot.x_of_psi(psi, depth);
+        }
         match &self.shape {
             // r^2 = (1 / Psi^2 - 1) = depth (1 + Psi) / Psi^2
             Shape::Plummer => (depth * (1.0 + psi)).sqrt() / psi,
             Shape::Hernquist => depth / psi,
-            Shape::Nfw(_, t) => t.s_of_t.eval((depth / psi).ln()).exp(),
+            Shape::Nfw(_, t) => t.pot.x_of_psi(psi, depth),
         }
     }
 
@@ -733,6 +818,9 @@ impl Model {
 
     /// Radius whose potential sets the bottom of the energy grid.
     fn x_far(&self) -> f64 {
+        if let Some(o) = &self.other {
+            return o.x_out;
+        }
         match &self.shape {
             Shape::Nfw(_, t) => t.x_out,
             _ => DF_X_FAR,
@@ -1043,6 +1131,24 @@ impl Halo {
         let model = Model::nfw(d, Some((gas, f_b)), &mut quad)?;
         let df = DfTable::new(&model, &mut quad)?;
         Ok(Halo { profile, mass: m200, a: scale_radius, g, model, df })
+    }
+
+    /// The same profile as a tracer of the potential of itself together with other matter of
+    /// spherical density `rho_other(r)` [internal mass / length^3, r in internal lengths]:
+    /// its isotropic distribution function is the Eddington inversion of its density in the
+    /// shared potential (Binney & Tremaine 2008, eq. 4.46b, which holds for any tracer of a
+    /// given potential). Mass, radii and `sample`'s positions are the profile's own; `psi`,
+    /// `df`, `total_enclosed_mass` and `sample`'s speeds are those of the shared potential.
+    pub fn sharing_potential(&self, rho_other: &dyn Fn(f64) -> f64) -> Result<Halo> {
+        if self.model.gas.is_some() {
+            return Err(physics("a halo with gas cannot share its potential with other matter".into()));
+        }
+        let mut quad = Quad::new()?;
+        let unit = self.a.powi(3) / self.mass;
+        let model =
+            Model::new(self.profile, &mut quad)?.with_other_matter(&|x| rho_other(x * self.a) * unit, &mut quad)?;
+        let df = DfTable::new(&model, &mut quad)?;
+        Ok(Halo { profile: self.profile, mass: self.mass, a: self.a, g: self.g, model, df })
     }
 
     /// Gas density rho_gas(r) [internal mass / length^3] (0 for a halo without gas).
@@ -1407,6 +1513,32 @@ mod tests {
         assert!(worst < 1e-3, "{worst}");
         assert_eq!(h.df_negative_count(), 0);
         assert_eq!(h.df(-1.0), 0.0);
+    }
+
+    /// A Hernquist tracer in the potential of itself and k times its own profile: Psi is
+    /// (1 + k) times its own, so Eddington's formula gives f_k(E) = (1 + k)^(-3/2) f_H(E / (1 +
+    /// k)) with f_H the closed form (Hernquist 1990, eq. 17), which the shared-potential
+    /// tables must reproduce; the shared potential and mass too.
+    #[test]
+    fn tracer_in_a_deeper_potential_matches_scaled_closed_form() {
+        let (g, m, a, k) = (43007.1, 0.37, 2.5, 1.7);
+        let own = Halo::new(Profile::Hernquist, m, a, g).unwrap();
+        let h = own.sharing_potential(&|r| k * own.density(r)).unwrap();
+        let c = 1.0 + k;
+        let mut worst: f64 = 0.0;
+        for j in 0..=400 {
+            let q2 = 10f64.powf(-3.0 + (0.99f64.log10() + 3.0) * j as f64 / 400.0);
+            let e = c * q2 * g * m / a;
+            worst = worst.max(rel(h.df(e), c.powf(-1.5) * hernquist_df(e / c, g, m, a)));
+        }
+        eprintln!("Hernquist tracer in (1 + {k}) x its potential: max relative DF error {worst:.3e}");
+        assert!(worst < 1e-3, "{worst}");
+        assert_eq!(h.df_negative_count(), 0);
+        for r in [0.01, 0.5, 2.5, 30.0, 400.0] {
+            assert!(rel(h.psi(r), c * g * m / (r + a)) < 1e-6, "Psi at r = {r}");
+            assert!(rel(h.total_enclosed_mass(r), c * own.enclosed_mass(r)) < 1e-6, "M at r = {r}");
+            assert_eq!(h.enclosed_mass(r), own.enclosed_mass(r));
+        }
     }
 
     #[test]
