@@ -237,9 +237,16 @@ pub struct DiskGalaxyArgs {
     /// Output file.
     #[arg(long)]
     pub out: PathBuf,
-    /// M_200 of the dark-matter halo [Msun].
-    #[arg(long, default_value_t = 1e12, allow_negative_numbers = true)]
-    pub m200: f64,
+    /// M_200 of the dark-matter halo [Msun] (default 1e12).
+    #[arg(long, allow_negative_numbers = true, conflicts_with = "v200")]
+    pub m200: Option<f64>,
+    /// V_200 of the halo [km/s], instead of --m200: M_200 = V_200^3 / (10 G H_0).
+    #[arg(long, allow_negative_numbers = true)]
+    pub v200: Option<f64>,
+    /// Halo spin parameter lambda, instead of --disk-scale-length: R_d from Mo, Mao & White
+    /// (1998, eqs. 28-29) with j_d = m_d.
+    #[arg(long, allow_negative_numbers = true, conflicts_with = "disk_scale_length")]
+    pub spin: Option<f64>,
     /// Halo concentration c = r_200 / r_s.
     #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     pub concentration: f64,
@@ -258,9 +265,9 @@ pub struct DiskGalaxyArgs {
     /// Gas fraction of the disk mass.
     #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
     pub gas_fraction: f64,
-    /// Disk scale length R_d [kpc].
-    #[arg(long, default_value_t = 3.5, allow_negative_numbers = true)]
-    pub disk_scale_length: f64,
+    /// Disk scale length R_d [kpc] (default 3.5).
+    #[arg(long, allow_negative_numbers = true)]
+    pub disk_scale_length: Option<f64>,
     /// Stellar sech^2 scale height over R_d.
     #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
     pub disk_height: f64,

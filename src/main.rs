@@ -198,8 +198,11 @@ fn convert_ic(
 
 fn disk_galaxy_ic(a: &galforge::cli::DiskGalaxyArgs) -> Result<()> {
     use galforge::ic::disk_galaxy::{make, DiskGalaxyParams, HaloShape};
+    let defaults = DiskGalaxyParams::default();
     let params = DiskGalaxyParams {
-        m200_msun: a.m200,
+        m200_msun: a.m200.unwrap_or(defaults.m200_msun),
+        v200_kms: a.v200,
+        spin: a.spin,
         concentration: a.concentration,
         h0: a.h0,
         halo: match a.halo {
@@ -209,7 +212,7 @@ fn disk_galaxy_ic(a: &galforge::cli::DiskGalaxyArgs) -> Result<()> {
         disk_fraction: a.disk_fraction,
         bulge_fraction: a.bulge_fraction,
         gas_fraction: a.gas_fraction,
-        disk_scale_length: a.disk_scale_length,
+        disk_scale_length: a.disk_scale_length.unwrap_or(defaults.disk_scale_length),
         disk_height: a.disk_height,
         bulge_scale: a.bulge_scale,
         toomre_q: a.toomre_q,
@@ -238,6 +241,12 @@ fn disk_galaxy_ic(a: &galforge::cli::DiskGalaxyArgs) -> Result<()> {
         galforge::particles::describe_counts(&p.n_per_type())
     );
     println!("  r_200 = {:.2} kpc, V_200 = {:.1} km/s, halo scale length {:.2} kpc", s.r200, s.v200, s.halo_scale);
+    if let Some(l) = a.spin {
+        println!(
+            "  disk scale length R_d = {:.4} kpc from spin lambda = {l} (Mo, Mao & White 1998: f_c = {:.4}, f_R = {:.4})",
+            s.rd, s.f_c, s.f_r
+        );
+    }
     println!(
         "  masses [Msun]: halo {:.4e}, stellar disk {:.4e}, bulge {:.4e}, gas {:.4e}",
         s.m_halo * msun,

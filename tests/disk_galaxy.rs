@@ -209,6 +209,55 @@ fn halo_and_bulge_speeds_follow_the_jeans_equation_of_the_whole_galaxy() {
     }
 }
 
+/// `--spin` sets R_d by Mo, Mao & White (1998): the gas disk, which rotates at v_c, carries the
+/// halo's specific angular momentum j = lambda sqrt(2) r_200 V_200 / sqrt(f_c) (their eqs.
+/// 22-27 with j_d = m_d), measured from the particles; f_c agrees with their fit 2/3 + (c /
+/// 21.5)^0.7; the stars' mean radius is 2 R_d.
+#[test]
+fn spin_sets_the_scale_length_of_mo_mao_white() {
+    let tmp = scratch();
+    let out = tmp.path().join("ic.hdf5");
+    let (lambda, c) = (0.04, 10.0);
+    let o = galforge_ok(&[
+        "ic",
+        "disk-galaxy",
+        "--out",
+        s(&out),
+        "--spin",
+        "0.04",
+        "--v200",
+        "160",
+        "--n-halo",
+        "4000",
+        "--n-disk",
+        "6000",
+        "--n-bulge",
+        "500",
+        "--n-gas",
+        "6000",
+    ]);
+    let report = String::from_utf8_lossy(&o.stdout).to_string();
+    let (r200, v200) = (reported(&report, "r_200 ="), reported(&report, "V_200 ="));
+    let (rd, f_c) = (reported(&report, "R_d ="), reported(&report, "f_c ="));
+    assert!((v200 - 160.0).abs() < 0.05, "V_200 {v200}");
+    // V_200 = 10 H_0 r_200 with H_0 = 70 km/s/Mpc
+    assert!((r200 / (160.0 / 0.7) - 1.0).abs() < 1e-4, "r_200 {r200}");
+    let fit = 2.0 / 3.0 + (c / 21.5f64).powf(0.7);
+    assert!((f_c / fit - 1.0).abs() < 0.01, "f_c {f_c} vs MMW's fit {fit}");
+    let p = read_particles(&out).unwrap().particles;
+    let gas: Vec<usize> = p.type_range(0).collect();
+    let m: f64 = gas.iter().map(|&i| p.all.mass[i]).sum();
+    let l: f64 = gas.iter().map(|&i| p.all.mass[i] * p.all.pos[i].xy().perp(&p.all.vel[i].xy())).sum();
+    let want = lambda * 2f64.sqrt() * r200 * v200 / f_c.sqrt();
+    println!("R_d = {rd} kpc; gas j = {:.1} kpc km/s against MMW's {want:.1}", l / m);
+    assert!((l / m / want - 1.0).abs() < 0.05, "gas j {} vs {want}", l / m);
+    let stars: Vec<usize> = p.type_range(2).collect();
+    let mean_r = stars.iter().map(|&i| p.all.pos[i].xy().norm()).sum::<f64>() / stars.len() as f64;
+    // exponential disk: <R> = 2 R_d, standard deviation sqrt(2) R_d
+    let noise = 2f64.sqrt() * rd / (stars.len() as f64).sqrt();
+    assert!((mean_r - 2.0 * rd).abs() < 4.0 * noise, "<R> {mean_r} vs 2 R_d = {}", 2.0 * rd);
+}
+
 /// The gas layer is in vertical hydrostatic equilibrium: the thin isothermal layer's rms
 /// height sqrt(<z^2>) against c_s / nu with nu^2 = 4 pi G rho_* the stars' midplane density
 /// (the stars dominate the vertical pull within the gas layer; the gas's own gravity and the
@@ -241,6 +290,8 @@ fn bad_requests_exit_2_naming_the_option() {
         (vec!["--disk-fraction", "-0.1"], "--disk-fraction -0.1"),
         (vec!["--n-disk", "0"], "--n-disk 0"),
         (vec!["--m200", "-5"], "--m200 -5"),
+        (vec!["--spin", "0.7"], "--spin 0.7"),
+        (vec!["--v200", "-3"], "--v200 -3"),
         (vec!["--n-halo", "100000000000000"], "--n-halo 100000000000000"),
     ] {
         let mut a = vec!["ic", "disk-galaxy", "--out", s(&out)];

@@ -97,8 +97,13 @@ pub enum SphericalVelocities {
 /// Parameters of `ic disk-galaxy` (masses in Msun, lengths in kpc).
 #[derive(Debug, Clone)]
 pub struct DiskGalaxyParams {
-    /// M_200 of the dark-matter halo [Msun].
+    /// M_200 of the dark-matter halo [Msun] (unless `v200_kms`).
     pub m200_msun: f64,
+    /// V_200 [km/s]: when set, M_200 = V_200^3 / (10 G H_0) replaces `m200_msun`.
+    pub v200_kms: Option<f64>,
+    /// Halo spin parameter lambda: when set, R_d follows from it (Mo, Mao & White 1998) and
+    /// replaces `disk_scale_length`.
+    pub spin: Option<f64>,
     pub concentration: f64,
     /// Hubble constant [km/s/Mpc].
     pub h0: f64,
@@ -137,6 +142,8 @@ impl Default for DiskGalaxyParams {
     fn default() -> Self {
         Self {
             m200_msun: 1e12,
+            v200_kms: None,
+            spin: None,
             concentration: 10.0,
             h0: 70.0,
             halo: HaloShape::Hernquist,
@@ -188,6 +195,10 @@ pub struct DiskGalaxyStats {
     pub hse_solves: usize,
     /// Stellar-disk particles whose mean streaming v_phi^2 came out negative (set to 0).
     pub negative_streaming: usize,
+    /// Disk scale length used [kpc], and with `--spin` MMW98's f_c and f_R (else 0).
+    pub rd: f64,
+    pub f_c: f64,
+    pub f_r: f64,
 }
 
 fn usage(flag: &str, v: f64, what: &str) -> SimError {
@@ -206,6 +217,16 @@ fn validate(p: &DiskGalaxyParams) -> Result<()> {
     for (flag, v) in positive {
         if !(v > 0.0 && v.is_finite()) {
             return Err(usage(flag, v, "must be positive"));
+        }
+    }
+    if let Some(v) = p.v200_kms {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(usage("--v200", v, "must be positive"));
+        }
+    }
+    if let Some(l) = p.spin {
+        if !(l > 0.0 && l <= 0.5) {
+            return Err(usage("--spin", l, "must lie in (0, 0.5]"));
         }
     }
     if !(p.concentration >= 1.0 && p.concentration.is_finite()) {
@@ -245,9 +266,18 @@ pub fn make(p: &DiskGalaxyParams) -> Result<(Particles, DiskGalaxyStats)> {
     validate(p)?;
     let units = Units::galactic();
     let g = units.g_internal;
-    let m200 = p.m200_msun * MSUN_G / units.mass_g;
+    let m200 = match p.v200_kms {
+        // V_200 = 10 H_0 r_200 and M_200 = V_200^2 r_200 / G
+        Some(v) => v.powi(3) / (10.0 * g * p.h0 / 1000.0),
+        None => p.m200_msun * MSUN_G / units.mass_g,
+    };
     let r200 = r200_of(m200, p.h0, g);
-    let rd = p.disk_scale_length;
+    let (rd, f_c, f_r) = match p.spin {
+        Some(lambda) => mmw_scale_length(p, lambda, m200, r200, g)?,
+        None => (p.disk_scale_length, 0.0, 0.0),
+    };
+    let resolved = DiskGalaxyParams { disk_scale_length: rd, ..p.clone() };
+    let p = &resolved;
     let model = Model::new(p, m200, r200, g)?;
     let mut stats = DiskGalaxyStats {
         r200,
@@ -260,6 +290,9 @@ pub fn make(p: &DiskGalaxyParams) -> Result<(Particles, DiskGalaxyStats)> {
         hse_solves: model.solves,
         gas_z_rms_rd: model.gas.z_rms(rd),
         v_c_22: (model.v_c2(2.2 * rd)).sqrt(),
+        rd,
+        f_c,
+        f_r,
         ..DiskGalaxyStats::default()
     };
     let v_max = (1..=500).map(|k| model.v_c2(0.02 * rd * k as f64)).fold(0.0, f64::max).sqrt();
@@ -285,6 +318,81 @@ pub fn make(p: &DiskGalaxyParams) -> Result<(Particles, DiskGalaxyStats)> {
     out.all.id = (1..=out.len() as u64).collect();
     remove_mean_velocity(&mut out);
     Ok((out, stats))
+}
+
+/// The concentration factor of a truncated-at-r_200 NFW halo's energy, E = -G M_200^2 f_c /
+/// (2 r_200) (Mo, Mao & White 1998, eq. 23).
+pub fn mmw_f_c(c: f64) -> f64 {
+    let l = c.ln_1p();
+    0.5 * c * (1.0 - 1.0 / (1.0 + c).powi(2) - 2.0 * l / (1.0 + c)) / (c / (1.0 + c) - l).powi(2)
+}
+
+/// Disk scale length from the halo spin lambda with j_d = m_d (the disk keeps the halo's
+/// specific angular momentum; MakeNewDisk's default): R_d = lambda r_200 f_c^(-1/2) f_R / sqrt(2)
+/// (Mo, Mao & White 1998, eq. 28) with f_R = 2 V_200 / int_0^inf e^-u u^2 V_c(R_d u) du (their
+/// eq. 29), V_c of the thin exponential disk (Freeman 1970: V^2 = 4 pi G Sigma_0 R_d y^2
+/// [I_0 K_0 - I_1 K_1](y), y = R / 2 R_d), the halo (no adiabatic contraction) and the bulge,
+/// iterated to a fixed point. Returns (R_d, f_c, f_R).
+fn mmw_scale_length(p: &DiskGalaxyParams, lambda: f64, m200: f64, r200: f64, g: f64) -> Result<(f64, f64, f64)> {
+    use rgsl::bessel::{I0, I1, K0, K1};
+    let c = p.concentration;
+    let r_s = r200 / c;
+    let halo = match p.halo {
+        HaloShape::Hernquist => {
+            Halo::new(Profile::Hernquist, m200, r_s * (2.0 * ((1.0 + c).ln() - c / (1.0 + c))).sqrt(), g)?
+        }
+        HaloShape::Nfw => Halo::new(Profile::nfw(c), m200, r_s, g)?,
+    };
+    let (m_d, m_b) = (p.disk_fraction * m200, p.bulge_fraction * m200);
+    let v200 = (g * m200 / r200).sqrt();
+    let f_c = mmw_f_c(c);
+    let rd_of = |f_r: f64| lambda * r200 / (2.0 * f_c).sqrt() * f_r;
+    let v_c = |r: f64, rd: f64| {
+        let y = 0.5 * r / rd;
+        let disk = if y > 0.0 {
+            4.0 * PI * g * m_d / (2.0 * PI * rd * rd) * rd * y * y * (I0(y) * K0(y) - I1(y) * K1(y))
+        } else {
+            0.0
+        };
+        let a_b = p.bulge_scale * rd;
+        let bulge = m_b * r / (r + a_b).powi(2);
+        (disk + g * (halo.enclosed_mass(r) / r.max(f64::MIN_POSITIVE) + bulge)).max(0.0).sqrt()
+    };
+    // int_0^30 e^-u u^2 V_c du by Simpson (the rest is below e^-30 30^2 V_max)
+    let j_integral = |rd: f64| {
+        let (n, u_max) = (1200, 30.0);
+        let h = u_max / n as f64;
+        let f = |k: usize| {
+            let u = k as f64 * h;
+            if u == 0.0 {
+                0.0
+            } else {
+                (-u).exp() * u * u * v_c(rd * u, rd)
+            }
+        };
+        (0..=n)
+            .map(|k| {
+                f(k) * if k == 0 || k == n {
+                    1.0
+                } else if k % 2 == 1 {
+                    4.0
+                } else {
+                    2.0
+                }
+            })
+            .sum::<f64>()
+            * h
+            / 3.0
+    };
+    let mut f_r = 1.0;
+    for _ in 0..200 {
+        let next = 2.0 * v200 / j_integral(rd_of(f_r));
+        if (next - f_r).abs() < 1e-10 * f_r {
+            return Ok((rd_of(next), f_c, next));
+        }
+        f_r = next;
+    }
+    Err(SimError::Usage(format!("--spin {lambda}: the Mo, Mao & White scale length did not converge")))
 }
 
 /// Everything the sampling needs: the spherical components, the disks' potential and the
