@@ -43,6 +43,21 @@ pub enum JeansAction {
     /// writing a snapshot (`jeans_abort.hdf5`) and a checkpoint, with exit code 3 and one line
     /// naming the particle.
     Abort,
+    /// The diagnosis, and a Jeans pressure floor (`jeans.floor`) in the hydrodynamic forces.
+    Floor,
+}
+
+/// Form of the Jeans pressure floor, both P_J = k G rho^2 H^2 / gamma with H the kernel support.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum JeansFloorForm {
+    /// k = (4 / pi) N_J^(2/3), N_J = `jeans.floor_mass_number`: the GEAR model's floor as
+    /// SWIFT documents it (N_J the particles needed to resolve a clump).
+    #[default]
+    Mass,
+    /// k = N_L^2 / pi, N_L = `jeans.floor_length_number`: lambda_J = (pi c^2 / (G rho))^(1/2) at
+    /// least N_L kernel supports (Truelove et al. 1997's criterion; Robertson & Kravtsov 2008).
+    Length,
 }
 
 /// `[jeans]`: the Jeans-resolution diagnosis of self-gravitating gas (Bate & Burkert 1997;
@@ -58,11 +73,25 @@ pub struct JeansConfig {
     /// Change of the unresolved mass fraction that makes `warn` log a line [dimensionless].
     /// Default 0.01.
     pub warn_step: f64,
+    /// With `action = "floor"`: "mass" or "length" (see `JeansFloorForm`). Default "mass".
+    pub floor: JeansFloorForm,
+    /// N_J of the mass form [dimensionless]. Default 10 (SWIFT's GEAR default).
+    pub floor_mass_number: f64,
+    /// N_L of the length form [kernel supports per Jeans length]. Default 4 (Truelove et al.
+    /// 1997: four cells per Jeans length).
+    pub floor_length_number: f64,
 }
 
 impl Default for JeansConfig {
     fn default() -> Self {
-        Self { action: JeansAction::Off, factor: 1.5, warn_step: 0.01 }
+        Self {
+            action: JeansAction::Off,
+            factor: 1.5,
+            warn_step: 0.01,
+            floor: JeansFloorForm::Mass,
+            floor_mass_number: 10.0,
+            floor_length_number: 4.0,
+        }
     }
 }
 
@@ -750,6 +779,11 @@ impl Config {
         }
         positive("jeans.factor", self.jeans.factor)?;
         positive("jeans.warn_step", self.jeans.warn_step)?;
+        if self.jeans.action == JeansAction::Floor && self.gravity.solver == GravitySolver::None {
+            return Err("key `jeans.action` = \"floor\": the Jeans floor needs self-gravity (gravity.solver = \"tree\" or \"direct\")".into());
+        }
+        positive("jeans.floor_mass_number", self.jeans.floor_mass_number)?;
+        positive("jeans.floor_length_number", self.jeans.floor_length_number)?;
         self.validate_hydro()?;
         self.validate_external()?;
         self.validate_cooling()

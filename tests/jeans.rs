@@ -134,3 +134,46 @@ fn abort_writes_a_snapshot_and_a_checkpoint_and_names_the_particle() {
     let o = std::process::Command::new(python()).args([s(&check), s(&out.join("jeans_abort.hdf5"))]).output().unwrap();
     assert!(o.status.success(), "{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
 }
+
+/// `jeans.action = "floor"` (mass form, N_J = 10): diagnostics.csv's `jeans_floored` equals
+/// an independent count from the snapshot (P = (gamma - 1) rho u below (4 / pi) N_J^(2/3) G
+/// rho^2 H^2 / gamma); on this unresolved gas disk the floor holds every particle, and where
+/// the run without it collapses its densest gas fourfold in 10 Myr, the floored run's densest
+/// gas expands instead.
+#[test]
+fn pressure_floor_counts_agree_and_the_floor_stops_the_collapse() {
+    let tmp = scratch();
+    let ics = gas_rich_disk(tmp.path());
+    let rho_max = |action: &str| -> (f64, f64, usize, Vec<f64>) {
+        let out = tmp.path().join(action);
+        let act = format!("jeans.action=\"{action}\"");
+        run_with(
+            "configs/disk_equilibrium.toml",
+            &ics,
+            &out,
+            &["time.t_end=0.01", "output.times=[0.0, 0.01]", &act, "hydro.neighbours=48"],
+        );
+        let read = |k: usize, name: &str| -> Vec<f64> {
+            let f = hdf5::File::open(out.join(format!("snapshot_000{k}.hdf5"))).unwrap();
+            f.group("PartType0").unwrap().dataset(name).unwrap().read_raw().unwrap()
+        };
+        let max = |v: Vec<f64>| v.into_iter().fold(0.0, f64::max);
+        let (rho, u, h) = (read(1, "Density"), read(1, "InternalEnergy"), read(1, "SmoothingLength"));
+        let (gamma, g, pi) = (5.0f64 / 3.0, 43007.1f64, std::f64::consts::PI);
+        let floored = (0..rho.len())
+            .filter(|&i| {
+                (gamma - 1.0) * rho[i] * u[i] < 4.0 / pi * 10f64.powf(2.0 / 3.0) * g * (rho[i] * h[i]).powi(2) / gamma
+            })
+            .count();
+        let (hd, rows) = read_diagnostics(&out.join("diagnostics.csv"));
+        let column_floored = if action == "floor" { column(&hd, &rows, "jeans_floored") } else { vec![] };
+        (max(read(0, "Density")), max(rho), floored, column_floored)
+    };
+    let (off_0, off_1, _, _) = rho_max("off");
+    let (fl_0, fl_1, floored, column_floored) = rho_max("floor");
+    println!("densest gas: off {off_0:.3} -> {off_1:.3}, floor {fl_0:.3} -> {fl_1:.3}; {floored} floored");
+    assert_eq!(*column_floored.last().unwrap() as usize, floored);
+    assert!(floored > 2900, "{floored} of 3000 on the floor");
+    assert!(off_1 > 2.0 * off_0, "without the floor the unresolved gas collapses: {off_0} -> {off_1}");
+    assert!(fl_1 < fl_0, "the floor holds it up: {fl_0} -> {fl_1}");
+}

@@ -77,6 +77,7 @@ pub fn make_glass(params: &GlassParams) -> Result<(Tile, GlassStats)> {
             rho: &rho,
             h: &h,
             pressure: &rho,
+            gas_pressure: &rho,
             f_gradh: &f,
             u: &ones,
             sound_speed: &ones,

@@ -53,7 +53,10 @@ pub struct GasState<'a> {
     pub mass: &'a [f64],
     pub rho: &'a [f64],
     pub h: &'a [f64],
+    /// Pressure in the momentum equation (with the Jeans floor, if any).
     pub pressure: &'a [f64],
+    /// The gas's own pressure, for the thermal equations (the same slice without a floor).
+    pub gas_pressure: &'a [f64],
     pub f_gradh: &'a [f64],
     /// Specific internal energy (for conduction).
     pub u: &'a [f64],
@@ -225,6 +228,7 @@ fn pair_sums_and_wake<K: Kernel>(
 ) -> HydroRates {
     let hi = s.h[i];
     let pi_rho2 = s.pressure[i] / (s.rho[i] * s.rho[i]);
+    let floored = !std::ptr::eq(s.pressure, s.gas_pressure);
     let mut out = HydroRates { v_sig: 2.0 * s.sound_speed[i], min_ngb_bin: u8::MAX, ..HydroRates::default() };
     for &Pair { j, d, r2 } in ngb {
         let j = j as usize;
@@ -251,13 +255,18 @@ fn pair_sums_and_wake<K: Kernel>(
                 out.acc -= e * (m * (s.f_gradh[i] * pi_rho2 * dw_i + s.f_gradh[j] * pj_rho2 * dw_j));
             }
             PressureForm::Arithmetic | PressureForm::Geometric => {
-                let bracket = if s.form == PressureForm::Arithmetic {
-                    pi_rho2 + pj_rho2
-                } else {
-                    2.0 * (s.pressure[i] * s.pressure[j]).sqrt() / (s.rho[i] * s.rho[j])
+                let bracket = |p: &[f64]| {
+                    if s.form == PressureForm::Arithmetic {
+                        p[i] / (s.rho[i] * s.rho[i]) + p[j] / (s.rho[j] * s.rho[j])
+                    } else {
+                        2.0 * (p[i] * p[j]).sqrt() / (s.rho[i] * s.rho[j])
+                    }
                 };
-                out.acc -= grad_bar * (m * bracket);
-                out.du_adiabatic += 0.5 * m * bracket * v_ij.dot(&grad_bar);
+                let b = bracket(s.pressure);
+                out.acc -= grad_bar * (m * b);
+                // the thermal equation sees the gas's own pressure, never the Jeans floor
+                let b_gas = if floored { bracket(s.gas_pressure) } else { b };
+                out.du_adiabatic += 0.5 * m * b_gas * v_ij.dot(&grad_bar);
             }
         }
         out.drho_dt += m * v_ij.dot(&e) * dw_i;
@@ -279,7 +288,7 @@ fn pair_sums_and_wake<K: Kernel>(
             out.du_visc += 0.5 * m * pi_ij * v_ij.dot(&grad_bar);
         }
         if s.conduction_alpha > 0.0 {
-            let v_sig_u = ((s.pressure[i] - s.pressure[j]).abs() / rho_ij).sqrt();
+            let v_sig_u = ((s.gas_pressure[i] - s.gas_pressure[j]).abs() / rho_ij).sqrt();
             out.du_cond += m / rho_ij * s.conduction_alpha * v_sig_u * (s.u[i] - s.u[j]) * 0.5 * (dw_i + dw_j);
         }
     }
@@ -304,6 +313,70 @@ mod tests {
         let mass: Vec<f64> = (0..n).map(|k| (1.0 + 0.5 * f(k, 0.91)) / n as f64).collect();
         let entropy: Vec<f64> = (0..n).map(|k| 0.5 + f(k, 0.13)).collect();
         (pos, vel, mass, entropy)
+    }
+
+    /// A Jeans pressure floor (`pressure` above `gas_pressure` for a third of the particles)
+    /// enters the momentum equation exactly as if the gas had that pressure, and the thermal
+    /// rates exactly as if it had none; momentum is still conserved to round-off.
+    #[test]
+    fn pressure_floor_enters_the_forces_only() {
+        let n = 2000;
+        let (pos, vel, mass, entropy) = cloud(n);
+        let tree0 = Tree::build(&pos, &mass, &vec![0.0; n], &[], 16);
+        let params = DensityParams { neighbours: 50.0, tolerance: 1e-13, max_iterations: 200, period: None };
+        let all: Vec<usize> = (0..n).collect();
+        let d = solve_density::<CubicSpline>(&pos, &vel, &mass, n, &vec![0.1; n], &tree0, &all, &params).unwrap();
+        let (rho, h, f): (Vec<f64>, Vec<f64>, Vec<f64>) =
+            (d.iter().map(|x| x.rho).collect(), d.iter().map(|x| x.h).collect(), d.iter().map(|x| x.f_gradh).collect());
+        let gamma: f64 = 5.0 / 3.0;
+        let gas: Vec<f64> = (0..n).map(|i| entropy[i] * rho[i].powf(gamma)).collect();
+        let floored: Vec<f64> = (0..n).map(|i| if i % 3 == 0 { 2.5 * gas[i] } else { gas[i] }).collect();
+        let u: Vec<f64> = (0..n).map(|i| gas[i] / ((gamma - 1.0) * rho[i])).collect();
+        let c: Vec<f64> = (0..n).map(|i| (gamma * floored[i] / rho[i]).sqrt()).collect();
+        let visc = vec![1.0; n];
+        let tree = Tree::build(&pos, &mass, &vec![0.0; n], &h, 16);
+        for form in [PressureForm::GradH, PressureForm::Arithmetic, PressureForm::Geometric] {
+            let state = |pressure: &'_ [f64], gas_pressure: &'_ [f64]| -> Vec<HydroRates> {
+                let s = GasState {
+                    pos: &pos,
+                    vel: &vel,
+                    mass: &mass,
+                    rho: &rho,
+                    h: &h,
+                    pressure,
+                    gas_pressure,
+                    f_gradh: &f,
+                    u: &u,
+                    sound_speed: &c,
+                    visc_alpha: &visc,
+                    time_bin: &[],
+                    active: &[],
+                    bin_dt: &[],
+                    conduction_alpha: 0.5,
+                    form,
+                    period: None,
+                };
+                hydro_rates::<CubicSpline>(&s, &tree, &all)
+            };
+            let with_floor = state(&floored, &gas);
+            let as_if_gas = state(&floored, &floored.clone());
+            let without = state(&gas, &gas);
+            for i in 0..n {
+                let (a, b, o) = (&with_floor[i], &as_if_gas[i], &without[i]);
+                assert_eq!(a.acc, b.acc, "{form:?}: force at {i}");
+                assert_eq!(a.v_sig, b.v_sig, "{form:?}: signal speed at {i}");
+                assert_eq!(
+                    (a.du_adiabatic, a.du_visc, a.du_cond, a.drho_dt),
+                    (o.du_adiabatic, o.du_visc, o.du_cond, o.drho_dt),
+                    "{form:?}: thermal rates at {i}"
+                );
+            }
+            let changed = (0..n).filter(|&i| with_floor[i].acc != without[i].acc).count();
+            assert!(changed > n / 2, "{form:?}: the floor must change the forces ({changed} of {n})");
+            let p_total: Vec3 = (0..n).map(|i| with_floor[i].acc * mass[i]).sum();
+            let p_scale: f64 = (0..n).map(|i| with_floor[i].acc.norm() * mass[i]).sum();
+            assert!(p_total.norm() < 1e-12 * p_scale, "{form:?}: momentum rate {:.3e}", p_total.norm());
+        }
     }
 
     /// Total momentum rate vanishes to round-off in every form; the time-continuous total
@@ -333,6 +406,7 @@ mod tests {
             rho: &rho,
             h: &h,
             pressure: &pressure,
+            gas_pressure: &pressure,
             f_gradh: &f,
             u: &u,
             sound_speed: &c,
@@ -475,6 +549,7 @@ mod accuracy {
                 rho: &rho,
                 h: &h,
                 pressure: &pressure,
+                gas_pressure: &pressure,
                 f_gradh: &f,
                 u: &ones,
                 sound_speed: &ones,

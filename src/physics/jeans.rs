@@ -20,7 +20,7 @@
 //! resolved below the kernel, where SPH pressure cannot resist it, the regime of artificial
 //! fragmentation; logged as a warning).
 
-use crate::config::{Config, JeansAction};
+use crate::config::{Config, JeansAction, JeansFloorForm};
 use crate::io::fields::{FieldData, Values};
 use crate::math::ordered_sum;
 use crate::physics::eos::Eos;
@@ -28,6 +28,37 @@ use crate::pipeline::{Stage, State, StepCtx};
 use crate::units::Dims;
 use rayon::prelude::*;
 use std::f64::consts::PI;
+
+/// The Jeans pressure floor of `jeans.action = "floor"` (issue 15, point 3): P_J = k G rho^2
+/// H^2 / gamma with H the kernel support, k = (4 / pi) N_J^(2/3) (mass form, the GEAR floor) or
+/// N_L^2 / pi (length form: then lambda_J = (pi gamma P_J / (G rho^2))^(1/2) = N_L H). It
+/// replaces a smaller pressure in the momentum equation and the signal speed (Hopkins 2013,
+/// MNRAS 428, 2840, eq. 12 with P_i, P_j floored), never in the thermal equations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PressureFloor {
+    /// k G / gamma [internal pressure / (density^2 length^2)].
+    k_g_over_gamma: f64,
+}
+
+impl PressureFloor {
+    /// The floor of `cfg`, or None unless `jeans.action = "floor"` with self-gravity.
+    pub fn of_config(cfg: &Config) -> Option<PressureFloor> {
+        if cfg.jeans.action != JeansAction::Floor || cfg.gravity.solver == crate::config::GravitySolver::None {
+            return None;
+        }
+        let k = match cfg.jeans.floor {
+            JeansFloorForm::Mass => 4.0 / PI * cfg.jeans.floor_mass_number.powf(2.0 / 3.0),
+            JeansFloorForm::Length => cfg.jeans.floor_length_number.powi(2) / PI,
+        };
+        Some(PressureFloor { k_g_over_gamma: k * cfg.units.units().g_internal / cfg.hydro.gamma })
+    }
+
+    /// P_J at density `rho` and kernel support `h`.
+    #[inline]
+    pub fn pressure(&self, rho: f64, h: f64) -> f64 {
+        self.k_g_over_gamma * rho * rho * h * h
+    }
+}
 
 /// The diagnosis stage.
 pub struct JeansGuard {
@@ -50,6 +81,8 @@ pub struct JeansGuard {
     u_to_cgs: f64,
     /// With `abort`: the first unresolved active particle found, described.
     stop: Option<String>,
+    /// With `floor`: the floor, for the count of gas on it.
+    floor: Option<PressureFloor>,
 }
 
 /// The Jeans ratios of one gas particle.
@@ -103,7 +136,24 @@ impl JeansGuard {
                 }
             },
             stop: None,
+            floor: PressureFloor::of_config(cfg),
         }
+    }
+
+    /// Gas particles whose own pressure is below the floor, and their mass over the gas mass.
+    fn on_floor(&self, state: &State) -> (usize, f64) {
+        let (p, Some(floor)) = (&state.particles, self.floor) else {
+            return (0, 0.0);
+        };
+        let g = &p.gas;
+        if g.density.len() != p.n_gas || g.h.len() != p.n_gas {
+            return (0, 0.0);
+        }
+        let below = |i: usize| self.eos.pressure(g.density[i], g.u[i]) < floor.pressure(g.density[i], g.h[i]);
+        let m = &p.all.mass;
+        let m_gas = ordered_sum(p.n_gas, |i| m[i]);
+        let m_below = ordered_sum(p.n_gas, |i| if below(i) { m[i] } else { 0.0 });
+        ((0..p.n_gas).filter(|&i| below(i)).count(), if m_gas > 0.0 { m_below / m_gas } else { 0.0 })
     }
 
     /// M_J / (N_ngb m) of gas particle i of `state`.
@@ -225,13 +275,29 @@ impl Stage for JeansGuard {
     }
 
     fn diagnostics_columns(&self) -> Vec<&'static str> {
-        vec!["jeans_unresolved", "jeans_unresolved_mass_fraction", "jeans_unresolved_length", "jeans_min_mass_ratio"]
+        let mut c = vec![
+            "jeans_unresolved",
+            "jeans_unresolved_mass_fraction",
+            "jeans_unresolved_length",
+            "jeans_min_mass_ratio",
+        ];
+        if self.floor.is_some() {
+            c.extend(["jeans_floored", "jeans_floored_mass_fraction"]);
+        }
+        c
     }
 
     fn diagnostics(&mut self, state: &State) -> (Vec<f64>, Vec<String>) {
         let ratios = self.ratios(state);
+        let floored = self.floor.map(|_| self.on_floor(state));
+        let with_floor = |mut v: Vec<f64>| {
+            if let Some((n, f)) = floored {
+                v.extend([n as f64, f]);
+            }
+            v
+        };
         if ratios.is_empty() {
-            return (vec![0.0, 0.0, 0.0, f64::NAN], vec![]);
+            return (with_floor(vec![0.0, 0.0, 0.0, f64::NAN]), vec![]);
         }
         let c = self.census(state, &ratios);
         self.last = Some(c);
@@ -252,7 +318,8 @@ impl Stage for JeansGuard {
         if moved {
             self.reported = Some(c.mass_fraction);
         }
-        let values = vec![c.n_unresolved as f64, c.mass_fraction, c.n_unresolved_length as f64, c.min_mass_ratio];
+        let values =
+            with_floor(vec![c.n_unresolved as f64, c.mass_fraction, c.n_unresolved_length as f64, c.min_mass_ratio]);
         (values, first_regime.into_iter().chain(note).collect())
     }
 

@@ -20,6 +20,7 @@ use crate::physics::eos::Eos;
 use crate::physics::hydro_force::{
     balsara, force_loop_candidates, hydro_rates_and_wake, GasState, HydroRates, PressureForm,
 };
+use crate::physics::jeans::PressureFloor;
 use crate::pipeline::{ActiveSet, DtVotes, Stage, State, StepCtx};
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
 use crate::tree::Tree;
@@ -326,11 +327,15 @@ pub struct HydroForce {
     /// Courant steps (j, dt) that inactive gas particles j need because of an active neighbour
     /// this step (applied in `limit_bins`).
     wake_requests: Vec<(u32, f64)>,
-    /// Per-step pair inputs of every gas particle, refilled in place: pressure, sound speed,
-    /// and alpha times the Balsara factor.
+    /// Per-step pair inputs of every gas particle, refilled in place: pressure (with the
+    /// Jeans floor, if any), sound speed (of that pressure), and alpha times the Balsara factor.
     pressure: Vec<f64>,
     sound_speed: Vec<f64>,
     visc_alpha: Vec<f64>,
+    /// The Jeans pressure floor (`jeans.action = "floor"`), and then the gas's own pressure for
+    /// the thermal equations (empty without a floor: `pressure` serves both).
+    floor: Option<PressureFloor>,
+    gas_pressure: Vec<f64>,
 }
 
 impl HydroForce {
@@ -349,6 +354,8 @@ impl HydroForce {
             pressure: vec![],
             sound_speed: vec![],
             visc_alpha: vec![],
+            floor: PressureFloor::of_config(cfg),
+            gas_pressure: vec![],
         }
     }
 
@@ -356,32 +363,49 @@ impl HydroForce {
     /// current tick of every gas particle in `only` (all gas when None), which the pair sums
     /// read for every neighbour; the other entries keep older values that the step never reads.
     fn fill_pair_inputs(&mut self, p: &Particles, only: Option<&[u32]>) {
-        let (g, n_gas, eos) = (&p.gas, p.n_gas, &self.eos);
+        let (g, n_gas, eos, floor) = (&p.gas, p.n_gas, &self.eos, self.floor);
         let balsara_on = self.hydro.balsara;
         for v in [&mut self.pressure, &mut self.sound_speed, &mut self.visc_alpha] {
             v.resize(n_gas, 0.0);
         }
+        if floor.is_some() {
+            self.gas_pressure.resize(n_gas, 0.0);
+        }
         let inputs = |i: usize| {
-            let pr = eos.pressure(g.density[i], g.u[i]);
+            let gas = eos.pressure(g.density[i], g.u[i]);
+            let pr = floor.map_or(gas, |f| gas.max(f.pressure(g.density[i], g.h[i])));
             let c = eos.sound_speed(g.density[i], pr);
             let f = if balsara_on { balsara(g.div_v[i], g.curl_v[i], c, g.h[i]) } else { 1.0 };
-            (pr, c, g.alpha[i] * f)
+            (pr, c, g.alpha[i] * f, gas)
         };
+        let with_gas = floor.is_some();
         match only {
             Some(list) => {
                 for &i in list {
                     let i = i as usize;
-                    (self.pressure[i], self.sound_speed[i], self.visc_alpha[i]) = inputs(i);
+                    let gas;
+                    (self.pressure[i], self.sound_speed[i], self.visc_alpha[i], gas) = inputs(i);
+                    if with_gas {
+                        self.gas_pressure[i] = gas;
+                    }
                 }
             }
-            None => self
-                .pressure
-                .par_iter_mut()
-                .zip(self.sound_speed.par_iter_mut())
-                .zip(self.visc_alpha.par_iter_mut())
-                .enumerate()
-                .with_min_len(crate::math::PAR_MIN_LEN)
-                .for_each(|(i, ((pr, c), visc))| (*pr, *c, *visc) = inputs(i)),
+            None => {
+                self.pressure
+                    .par_iter_mut()
+                    .zip(self.sound_speed.par_iter_mut())
+                    .zip(self.visc_alpha.par_iter_mut())
+                    .enumerate()
+                    .with_min_len(crate::math::PAR_MIN_LEN)
+                    .for_each(|(i, ((pr, c), visc))| (*pr, *c, *visc, _) = inputs(i));
+                if with_gas {
+                    self.gas_pressure
+                        .par_iter_mut()
+                        .enumerate()
+                        .with_min_len(crate::math::PAR_MIN_LEN)
+                        .for_each(|(i, x)| *x = inputs(i).3);
+                }
+            }
         }
     }
 
@@ -538,6 +562,7 @@ impl Stage for HydroForce {
         let candidates = sparse.then(|| force_loop_candidates(&state.tree, &p.all.pos, &g.h, targets, period));
         self.fill_pair_inputs(p, candidates.as_deref());
         let (pressure, c, visc) = (&self.pressure, &self.sound_speed, &self.visc_alpha);
+        let gas_pressure = if self.floor.is_some() { &self.gas_pressure } else { &self.pressure };
         // the limiter looks at inactive neighbours only (active ones get new bins now): their
         // smallest bin bounds the new one (`vote_dt`), their largest says who caps (`bin_caps`)
         let (bins, active): (&[u8], &[bool]) =
@@ -552,6 +577,7 @@ impl Stage for HydroForce {
             rho: &g.density,
             h: &g.h,
             pressure,
+            gas_pressure,
             f_gradh: &g.f_gradh,
             u: &g.u,
             sound_speed: c,
@@ -817,6 +843,7 @@ mod tests {
             rho: &g.density,
             h: &g.h,
             pressure: &force.pressure,
+            gas_pressure: &force.pressure,
             f_gradh: &g.f_gradh,
             u: &g.u,
             sound_speed: &force.sound_speed,
