@@ -26,6 +26,7 @@
 //! ([`GalaxySnapshot`]) so it can be called from Rust without HDF5.
 
 use super::cooling_halo::weighted_median;
+use crate::analysis::clumps::{dense_clumps, Clumps};
 use crate::analysis::plot::{ColorScale, Colormap, Figure, Map, Panel, Series, BLACK, BLUE, GREEN, ORANGE, RED};
 use crate::error::{Result, SimError};
 use crate::io::ics::{open_hdf5, read_particles};
@@ -569,6 +570,9 @@ pub struct GalaxyRow {
     /// Cold particles found in the first snapshot by ParticleIDs.
     pub n_matched: usize,
     pub rotation: Option<RotationSupport>,
+    /// Fragments of the cold gas: friends-of-friends groups of its densest particles
+    /// (`clumps::dense_clumps`; none without smoothing lengths).
+    pub clumps: Clumps,
     pub rotation_curve: Vec<RotationPoint>,
     pub profiles: Vec<ProfileBin>,
 }
@@ -642,6 +646,7 @@ pub fn analyze_snapshot(s: &GalaxySnapshot, o: &GalaxyOptions, initial: Option<&
         j_ratio: j_cold.zip(j0).and_then(|(a, b)| (b > 0.0).then(|| a / b)),
         n_matched,
         rotation: rotation_support(&r, &v, &m),
+        clumps: dense_clumps(&g.pos, &g.h, &g.mass, &cold),
         rotation_curve: rotation_curve(s, frame.centre, &radii, o.g),
         profiles: radial_profiles(s, frame.centre, &edges),
     })
@@ -1141,12 +1146,12 @@ impl GalaxyResult {
         let mut s = format!(
             "galaxy  t_cold = {:e} K  disk: R < {} kpc, |z| < {} kpc  temperatures: {}\n  time        f_cold     \
              M_cold       M_hot        M_disk       R_d          z_rms        z_med        j_cold       j/j_init     \
-             v_rot/sigma  file\n",
+             v_rot/sigma  clumps  file\n",
             self.options.t_cold, self.options.r_disk, self.options.z_disk, self.temperature_source
         );
         for r in &self.rows {
             s += &format!(
-                "  {:<11.4} {:<10.5} {:<12.5e} {:<12.5e} {:<12.5e} {:<12} {:<12} {:<12} {:<12} {:<12} {:<12} {}\n",
+                "  {:<11.4} {:<10.5} {:<12.5e} {:<12.5e} {:<12.5e} {:<12} {:<12} {:<12} {:<12} {:<12} {:<12} {:<7} {}\n",
                 r.time,
                 r.cold_fraction,
                 r.cold_mass,
@@ -1158,6 +1163,7 @@ impl GalaxyResult {
                 o(r.j_cold),
                 o(r.j_ratio),
                 o(r.rotation.map(|v| v.v_over_sigma)),
+                r.clumps.count,
                 r.file
             );
         }
