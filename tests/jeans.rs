@@ -42,7 +42,8 @@ fn jeans_fields_columns_and_warning_agree_with_an_independent_evaluation() {
         "configs/disk_equilibrium.toml",
         &ics,
         &out,
-        &["time.t_end=0.004", "output.times=[0.004]", "jeans.action=\"warn\"", "hydro.neighbours=48"],
+        // hydro.neighbours left at 0, the kernel's default (64 for the cubic spline)
+        &["time.t_end=0.004", "output.times=[0.004]", "jeans.action=\"warn\""],
     );
     let snap = out.join("snapshot_0000.hdf5");
     let f = hdf5::File::open(&snap).unwrap();
@@ -50,7 +51,7 @@ fn jeans_fields_columns_and_warning_agree_with_an_independent_evaluation() {
     let read = |name: &str| -> Vec<f64> { g.dataset(name).unwrap().read_raw().unwrap() };
     let (rho, u, m, h) = (read("Density"), read("InternalEnergy"), read("Masses"), read("SmoothingLength"));
     let (mass_ratio, length_ratio) = (read("JeansMassRatio"), read("JeansLengthRatio"));
-    let (gamma, g_newton, n_ngb) = (5.0f64 / 3.0, 43007.1f64, 48.0);
+    let (gamma, g_newton, n_ngb) = (5.0f64 / 3.0, 43007.1f64, 64.0);
     let pi = std::f64::consts::PI;
     let mut unresolved = 0;
     for i in 0..rho.len() {

@@ -119,7 +119,7 @@ impl JeansGuard {
         Self {
             eos: Eos::new(&cfg.hydro),
             g: cfg.units.units().g_internal,
-            n_ngb: cfg.hydro.neighbours,
+            n_ngb: cfg.hydro.neighbours_in_use(),
             factor: cfg.jeans.factor,
             action: cfg.jeans.action,
             warn_step: cfg.jeans.warn_step,
