@@ -21,6 +21,8 @@ pub struct Conserved {
     pub e_therm: f64,
     /// Energy radiated away so far [internal energy].
     pub e_rad: f64,
+    /// Energy booked by the stages besides radiation (the Jeans floor's work) [internal energy].
+    pub e_booked: f64,
     /// Total linear momentum.
     pub momentum: Vec3,
     /// Total angular momentum about the origin.
@@ -28,9 +30,9 @@ pub struct Conserved {
 }
 
 impl Conserved {
-    /// Kinetic + potential + thermal + radiated.
+    /// Kinetic + potential + thermal + radiated + booked (the Jeans floor's work).
     pub fn e_total(&self) -> f64 {
-        self.e_kin + self.e_pot + self.e_therm + self.e_rad
+        self.e_kin + self.e_pot + self.e_therm + self.e_rad + self.e_booked
     }
 }
 
@@ -52,6 +54,7 @@ pub fn measure(p: &Particles, vel: impl Fn(usize) -> Vec3 + Sync) -> Conserved {
         e_pot: 0.0,
         e_therm: th[0],
         e_rad: 0.0,
+        e_booked: 0.0,
         momentum: Vec3::new(s[2], s[3], s[4]),
         ang_mom: Vec3::new(s[5], s[6], s[7]),
     }

@@ -506,6 +506,7 @@ impl Simulation {
             let mut c = diagnostics::measure(p, |i| predicted_velocity(p, i, ti, tl));
             c.e_pot = self.pipeline.potential_energy(&self.state);
             c.e_rad = self.pipeline.radiated_energy(&self.state);
+            c.e_booked = self.pipeline.booked_energy(&self.state);
             c
         });
         let mut notes = Vec::new();

@@ -144,6 +144,8 @@ fn run_one(base: &Path, ics: &Path, dir: &Path, formulation: &str, p: &Overcooli
         format!("time.t_end={}", p.t_end),
         format!("output.interval={}", p.t_end / p.snapshots as f64),
         format!("run.name=\"overcooling-{formulation}\""),
+        // Springel & Hernquist's comparison has no Jeans floor: keep the formulations alone
+        "jeans.action=\"off\"".to_string(),
     ];
     let cfg = Config::load(base, &sets)?;
     let mut sim = Simulation::new(cfg)?;

@@ -140,12 +140,13 @@ fn abort_writes_a_snapshot_and_a_checkpoint_and_names_the_particle() {
 /// an independent count from the snapshot (P = (gamma - 1) rho u below (4 / pi) N_J^(2/3) G
 /// rho^2 H^2 / gamma); on this unresolved gas disk the floor holds every particle, and where
 /// the run without it collapses its densest gas fourfold in 10 Myr, the floored run's densest
-/// gas expands instead.
+/// gas expands instead; with the floor's work booked in e_total, energy is conserved as well as
+/// without the floor.
 #[test]
 fn pressure_floor_counts_agree_and_the_floor_stops_the_collapse() {
     let tmp = scratch();
     let ics = gas_rich_disk(tmp.path());
-    let rho_max = |action: &str| -> (f64, f64, usize, Vec<f64>) {
+    let rho_max = |action: &str| -> (f64, f64, usize, Vec<f64>, f64) {
         let out = tmp.path().join(action);
         let act = format!("jeans.action=\"{action}\"");
         run_with(
@@ -168,11 +169,17 @@ fn pressure_floor_counts_agree_and_the_floor_stops_the_collapse() {
             .count();
         let (hd, rows) = read_diagnostics(&out.join("diagnostics.csv"));
         let column_floored = if action == "floor" { column(&hd, &rows, "jeans_floored") } else { vec![] };
-        (max(read(0, "Density")), max(rho), floored, column_floored)
+        let e = column(&hd, &rows, "e_total");
+        let de = (e[e.len() - 1] - e[0]) / e[0].abs();
+        (max(read(0, "Density")), max(rho), floored, column_floored, de)
     };
-    let (off_0, off_1, _, _) = rho_max("off");
-    let (fl_0, fl_1, floored, column_floored) = rho_max("floor");
-    println!("densest gas: off {off_0:.3} -> {off_1:.3}, floor {fl_0:.3} -> {fl_1:.3}; {floored} floored");
+    let (off_0, off_1, _, _, de_off) = rho_max("off");
+    let (fl_0, fl_1, floored, column_floored, de_floor) = rho_max("floor");
+    println!(
+        "densest gas: off {off_0:.3} -> {off_1:.3}, floor {fl_0:.3} -> {fl_1:.3}; {floored} floored; dE/|E| off {de_off:.2e}, floor {de_floor:.2e}"
+    );
+    // the floor's work is booked (e_floor, in e_total): the books close as well as without it
+    assert!(de_floor.abs() < 2.0 * de_off.abs() + 1e-4, "energy: floor {de_floor:.3e} against {de_off:.3e}");
     assert_eq!(*column_floored.last().unwrap() as usize, floored);
     assert!(floored > 2900, "{floored} of 3000 on the floor");
     assert!(off_1 > 2.0 * off_0, "without the floor the unresolved gas collapses: {off_0} -> {off_1}");

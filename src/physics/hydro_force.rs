@@ -106,6 +106,9 @@ pub struct HydroRates {
     pub du_visc: f64,
     /// Conductive du/dt.
     pub du_cond: f64,
+    /// The du/dt the Jeans floor's excess pressure would give (its P dV work, which the gas's
+    /// u and A do not receive; 0 without a floor).
+    pub du_floor: f64,
     /// Largest signal velocity with a neighbour, max_j (c_i + c_j - 3 min(w_ij, 0)).
     pub v_sig: f64,
     /// Smallest time bin among the inactive neighbours (255 when none or bins not given).
@@ -267,6 +270,7 @@ fn pair_sums_and_wake<K: Kernel>(
                 // the thermal equation sees the gas's own pressure, never the Jeans floor
                 let b_gas = if floored { bracket(s.gas_pressure) } else { b };
                 out.du_adiabatic += 0.5 * m * b_gas * v_ij.dot(&grad_bar);
+                out.du_floor += 0.5 * m * (b - b_gas) * v_ij.dot(&grad_bar);
             }
         }
         out.drho_dt += m * v_ij.dot(&e) * dw_i;
@@ -293,6 +297,9 @@ fn pair_sums_and_wake<K: Kernel>(
         }
     }
     out.drho_dt *= s.f_gradh[i];
+    if floored && s.form == PressureForm::GradH {
+        out.du_floor = (s.pressure[i] - s.gas_pressure[i]) / (s.rho[i] * s.rho[i]) * out.drho_dt;
+    }
     out.acc += out.acc_visc;
     out
 }

@@ -336,6 +336,10 @@ pub struct HydroForce {
     /// the thermal equations (empty without a floor: `pressure` serves both).
     floor: Option<PressureFloor>,
     gas_pressure: Vec<f64>,
+    /// With a floor, per gas particle: the floor's du/dt at its last force computation, and
+    /// the energy m int du/dt dt booked at its kicks (`Stage::booked_energy`).
+    floor_rate: Vec<f64>,
+    floor_energy: Vec<f64>,
 }
 
 impl HydroForce {
@@ -356,6 +360,8 @@ impl HydroForce {
             visc_alpha: vec![],
             floor: PressureFloor::of_config(cfg),
             gas_pressure: vec![],
+            floor_rate: vec![],
+            floor_energy: vec![],
         }
     }
 
@@ -406,6 +412,19 @@ impl HydroForce {
                         .for_each(|(i, x)| *x = inputs(i).3);
                 }
             }
+        }
+    }
+
+    /// Book the Jeans floor's work of the active gas over a half-kick: m du_floor tau.
+    fn book_floor_work(&mut self, p: &Particles, active: &ActiveSet, tl: &Timeline) {
+        if self.floor.is_none() || self.floor_rate.len() != p.n_gas {
+            return;
+        }
+        self.floor_energy.resize(p.n_gas, 0.0);
+        let (rate, all) = (&self.floor_rate, &p.all);
+        let energy = &mut self.floor_energy;
+        for &i in active.list.iter().filter(|&&i| i < p.n_gas) {
+            energy[i] += all.mass[i] * rate[i] * 0.5 * tl.dt_of_bin(all.time_bin[i]);
         }
     }
 
@@ -600,6 +619,10 @@ impl Stage for HydroForce {
             p.gas.set_work_acc(i, if self.eos.integrates_entropy { r.acc_visc } else { r.acc });
             p.gas.thermal_rate[i] = self.thermal_rate(r, p.gas.density[i]);
             p.gas.v_sig[i] = r.v_sig;
+            if self.floor.is_some() {
+                self.floor_rate.resize(n_gas, 0.0);
+                self.floor_rate[i] = r.du_floor;
+            }
             self.min_ngb_bin[i] = r.min_ngb_bin;
             self.max_ngb_bin[i] = r.max_ngb_bin;
         }
@@ -679,6 +702,7 @@ impl Stage for HydroForce {
 
     fn half_kick(&mut self, state: &mut State, active: &ActiveSet, tl: &Timeline, ti: u64, opening: bool) {
         let n_gas = state.particles.n_gas;
+        self.book_floor_work(&state.particles, active, tl);
         let p = &mut state.particles;
         if n_gas == 0 || !p.gas.has_sph() || self.eos.kind == EosKind::Isothermal {
             return;
@@ -728,7 +752,51 @@ impl Stage for HydroForce {
         }]
     }
 
+    fn booked_energy(&self, _state: &State) -> f64 {
+        crate::math::ordered_sum(self.floor_energy.len(), |i| self.floor_energy[i])
+    }
+
+    fn diagnostics_columns(&self) -> Vec<&'static str> {
+        if self.floor.is_some() {
+            vec!["e_floor"]
+        } else {
+            vec![]
+        }
+    }
+
+    fn diagnostics(&mut self, state: &State) -> (Vec<f64>, Vec<String>) {
+        if self.floor.is_some() {
+            (vec![self.booked_energy(state)], vec![])
+        } else {
+            (vec![], vec![])
+        }
+    }
+
+    fn save(&self, _state: &State) -> crate::pipeline::StageArrays {
+        if self.floor.is_none() {
+            return vec![];
+        }
+        vec![("floor_rate".into(), self.floor_rate.clone()), ("floor_energy".into(), self.floor_energy.clone())]
+    }
+
+    fn restore(&mut self, arrays: crate::pipeline::StageArrays, _state: &mut State) -> Result<()> {
+        for (name, v) in arrays {
+            match name.as_str() {
+                "floor_rate" => self.floor_rate = v,
+                "floor_energy" => self.floor_energy = v,
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
     fn permute(&mut self, perm: &[usize]) {
+        for v in [&mut self.floor_rate, &mut self.floor_energy] {
+            if !v.is_empty() {
+                let n = v.len();
+                crate::particles::permute_vec(v, &perm[..n]);
+            }
+        }
         for bins in [&mut self.min_ngb_bin, &mut self.max_ngb_bin] {
             if !bins.is_empty() {
                 let n = bins.len();

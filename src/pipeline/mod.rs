@@ -46,6 +46,12 @@ pub trait Stage: Send {
     fn radiated_energy(&self, _state: &State) -> f64 {
         0.0
     }
+    /// Energy this stage has booked outside the kinetic, potential, thermal and radiated
+    /// energies since the start [internal energy]: the P dV work of the Jeans floor's excess
+    /// pressure, which moves the gas but is not taken from its u or A.
+    fn booked_energy(&self, _state: &State) -> f64 {
+        0.0
+    }
     /// Private state (and any shared state it owns, such as the tree) to keep in a checkpoint.
     fn save(&self, _state: &State) -> StageArrays {
         vec![]
@@ -189,6 +195,11 @@ impl Pipeline {
     /// Total potential energy over the stages.
     pub fn potential_energy(&self, state: &State) -> f64 {
         self.stages.iter().map(|s| s.potential_energy(state)).sum()
+    }
+
+    /// Total booked energy over the stages (`Stage::booked_energy`).
+    pub fn booked_energy(&self, state: &State) -> f64 {
+        self.stages.iter().map(|s| s.booked_energy(state)).sum()
     }
 
     /// Total radiated energy over the stages.
