@@ -197,26 +197,13 @@ pub fn density_of<K: Kernel>(
     targets: &[usize],
     params: &DensityParams,
 ) -> Result<Vec<DensityAt>> {
-    let mut results = Vec::new();
-    density_into::<K>(input, tree, targets, params, &mut results)?;
-    Ok(results)
-}
-
-/// `density_of` into `results` (one entry per target, its allocation reused).
-pub fn density_into<K: Kernel>(
-    input: &DensityInput,
-    tree: &Tree,
-    targets: &[usize],
-    params: &DensityParams,
-    results: &mut Vec<DensityAt>,
-) -> Result<()> {
     let DensityInput { pos, vel, mass, n_gas, h_guess, div_prev } = *input;
     let m_mean = mass[..n_gas].iter().sum::<f64>() / n_gas.max(1) as f64;
     let m_sph = params.neighbours * m_mean;
     let period = params.period;
     let groups = Groups::new(tree, pos, targets, |i| GROUP_EXTENT * h_guess[i]);
     let init = || (GroupCandidates::default(), Candidates::default());
-    groups.map_into(results, init, |(gc, c), g, out: &mut [DensityAt]| {
+    let (results, _) = groups.map(init, |(gc, c), g, out: &mut [DensityAt]| {
         let reach = groups.largest(g, |i| GATHER_MARGIN * h_guess[i]);
         tree.gather_box(groups.bounding_box(g), reach, false, n_gas, period, gc);
         for (i, o) in groups.particles(g).zip(out) {
@@ -235,7 +222,7 @@ pub fn density_into<K: Kernel>(
         }
         Ok(())
     })?;
-    Ok(())
+    Ok(results)
 }
 
 /// Newton-Raphson on g(h) = (4 pi / 3) h^3 rho(h) - M_sph with a bisection safeguard.

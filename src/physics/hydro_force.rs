@@ -141,25 +141,12 @@ pub fn hydro_rates_and_wake<K: Kernel>(
     targets: &[usize],
     cfl: f64,
 ) -> (Vec<HydroRates>, Vec<(u32, f64)>) {
-    let mut rates = Vec::new();
-    let wake = hydro_rates_and_wake_into::<K>(s, tree, targets, cfl, &mut rates);
-    (rates, wake)
-}
-
-/// `hydro_rates_and_wake` with the rates written into `rates` (its allocation reused).
-pub fn hydro_rates_and_wake_into<K: Kernel>(
-    s: &GasState,
-    tree: &Tree,
-    targets: &[usize],
-    cfl: f64,
-    rates: &mut Vec<HydroRates>,
-) -> Vec<(u32, f64)> {
     let n_gas = s.h.len();
     // members share one walk over their group's box with the largest member h as the gather
     // radius, then keep the candidates within max(h_i, h_j) of themselves
     let groups = Groups::new(tree, s.pos, targets, |i| GROUP_EXTENT * s.h[i]);
     let init = || (GroupCandidates::default(), Vec::new());
-    let found = groups.map_into(rates, init, |(gc, ngb), g, out: &mut [HydroRates]| {
+    let found = groups.map(init, |(gc, ngb), g, out: &mut [HydroRates]| {
         let reach = groups.largest(g, |i| s.h[i]);
         tree.gather_box(groups.bounding_box(g), reach, true, n_gas, s.period, gc);
         let mut wake = Vec::new();
@@ -169,8 +156,8 @@ pub fn hydro_rates_and_wake_into<K: Kernel>(
         }
         Ok::<_, std::convert::Infallible>(wake)
     });
-    let Ok(wake) = found;
-    wake.into_iter().flatten().collect()
+    let Ok((rates, wake)) = found;
+    (rates, wake.into_iter().flatten().collect())
 }
 
 /// Every gas particle `hydro_rates_and_wake` may read for `targets`: the candidates of the

@@ -15,10 +15,10 @@ use crate::io::fields::{FieldData, Values};
 use crate::kernel::{CubicSpline, WendlandC2, WendlandC4};
 use crate::math::Vec3;
 use crate::particles::Particles;
-use crate::physics::density::{density_into, DensityAt, DensityInput, DensityParams};
+use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams};
 use crate::physics::eos::Eos;
 use crate::physics::hydro_force::{
-    balsara, force_loop_candidates, hydro_rates_and_wake_into, GasState, HydroRates, PressureForm,
+    balsara, force_loop_candidates, hydro_rates_and_wake, GasState, HydroRates, PressureForm,
 };
 use crate::physics::jeans::PressureFloor;
 use crate::pipeline::{ActiveSet, DtVotes, Stage, State, StepCtx};
@@ -123,8 +123,6 @@ pub struct Density {
     params: DensityParams,
     /// Neighbours found inside h over the last computation: (min, max, mean) for the log.
     pub last_neighbours: (u32, u32, f64),
-    /// The density results of the targets, kept between steps so that their pages stay mapped.
-    results: Vec<DensityAt>,
 }
 
 impl Density {
@@ -136,13 +134,7 @@ impl Density {
             max_iterations: cfg.hydro.h_max_iterations,
             period: None,
         };
-        Self {
-            hydro: cfg.hydro.clone(),
-            eos: Eos::new(&cfg.hydro),
-            params,
-            last_neighbours: (0, 0, 0.0),
-            results: Vec::new(),
-        }
+        Self { hydro: cfg.hydro.clone(), eos: Eos::new(&cfg.hydro), params, last_neighbours: (0, 0, 0.0) }
     }
 
     /// First call: give every SPH array its length and h a starting value (the ICs' own, else
@@ -230,8 +222,7 @@ impl Stage for Density {
             h_guess: &p.gas.h,
             div_prev: cd.then_some(&p.gas.div_v[..]),
         };
-        let mut results = std::mem::take(&mut self.results);
-        with_kernel!(self.hydro.kernel, K => density_into::<K>(&input, &state.tree, targets, &params, &mut results))?;
+        let results = with_kernel!(self.hydro.kernel, K => density_of::<K>(&input, &state.tree, targets, &params))?;
         let tl = ctx.timeline;
         let elapsed: Vec<f64> =
             targets.iter().map(|&i| tl.span(ctx.ti_current - state.particles.all.ti_begin[i])).collect();
@@ -267,7 +258,6 @@ impl Stage for Density {
             }
         }
         state.tree.update_h_gas_of(&state.particles.gas.h, targets);
-        self.results = results;
         Ok(())
     }
 
@@ -350,9 +340,6 @@ pub struct HydroForce {
     /// the energy m int du/dt dt booked at its kicks (`Stage::booked_energy`).
     floor_rate: Vec<f64>,
     floor_energy: Vec<f64>,
-    /// The force loop's results of the targets, kept between steps so that their pages stay
-    /// mapped.
-    rates: Vec<HydroRates>,
 }
 
 impl HydroForce {
@@ -375,7 +362,6 @@ impl HydroForce {
             gas_pressure: vec![],
             floor_rate: vec![],
             floor_energy: vec![],
-            rates: vec![],
         }
     }
 
@@ -622,8 +608,8 @@ impl Stage for HydroForce {
             form: self.form(),
             period: state.periodic(),
         };
-        let mut rates = std::mem::take(&mut self.rates);
-        let wake = with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake_into::<K>(&s, &state.tree, targets, cfl, &mut rates));
+        let (rates, wake) =
+            with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&s, &state.tree, targets, cfl));
         self.wake_requests = wake;
         self.min_ngb_bin.resize(n_gas, u8::MAX);
         self.max_ngb_bin.resize(n_gas, 0);
@@ -640,7 +626,6 @@ impl Stage for HydroForce {
             self.min_ngb_bin[i] = r.min_ngb_bin;
             self.max_ngb_bin[i] = r.max_ngb_bin;
         }
-        self.rates = rates;
         Ok(())
     }
 
@@ -825,7 +810,6 @@ impl Stage for HydroForce {
 mod tests {
     use super::*;
     use crate::config::{Boundary, GravitySolver};
-    use crate::physics::hydro_force::hydro_rates_and_wake;
     use crate::pipeline::ActiveSet;
 
     /// Kinetic energy plus the integrated thermal variable (u in the energy formulation) of the

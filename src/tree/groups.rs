@@ -106,26 +106,7 @@ impl Groups {
         R: Send,
         E: Send,
     {
-        let mut results = Vec::new();
-        let per_group = self.map_into(&mut results, init, f)?;
-        Ok((results, per_group))
-    }
-
-    /// `map` with the per-member results written into `results` (resized to the targets,
-    /// its allocation reused: a stage that keeps it between steps touches no fresh pages).
-    pub fn map_into<T, S, R, E>(
-        &self,
-        results: &mut Vec<T>,
-        init: impl Fn() -> S + Sync + Send,
-        f: impl Fn(&mut S, usize, &mut [T]) -> Result<R, E> + Sync + Send,
-    ) -> Result<Vec<R>, E>
-    where
-        T: Copy + Default + Send,
-        R: Send,
-        E: Send,
-    {
-        results.clear();
-        results.resize(self.order.len(), T::default());
+        let mut results = vec![T::default(); self.order.len()];
         let mut slices = Vec::with_capacity(self.len());
         let mut rest = &mut results[..];
         for g in 0..self.len() {
@@ -135,8 +116,8 @@ impl Groups {
         }
         let per_group =
             slices.into_par_iter().map_init(init, |st, (g, out)| f(st, g, out)).collect::<Result<_, E>>()?;
-        self.unsort_in_place(results);
-        Ok(per_group)
+        self.unsort_in_place(&mut results);
+        Ok((results, per_group))
     }
 
     /// Move the value at position n (group order) to position `order[n]` (target order),
