@@ -65,7 +65,7 @@ pub enum JeansFloorForm {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct JeansConfig {
-    /// "off", "warn" or "abort". Default "off" (the diagnosis itself is always on).
+    /// "off", "warn", "abort" or "floor". Default "off" (the diagnosis itself is always on).
     pub action: JeansAction,
     /// Gas is unresolved where M_J / (N_ngb m) is below this factor [dimensionless]. Default
     /// 1.5 (Bate & Burkert 1997).
