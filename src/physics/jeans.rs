@@ -365,4 +365,32 @@ mod tests {
             assert!((lambda * lambda * g * rho / (PI * c * c) - 1.0).abs() < 1e-12);
         }
     }
+
+    /// Gas exactly on the floor has lambda_J = N_L H in the length form and 2 N_J^(1/3) H in the
+    /// mass form (c^2 = gamma P_J / rho), in galactic units; no floor without the action or
+    /// without gravity.
+    #[test]
+    fn gas_on_the_floor_has_the_jeans_length_of_its_form() {
+        let mut cfg = Config::default();
+        cfg.units.system = crate::units::UnitSystemKind::Galactic;
+        cfg.gravity.solver = crate::config::GravitySolver::Tree;
+        assert_eq!(PressureFloor::of_config(&cfg), None);
+        cfg.jeans.action = JeansAction::Floor;
+        let g = cfg.units.units().g_internal;
+        let gamma = cfg.hydro.gamma;
+        for (form, want_per_h) in [
+            (JeansFloorForm::Length, cfg.jeans.floor_length_number),
+            (JeansFloorForm::Mass, 2.0 * cfg.jeans.floor_mass_number.cbrt()),
+        ] {
+            cfg.jeans.floor = form;
+            let floor = PressureFloor::of_config(&cfg).unwrap();
+            for (rho, h) in [(1e-3, 2.0), (0.31, 0.39), (40.0, 0.02)] {
+                let c = (gamma * floor.pressure(rho, h) / rho).sqrt();
+                let (lambda, _) = jeans_length_and_mass(rho, c, g);
+                assert!((lambda / (want_per_h * h) - 1.0).abs() < 1e-12, "{form:?}: lambda_J {lambda} at H = {h}");
+            }
+        }
+        cfg.gravity.solver = crate::config::GravitySolver::None;
+        assert_eq!(PressureFloor::of_config(&cfg), None);
+    }
 }
