@@ -38,6 +38,19 @@ pub fn wrap_periodic(x: f64, l: f64) -> f64 {
     }
 }
 
+/// int_a^b f by the composite Simpson rule on `n` intervals (n even); 0 when b <= a.
+pub fn simpson(f: impl Fn(Real) -> Real, a: Real, b: Real, n: usize) -> Real {
+    if b <= a {
+        return 0.0;
+    }
+    let h = (b - a) / n as Real;
+    let mut sum = f(a) + f(b);
+    for k in 1..n {
+        sum += f(a + k as Real * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
+    }
+    sum * h / 3.0
+}
+
 /// Sum of `f(i)` for `i in 0..n` in index order: the same answer for any thread count.
 pub fn ordered_sum(n: usize, f: impl Fn(usize) -> Real) -> Real {
     let mut s = 0.0;

@@ -16,22 +16,7 @@ const Z0: f64 = 0.35;
 
 fn make(dir: &Path) -> (Particles, String) {
     let out = dir.join("ic.hdf5");
-    let o = galforge_ok(&[
-        "ic",
-        "disk-galaxy",
-        "--out",
-        s(&out),
-        "--n-halo",
-        "20000",
-        "--n-disk",
-        "6000",
-        "--n-bulge",
-        "1000",
-        "--n-gas",
-        "2000",
-        "--seed",
-        "3",
-    ]);
+    let o = disk_galaxy_ic(&out, [20000, 6000, 1000, 2000], &["--seed", "3"]);
     (read_particles(&out).unwrap().particles, String::from_utf8_lossy(&o.stdout).to_string())
 }
 
@@ -218,24 +203,7 @@ fn spin_sets_the_scale_length_of_mo_mao_white() {
     let tmp = scratch();
     let out = tmp.path().join("ic.hdf5");
     let (lambda, c) = (0.04, 10.0);
-    let o = galforge_ok(&[
-        "ic",
-        "disk-galaxy",
-        "--out",
-        s(&out),
-        "--spin",
-        "0.04",
-        "--v200",
-        "160",
-        "--n-halo",
-        "4000",
-        "--n-disk",
-        "6000",
-        "--n-bulge",
-        "500",
-        "--n-gas",
-        "6000",
-    ]);
+    let o = disk_galaxy_ic(&out, [4000, 6000, 500, 6000], &["--spin", "0.04", "--v200", "160"]);
     let report = String::from_utf8_lossy(&o.stdout).to_string();
     let (r200, v200) = (reported(&report, "r_200 ="), reported(&report, "V_200 ="));
     let (rd, f_c) = (reported(&report, "R_d ="), reported(&report, "f_c ="));
@@ -313,20 +281,7 @@ fn bad_requests_exit_2_naming_the_option() {
 fn small_galaxy_stays_in_equilibrium_for_25_myr() {
     let tmp = scratch();
     let ics = tmp.path().join("ic.hdf5");
-    galforge_ok(&[
-        "ic",
-        "disk-galaxy",
-        "--out",
-        s(&ics),
-        "--n-halo",
-        "20000",
-        "--n-disk",
-        "10000",
-        "--n-bulge",
-        "2000",
-        "--n-gas",
-        "2000",
-    ]);
+    disk_galaxy_ic(&ics, [20000, 10000, 2000, 2000], &[]);
     let out = tmp.path().join("out");
     run_with(
         "configs/disk_equilibrium.toml",
@@ -396,20 +351,7 @@ fn q_profile_is_flat_and_scaled_rises_outwards() {
 fn hdf5_and_gadget_binary_ics_give_identical_runs() {
     let tmp = scratch();
     let (h5, bin) = (tmp.path().join("ic.hdf5"), tmp.path().join("ic.gadget"));
-    galforge_ok(&[
-        "ic",
-        "disk-galaxy",
-        "--out",
-        s(&h5),
-        "--n-halo",
-        "3000",
-        "--n-disk",
-        "3000",
-        "--n-bulge",
-        "500",
-        "--n-gas",
-        "1000",
-    ]);
+    disk_galaxy_ic(&h5, [3000, 3000, 500, 1000], &[]);
     galforge_ok(&["ic", "convert", s(&h5), s(&bin), "--format", "gadget-binary"]);
     let run = |ics: &Path, name: &str| -> (galforge::particles::Particles, usize) {
         let out = tmp.path().join(name);

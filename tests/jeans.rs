@@ -12,24 +12,7 @@ use common::*;
 /// Jeans resolution at this N.
 fn gas_rich_disk(dir: &std::path::Path) -> std::path::PathBuf {
     let ics = dir.join("ic.hdf5");
-    galforge_ok(&[
-        "ic",
-        "disk-galaxy",
-        "--out",
-        s(&ics),
-        "--n-halo",
-        "4000",
-        "--n-disk",
-        "4000",
-        "--n-bulge",
-        "500",
-        "--n-gas",
-        "3000",
-        "--gas-temperature",
-        "1e4",
-        "--gas-fraction",
-        "0.5",
-    ]);
+    disk_galaxy_ic(&ics, [4000, 4000, 500, 3000], &["--gas-temperature", "1e4", "--gas-fraction", "0.5"]);
     ics
 }
 

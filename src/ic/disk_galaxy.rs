@@ -320,6 +320,19 @@ pub fn make(p: &DiskGalaxyParams) -> Result<(Particles, DiskGalaxyStats)> {
     Ok((out, stats))
 }
 
+/// The dark-matter halo of `p`: Hernquist with the NFW-equivalent scale length a = r_s [2 (ln(1 +
+/// c) - c / (1 + c))]^(1/2) (SDH05 eq. 2), or the truncated NFW halo.
+fn halo_of(p: &DiskGalaxyParams, m200: f64, r200: f64, g: f64) -> Result<Halo> {
+    let c = p.concentration;
+    let r_s = r200 / c;
+    match p.halo {
+        HaloShape::Hernquist => {
+            Halo::new(Profile::Hernquist, m200, r_s * (2.0 * ((1.0 + c).ln() - c / (1.0 + c))).sqrt(), g)
+        }
+        HaloShape::Nfw => Halo::new(Profile::nfw(c), m200, r_s, g),
+    }
+}
+
 /// The concentration factor of a truncated-at-r_200 NFW halo's energy, E = -G M_200^2 f_c /
 /// (2 r_200) (Mo, Mao & White 1998, eq. 23).
 pub fn mmw_f_c(c: f64) -> f64 {
@@ -336,13 +349,7 @@ pub fn mmw_f_c(c: f64) -> f64 {
 fn mmw_scale_length(p: &DiskGalaxyParams, lambda: f64, m200: f64, r200: f64, g: f64) -> Result<(f64, f64, f64)> {
     use rgsl::bessel::{I0, I1, K0, K1};
     let c = p.concentration;
-    let r_s = r200 / c;
-    let halo = match p.halo {
-        HaloShape::Hernquist => {
-            Halo::new(Profile::Hernquist, m200, r_s * (2.0 * ((1.0 + c).ln() - c / (1.0 + c))).sqrt(), g)?
-        }
-        HaloShape::Nfw => Halo::new(Profile::nfw(c), m200, r_s, g)?,
-    };
+    let halo = halo_of(p, m200, r200, g)?;
     let (m_d, m_b) = (p.disk_fraction * m200, p.bulge_fraction * m200);
     let v200 = (g * m200 / r200).sqrt();
     let f_c = mmw_f_c(c);
@@ -359,31 +366,7 @@ fn mmw_scale_length(p: &DiskGalaxyParams, lambda: f64, m200: f64, r200: f64, g: 
         (disk + g * (halo.enclosed_mass(r) / r.max(f64::MIN_POSITIVE) + bulge)).max(0.0).sqrt()
     };
     // int_0^30 e^-u u^2 V_c du by Simpson (the rest is below e^-30 30^2 V_max)
-    let j_integral = |rd: f64| {
-        let (n, u_max) = (1200, 30.0);
-        let h = u_max / n as f64;
-        let f = |k: usize| {
-            let u = k as f64 * h;
-            if u == 0.0 {
-                0.0
-            } else {
-                (-u).exp() * u * u * v_c(rd * u, rd)
-            }
-        };
-        (0..=n)
-            .map(|k| {
-                f(k) * if k == 0 || k == n {
-                    1.0
-                } else if k % 2 == 1 {
-                    4.0
-                } else {
-                    2.0
-                }
-            })
-            .sum::<f64>()
-            * h
-            / 3.0
-    };
+    let j_integral = |rd: f64| crate::math::simpson(|u| (-u).exp() * u * u * v_c(rd * u, rd), 0.0, 30.0, 1200);
     let mut f_r = 1.0;
     for _ in 0..200 {
         let next = 2.0 * v200 / j_integral(rd_of(f_r));
@@ -414,15 +397,7 @@ struct Model {
 impl Model {
     fn new(p: &DiskGalaxyParams, m200: f64, r200: f64, g: f64) -> Result<Self> {
         let (rd, z0) = (p.disk_scale_length, p.disk_height * p.disk_scale_length);
-        let c = p.concentration;
-        let r_s = r200 / c;
-        let halo = match p.halo {
-            HaloShape::Hernquist => {
-                let a = r_s * (2.0 * ((1.0 + c).ln() - c / (1.0 + c))).sqrt();
-                Halo::new(Profile::Hernquist, m200, a, g)?
-            }
-            HaloShape::Nfw => Halo::new(Profile::nfw(c), m200, r_s, g)?,
-        };
+        let halo = halo_of(p, m200, r200, g)?;
         let m_disk = p.disk_fraction * m200;
         let (m_gas, m_stars) = (p.gas_fraction * m_disk, (1.0 - p.gas_fraction) * m_disk);
         let m_bulge = p.bulge_fraction * m200;
@@ -564,16 +539,24 @@ impl Model {
         seed: u64,
         r: &mut rgsl::Rng,
     ) -> Result<Particles> {
+        let df = p.spherical_velocities == SphericalVelocities::Df;
+        let shared = if df { Some(h.sharing_potential(others)?) } else { None };
+        let (sample, drawn) = shared.as_ref().unwrap_or(h).sample(n, None, seed)?;
+        let mut all = sample.all;
+        // the sample's centre of mass, which `Halo::sample` removed, is shot noise of the far
+        // particles (kiloparsecs for a halo): put the density centre back on the disk's
+        all.pos.iter_mut().for_each(|x| *x += drawn.com_pos);
+        if !df {
+            self.jeans_velocities(h, &mut all, r);
+        }
         let mut per_type = [0; N_TYPES];
         per_type[ptype] = n;
-        if p.spherical_velocities == SphericalVelocities::Df {
-            let (sample, drawn) = h.sharing_potential(others)?.sample(n, None, seed)?;
-            let mut all = sample.all;
-            // as below: the density centre back on the disk's
-            all.pos.iter_mut().for_each(|x| *x += drawn.com_pos);
-            return Ok(Particles::with_types(per_type, all, Gas::with_len(0)));
-        }
-        let (sample, drawn) = h.sample(n, None, seed)?;
+        Ok(Particles::with_types(per_type, all, Gas::with_len(0)))
+    }
+
+    /// Gaussian velocities of the spherical component `h` with the isotropic moments of the
+    /// axisymmetric Jeans equations in the total potential, below 0.95 v_esc.
+    fn jeans_velocities(&self, h: &Halo, all: &mut Common, r: &mut rgsl::Rng) {
         let r_max = h.default_r_max();
         let rho = |rr: f64, z: f64| h.density((rr * rr + z * z).sqrt());
         let table = JeansTable::new(
@@ -582,10 +565,6 @@ impl Model {
             stretched_nodes(0.02 * h.scale_radius(), r_max, 160),
             stretched_nodes(0.02 * h.scale_radius(), r_max, 160),
         );
-        let mut all = sample.all;
-        // the sample's centre of mass, which `Halo::sample` removed, is shot noise of the far
-        // particles (kiloparsecs for a halo): put the density centre back on the disk's
-        all.pos.iter_mut().for_each(|x| *x += drawn.com_pos);
         for (x, v) in all.pos.iter().zip(all.vel.iter_mut()) {
             let (rr, z) = ((x.x * x.x + x.y * x.y).sqrt(), x.z);
             let s2 = table.sigma2(rr, z);
@@ -593,7 +572,6 @@ impl Model {
             let v_max = ESCAPE_FRACTION * (-2.0 * self.potential(rr, z)).sqrt();
             *v = bound_draw(v_max, || (gauss(r, s2.sqrt()), gauss(r, vphi2.sqrt()), gauss(r, s2.sqrt())), x);
         }
-        Ok(Particles::with_types(per_type, all, Gas::with_len(0)))
     }
 
     /// Stellar disk particles (type 2): exponential radii, sech^2 heights, Jeans velocities.
@@ -783,20 +761,7 @@ impl SphericalTable {
                     let z = (z0 * w.sinh()).min(r);
                     rho((r * r - z * z).max(0.0).sqrt(), z) * z0 * w.cosh()
                 };
-                let h = w_max / N_W as f64;
-                let sum: f64 = (0..=N_W)
-                    .map(|k| {
-                        let c = if k == 0 || k == N_W {
-                            1.0
-                        } else if k % 2 == 1 {
-                            4.0
-                        } else {
-                            2.0
-                        };
-                        c * f(k as f64 * h)
-                    })
-                    .sum();
-                (sum * h / 3.0 / r).max(f64::MIN_POSITIVE).ln()
+                (crate::math::simpson(f, 0.0, w_max, N_W) / r).max(f64::MIN_POSITIVE).ln()
             })
             .collect();
         SphericalTable { ln_r, ln_rho }

@@ -64,14 +64,7 @@ pub(crate) mod tests {
 
     /// 4 pi int_0^h r^2 W dr by composite Simpson with many points.
     fn volume_integral<K: Kernel>(h: f64) -> f64 {
-        let n = 20_000;
-        let dr = h / n as f64;
-        let f = |r: f64| 4.0 * std::f64::consts::PI * r * r * K::value(r, h);
-        let mut s = f(0.0) + f(h);
-        for k in 1..n {
-            s += f(k as f64 * dr) * if k % 2 == 1 { 4.0 } else { 2.0 };
-        }
-        s * dr / 3.0
+        crate::math::simpson(|r| 4.0 * std::f64::consts::PI * r * r * K::value(r, h), 0.0, h, 20_000)
     }
 
     pub fn check_kernel<K: Kernel>() {

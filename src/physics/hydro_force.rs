@@ -322,19 +322,39 @@ mod tests {
         (pos, vel, mass, entropy)
     }
 
+    /// `cloud(n)` with its smoothing lengths solved (tolerance 1e-13) for `neighbours`.
+    struct SolvedCloud {
+        pos: Vec<Vec3>,
+        vel: Vec<Vec3>,
+        mass: Vec<f64>,
+        entropy: Vec<f64>,
+        d: Vec<crate::physics::density::DensityAt>,
+        rho: Vec<f64>,
+        h: Vec<f64>,
+        f: Vec<f64>,
+        all: Vec<usize>,
+        params: DensityParams,
+    }
+
+    fn solved_cloud<K: Kernel>(n: usize, neighbours: f64) -> SolvedCloud {
+        let (pos, vel, mass, entropy) = cloud(n);
+        let tree0 = Tree::build(&pos, &mass, &vec![0.0; n], &[], 16);
+        let params = DensityParams { neighbours, tolerance: 1e-13, max_iterations: 200, period: None };
+        let all: Vec<usize> = (0..n).collect();
+        let d = solve_density::<K>(&pos, &vel, &mass, n, &vec![0.1; n], &tree0, &all, &params).unwrap();
+        let rho = d.iter().map(|x| x.rho).collect();
+        let h = d.iter().map(|x| x.h).collect();
+        let f = d.iter().map(|x| x.f_gradh).collect();
+        SolvedCloud { pos, vel, mass, entropy, d, rho, h, f, all, params }
+    }
+
     /// A Jeans pressure floor (`pressure` above `gas_pressure` for a third of the particles)
     /// enters the momentum equation exactly as if the gas had that pressure, and the thermal
     /// rates exactly as if it had none; momentum is still conserved to round-off.
     #[test]
     fn pressure_floor_enters_the_forces_only() {
         let n = 2000;
-        let (pos, vel, mass, entropy) = cloud(n);
-        let tree0 = Tree::build(&pos, &mass, &vec![0.0; n], &[], 16);
-        let params = DensityParams { neighbours: 50.0, tolerance: 1e-13, max_iterations: 200, period: None };
-        let all: Vec<usize> = (0..n).collect();
-        let d = solve_density::<CubicSpline>(&pos, &vel, &mass, n, &vec![0.1; n], &tree0, &all, &params).unwrap();
-        let (rho, h, f): (Vec<f64>, Vec<f64>, Vec<f64>) =
-            (d.iter().map(|x| x.rho).collect(), d.iter().map(|x| x.h).collect(), d.iter().map(|x| x.f_gradh).collect());
+        let SolvedCloud { pos, vel, mass, entropy, rho, h, f, all, .. } = solved_cloud::<CubicSpline>(n, 50.0);
         let gamma: f64 = 5.0 / 3.0;
         let gas: Vec<f64> = (0..n).map(|i| entropy[i] * rho[i].powf(gamma)).collect();
         let floored: Vec<f64> = (0..n).map(|i| if i % 3 == 0 { 2.5 * gas[i] } else { gas[i] }).collect();
@@ -392,14 +412,7 @@ mod tests {
     /// adiabatic flow), sum m (du_adiabatic + du_visc + du_cond) for the energy forms.
     fn check_conservation<K: Kernel>(neighbours: f64, alpha: f64, form: PressureForm, conduction: f64) {
         let n = 3000;
-        let (pos, vel, mass, entropy) = cloud(n);
-        let tree0 = Tree::build(&pos, &mass, &vec![0.0; n], &[], 16);
-        let params = DensityParams { neighbours, tolerance: 1e-13, max_iterations: 200, period: None };
-        let all: Vec<usize> = (0..n).collect();
-        let d = solve_density::<K>(&pos, &vel, &mass, n, &vec![0.1; n], &tree0, &all, &params).unwrap();
-        let rho: Vec<f64> = d.iter().map(|x| x.rho).collect();
-        let h: Vec<f64> = d.iter().map(|x| x.h).collect();
-        let f: Vec<f64> = d.iter().map(|x| x.f_gradh).collect();
+        let SolvedCloud { pos, vel, mass, entropy, d, rho, h, f, all, params } = solved_cloud::<K>(n, neighbours);
         let gamma: f64 = 5.0 / 3.0;
         let pressure: Vec<f64> = (0..n).map(|i| entropy[i] * rho[i].powf(gamma)).collect();
         let u: Vec<f64> = (0..n).map(|i| pressure[i] / ((gamma - 1.0) * rho[i])).collect();

@@ -149,11 +149,13 @@ impl JeansGuard {
         if g.density.len() != p.n_gas || g.h.len() != p.n_gas {
             return (0, 0.0);
         }
-        let below = |i: usize| self.eos.pressure(g.density[i], g.u[i]) < floor.pressure(g.density[i], g.h[i]);
+        let below: Vec<bool> = (0..p.n_gas)
+            .map(|i| self.eos.pressure(g.density[i], g.u[i]) < floor.pressure(g.density[i], g.h[i]))
+            .collect();
         let m = &p.all.mass;
         let m_gas = ordered_sum(p.n_gas, |i| m[i]);
-        let m_below = ordered_sum(p.n_gas, |i| if below(i) { m[i] } else { 0.0 });
-        ((0..p.n_gas).filter(|&i| below(i)).count(), if m_gas > 0.0 { m_below / m_gas } else { 0.0 })
+        let m_below = ordered_sum(p.n_gas, |i| if below[i] { m[i] } else { 0.0 });
+        (below.iter().filter(|&&b| b).count(), if m_gas > 0.0 { m_below / m_gas } else { 0.0 })
     }
 
     /// M_J / (N_ngb m) of gas particle i of `state`.

@@ -396,22 +396,23 @@ impl HydroForce {
                     }
                 }
             }
-            None => {
-                self.pressure
-                    .par_iter_mut()
-                    .zip(self.sound_speed.par_iter_mut())
-                    .zip(self.visc_alpha.par_iter_mut())
-                    .enumerate()
-                    .with_min_len(crate::math::PAR_MIN_LEN)
-                    .for_each(|(i, ((pr, c), visc))| (*pr, *c, *visc, _) = inputs(i));
-                if with_gas {
-                    self.gas_pressure
-                        .par_iter_mut()
-                        .enumerate()
-                        .with_min_len(crate::math::PAR_MIN_LEN)
-                        .for_each(|(i, x)| *x = inputs(i).3);
-                }
-            }
+            None if with_gas => self
+                .pressure
+                .par_iter_mut()
+                .zip(self.sound_speed.par_iter_mut())
+                .zip(self.visc_alpha.par_iter_mut())
+                .zip(self.gas_pressure.par_iter_mut())
+                .enumerate()
+                .with_min_len(crate::math::PAR_MIN_LEN)
+                .for_each(|(i, (((pr, c), visc), gas))| (*pr, *c, *visc, *gas) = inputs(i)),
+            None => self
+                .pressure
+                .par_iter_mut()
+                .zip(self.sound_speed.par_iter_mut())
+                .zip(self.visc_alpha.par_iter_mut())
+                .enumerate()
+                .with_min_len(crate::math::PAR_MIN_LEN)
+                .for_each(|(i, ((pr, c), visc))| (*pr, *c, *visc, _) = inputs(i)),
         }
     }
 
@@ -613,6 +614,9 @@ impl Stage for HydroForce {
         self.wake_requests = wake;
         self.min_ngb_bin.resize(n_gas, u8::MAX);
         self.max_ngb_bin.resize(n_gas, 0);
+        if self.floor.is_some() {
+            self.floor_rate.resize(n_gas, 0.0);
+        }
         let p = &mut state.particles;
         for (&i, r) in targets.iter().zip(&rates) {
             p.all.acc[i] += r.acc;
@@ -620,7 +624,6 @@ impl Stage for HydroForce {
             p.gas.thermal_rate[i] = self.thermal_rate(r, p.gas.density[i]);
             p.gas.v_sig[i] = r.v_sig;
             if self.floor.is_some() {
-                self.floor_rate.resize(n_gas, 0.0);
                 self.floor_rate[i] = r.du_floor;
             }
             self.min_ngb_bin[i] = r.min_ngb_bin;
@@ -791,17 +794,12 @@ impl Stage for HydroForce {
     }
 
     fn permute(&mut self, perm: &[usize]) {
+        // gas-only arrays: the gas keeps the first indices, so its permutation is perm's start
         for v in [&mut self.floor_rate, &mut self.floor_energy] {
-            if !v.is_empty() {
-                let n = v.len();
-                crate::particles::permute_vec(v, &perm[..n]);
-            }
+            crate::particles::permute_vec(v, &perm[..v.len()]);
         }
         for bins in [&mut self.min_ngb_bin, &mut self.max_ngb_bin] {
-            if !bins.is_empty() {
-                let n = bins.len();
-                crate::particles::permute_vec(bins, &perm[..n]);
-            }
+            crate::particles::permute_vec(bins, &perm[..bins.len()]);
         }
     }
 }

@@ -37,6 +37,18 @@ pub fn galforge_ok(args: &[&str]) -> Output {
     out
 }
 
+/// `galforge ic disk-galaxy --out OUT` with `n` = (halo, disk, bulge, gas) particles and the
+/// further arguments `extra`, insisting on success.
+pub fn disk_galaxy_ic(out: &Path, n: [usize; 4], extra: &[&str]) -> Output {
+    let counts = n.map(|k| k.to_string());
+    let mut args = vec!["ic", "disk-galaxy", "--out", s(out)];
+    for (flag, k) in ["--n-halo", "--n-disk", "--n-bulge", "--n-gas"].into_iter().zip(&counts) {
+        args.extend([flag, k.as_str()]);
+    }
+    args.extend_from_slice(extra);
+    galforge_ok(&args)
+}
+
 /// Path as &str.
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")

@@ -856,18 +856,7 @@ fn projected_w_direct(q: f64, n: usize) -> f64 {
     let s_max = (1.0 - q * q).sqrt();
     let s_kink = if q < 0.5 { (0.25 - q * q).sqrt() } else { 0.0 };
     let f = |s: f64| CubicSpline::w((q * q + s * s).sqrt());
-    let simpson = |a: f64, b: f64| {
-        if b <= a {
-            return 0.0;
-        }
-        let h = (b - a) / n as f64;
-        let mut sum = f(a) + f(b);
-        for k in 1..n {
-            sum += f(a + k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
-        }
-        sum * h / 3.0
-    };
-    2.0 * (simpson(0.0, s_kink) + simpson(s_kink, s_max))
+    2.0 * (crate::math::simpson(f, 0.0, s_kink, n) + crate::math::simpson(f, s_kink, s_max, n))
 }
 
 /// The projected cubic spline f(q) on [`F_TABLE`] points, computed once and normalised so that
