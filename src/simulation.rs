@@ -500,7 +500,11 @@ impl Simulation {
         let every = self.config.output.diagnostics_every;
         let row_due = self.diag.is_some() && (synced || (every > 0 && step % every == 0));
         let line_due = self.log.as_ref().is_some_and(|l| l.logs_step(step));
-        // the sums over every particle only on steps that write them
+        // the sums over every particle only on steps that write them, with every on-demand
+        // prediction brought to this tick first
+        if row_due || line_due {
+            self.pipeline.synchronise(&mut self.state, &self.timeline, ti);
+        }
         let c = (row_due || line_due).then(|| {
             let (p, tl) = (&self.state.particles, &self.timeline);
             let mut c = diagnostics::measure(p, |i| predicted_velocity(p, i, ti, tl));
@@ -583,6 +587,7 @@ impl Simulation {
     /// Write a snapshot of the current state to `path` (outside the output schedule).
     fn write_snapshot_to(&mut self, path: &Path) -> Result<()> {
         let t0 = Instant::now();
+        self.pipeline.synchronise(&mut self.state, &self.timeline, self.clock.ti_current);
         let vel = predicted_velocities(&self.state.particles, self.clock.ti_current, &self.timeline);
         if self.state.boundary == Boundary::Vacuum && self.frame.fit(&self.state.particles.all.pos) {
             let msg = format!("note: particles left the output frame; BoxSize grown to {}", self.frame.box_size.x);

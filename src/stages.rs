@@ -17,15 +17,17 @@ use crate::tree::stage::TreeStage;
 pub fn from_config(cfg: &Config) -> Result<Pipeline> {
     let mut stages: Vec<Box<dyn Stage>> = Vec::new();
     let hydro = cfg.hydro.solver == HydroSolver::Sph;
+    let cooling = if cfg.cooling.model != CoolingModel::None { Some(Cooling::new(cfg)?) } else { None };
+    let u_floor = cooling.as_ref().map_or(0.0, Cooling::u_floor);
     if cfg.gravity.solver == GravitySolver::Tree || hydro {
         stages.push(Box::new(TreeStage::new(&cfg.tree, &cfg.gravity)));
     }
     if hydro {
-        stages.push(Box::new(Density::new(cfg)));
+        stages.push(Box::new(Density::new(cfg).with_u_floor(u_floor)));
         if cfg.gravity.solver != GravitySolver::None {
             stages.push(Box::new(JeansGuard::new(cfg)));
         }
-        stages.push(Box::new(HydroForce::new(cfg)));
+        stages.push(Box::new(HydroForce::new(cfg).with_u_floor(u_floor)));
     }
     if cfg.gravity.solver != GravitySolver::None {
         stages.push(Box::new(Gravity::new(&cfg.gravity, &cfg.tree, &cfg.timestep)));
@@ -33,8 +35,8 @@ pub fn from_config(cfg: &Config) -> Result<Pipeline> {
     if cfg.external.kind != ExternalKind::None {
         stages.push(Box::new(ExternalPotential::new(&cfg.external, &cfg.timestep)));
     }
-    if cfg.cooling.model != CoolingModel::None {
-        stages.push(Box::new(Cooling::new(cfg)?));
+    if let Some(c) = cooling {
+        stages.push(Box::new(c));
     }
     Ok(Pipeline::new(stages))
 }

@@ -39,10 +39,13 @@ pub struct Gas {
     pub work_acc_x: Vec<f64>,
     pub work_acc_y: Vec<f64>,
     pub work_acc_z: Vec<f64>,
+    /// Tick that `density`, `h`, `u` and `entropy` were last predicted to
+    /// (`physics::gas_prediction`) [ticks; an integer below 2^52, exact in f64].
+    pub ti_predicted: Vec<f64>,
 }
 
 /// Names of the SPH arrays, in the order of `Gas::sph_arrays`.
-pub const SPH_ARRAY_NAMES: [&str; 13] = [
+pub const SPH_ARRAY_NAMES: [&str; 14] = [
     "density",
     "h",
     "entropy",
@@ -56,6 +59,7 @@ pub const SPH_ARRAY_NAMES: [&str; 13] = [
     "work_acc_x",
     "work_acc_y",
     "work_acc_z",
+    "ti_predicted",
 ];
 
 impl Gas {
@@ -65,7 +69,7 @@ impl Gas {
     }
 
     /// The SPH arrays, named as in `SPH_ARRAY_NAMES`.
-    pub fn sph_arrays(&self) -> [&Vec<f64>; 13] {
+    pub fn sph_arrays(&self) -> [&Vec<f64>; 14] {
         [
             &self.density,
             &self.h,
@@ -80,11 +84,12 @@ impl Gas {
             &self.work_acc_x,
             &self.work_acc_y,
             &self.work_acc_z,
+            &self.ti_predicted,
         ]
     }
 
     /// Mutable access to the SPH arrays, named as in `SPH_ARRAY_NAMES`.
-    pub fn sph_arrays_mut(&mut self) -> [&mut Vec<f64>; 13] {
+    pub fn sph_arrays_mut(&mut self) -> [&mut Vec<f64>; 14] {
         [
             &mut self.density,
             &mut self.h,
@@ -99,6 +104,7 @@ impl Gas {
             &mut self.work_acc_x,
             &mut self.work_acc_y,
             &mut self.work_acc_z,
+            &mut self.ti_predicted,
         ]
     }
 

@@ -4,6 +4,7 @@ pub mod cooling;
 pub mod density;
 pub mod eos;
 pub mod external;
+pub mod gas_prediction;
 pub mod gravity;
 pub mod hydro_force;
 pub mod jeans;

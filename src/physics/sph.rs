@@ -17,6 +17,7 @@ use crate::math::Vec3;
 use crate::particles::Particles;
 use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams};
 use crate::physics::eos::Eos;
+use crate::physics::gas_prediction::{kernel_radius_bound, GasPredictor};
 use crate::physics::hydro_force::{
     balsara, force_loop_candidates, hydro_rates_and_wake, GasState, HydroRates, PressureForm,
 };
@@ -120,6 +121,7 @@ fn first_guess_h_from_tree(tree: &Tree, p: &Particles, neighbours: f64, fallback
 pub struct Density {
     hydro: HydroConfig,
     eos: Eos,
+    predictor: GasPredictor,
     params: DensityParams,
     /// Neighbours found inside h over the last computation: (min, max, mean) for the log.
     pub last_neighbours: (u32, u32, f64),
@@ -134,7 +136,16 @@ impl Density {
             max_iterations: cfg.hydro.h_max_iterations,
             period: None,
         };
-        Self { hydro: cfg.hydro.clone(), eos: Eos::new(&cfg.hydro), params, last_neighbours: (0, 0, 0.0) }
+        let eos = Eos::new(&cfg.hydro);
+        let predictor = GasPredictor::new(eos, 0.0);
+        Self { hydro: cfg.hydro.clone(), eos, predictor, params, last_neighbours: (0, 0, 0.0) }
+    }
+
+    /// The stage with predicted u kept at or above the cooling floor `u_floor` [internal
+    /// velocity^2].
+    pub fn with_u_floor(mut self, u_floor: f64) -> Self {
+        self.predictor.u_floor = u_floor;
+        self
     }
 
     /// First call: give every SPH array its length and h a starting value (the ICs' own, else
@@ -209,6 +220,11 @@ impl Stage for Density {
             self.initialise(&mut state.particles, &state.tree);
         }
         let targets = active_gas(ctx, n_gas);
+        if !first {
+            // their h as a starting guess and their A or u at this tick, on demand
+            let list = targets.iter().copied();
+            self.predictor.predict_list(&mut state.particles, &state.tree, list, ctx.ti_current, ctx.timeline);
+        }
         let mut params = self.params;
         params.period = state.periodic();
         let vel = gas_velocities(&state.vel_pred, state.particles.n_gas)?;
@@ -247,6 +263,9 @@ impl Stage for Density {
                 g.thermal[i] = self.eos.thermal_of_u(g.u[i], g.density[i]);
             }
         }
+        for &i in targets {
+            g.ti_predicted[i] = ctx.ti_current as f64;
+        }
         // the thermal state of the active particles at their new density
         for &i in targets {
             if self.eos.integrates_entropy {
@@ -257,22 +276,10 @@ impl Stage for Density {
                 g.entropy[i] = self.eos.entropy_from_u(g.u[i], g.density[i]);
             }
         }
-        state.tree.update_h_gas_of(&state.particles.gas.h, targets);
+        // exact at this tick; raised to the step's bound at the opening kick (`HydroForce`)
+        let h = &state.particles.gas.h;
+        state.tree.update_h_gas_of(targets, |i| h[i]);
         Ok(())
-    }
-
-    fn drift(&mut self, state: &mut State, _tl: &Timeline, _ti: u64, dt: f64) {
-        let g = &mut state.particles.gas;
-        if !g.has_sph() || dt == 0.0 {
-            return;
-        }
-        g.density.par_iter_mut().zip(g.h.par_iter_mut()).zip(g.div_v.par_iter()).for_each(|((rho, h), &div)| {
-            // exponents clamped so that one long drift cannot collapse or explode a particle
-            let x = (div * dt).clamp(-1.0, 1.0);
-            let grow = (x / 3.0).exp();
-            *rho /= grow * grow * grow;
-            *h *= grow;
-        });
     }
 
     fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {
@@ -317,6 +324,7 @@ fn kick_heating_correction(eos: &Eos, work_acc: Vec3, rho: f64, v_mean: Vec3, v_
 pub struct HydroForce {
     hydro: HydroConfig,
     eos: Eos,
+    predictor: GasPredictor,
     cfl: f64,
     eta_thermal: f64,
     limiter: Option<u8>,
@@ -346,9 +354,11 @@ impl HydroForce {
     /// Stage with the settings of `cfg.hydro` and `cfg.timestep`.
     pub fn new(cfg: &Config) -> Self {
         let t = &cfg.timestep;
+        let eos = Eos::new(&cfg.hydro);
         Self {
             hydro: cfg.hydro.clone(),
-            eos: Eos::new(&cfg.hydro),
+            eos,
+            predictor: GasPredictor::new(eos, 0.0),
             cfl: t.cfl,
             eta_thermal: t.eta_thermal,
             limiter: t.limiter.then_some(t.limiter_bins),
@@ -363,6 +373,13 @@ impl HydroForce {
             floor_rate: vec![],
             floor_energy: vec![],
         }
+    }
+
+    /// The stage with predicted u kept at or above the cooling floor `u_floor` [internal
+    /// velocity^2].
+    pub fn with_u_floor(mut self, u_floor: f64) -> Self {
+        self.predictor.u_floor = u_floor;
+        self
     }
 
     /// Pressure, sound speed and viscosity coefficient (alpha times the Balsara factor) at the
@@ -573,13 +590,23 @@ impl Stage for HydroForce {
             return Ok(());
         }
         let targets = active_gas(ctx, n_gas);
+        // with few active particles only the force loop's candidates are read: they alone are
+        // predicted to this tick and get their pair inputs
+        let sparse = 8 * targets.len() < n_gas;
+        let period = state.periodic();
+        let (ti, tl) = (ctx.ti_current, ctx.timeline);
+        let p = &state.particles;
+        let candidates = sparse.then(|| force_loop_candidates(&state.tree, &p.all.pos, &p.gas.h, targets, period));
+        match &candidates {
+            Some(list) => {
+                let list = list.iter().map(|&j| j as usize);
+                self.predictor.predict_list(&mut state.particles, &state.tree, list, ti, tl);
+            }
+            None => self.predictor.predict_all(&mut state.particles, &state.tree, ti, tl),
+        }
         let vel = gas_velocities(&state.vel_pred, state.particles.n_gas)?;
         let p = &state.particles;
         let g = &p.gas;
-        // with few active particles only the force loop's candidates need their inputs
-        let sparse = 8 * targets.len() < n_gas;
-        let period = state.periodic();
-        let candidates = sparse.then(|| force_loop_candidates(&state.tree, &p.all.pos, &g.h, targets, period));
         self.fill_pair_inputs(p, candidates.as_deref());
         let (pressure, c, visc) = (&self.pressure, &self.sound_speed, &self.visc_alpha);
         let gas_pressure = if self.floor.is_some() { &self.gas_pressure } else { &self.pressure };
@@ -706,6 +733,12 @@ impl Stage for HydroForce {
     fn half_kick(&mut self, state: &mut State, active: &ActiveSet, tl: &Timeline, ti: u64, opening: bool) {
         let n_gas = state.particles.n_gas;
         self.book_floor_work(&state.particles, active, tl);
+        if opening && state.particles.gas.has_sph() {
+            // the tree's kernel radii of the active gas: their bounds over the new steps
+            let p = &state.particles;
+            let gas = &active.list[..active.list.partition_point(|&i| i < n_gas)];
+            state.tree.update_h_gas_of(gas, |i| kernel_radius_bound(p, i, tl));
+        }
         let p = &mut state.particles;
         if n_gas == 0 || !p.gas.has_sph() || self.eos.kind == EosKind::Isothermal {
             return;
@@ -735,12 +768,8 @@ impl Stage for HydroForce {
         }
     }
 
-    fn drift(&mut self, state: &mut State, tl: &Timeline, ti: u64, _dt: f64) {
-        let p = &mut state.particles;
-        if p.n_gas == 0 || !p.gas.has_sph() || self.eos.kind == EosKind::Isothermal {
-            return;
-        }
-        Self::set_predicted_thermal(&self.eos, p, None, ti, tl);
+    fn synchronise(&mut self, state: &mut State, tl: &Timeline, ti: u64) {
+        self.predictor.predict_all(&mut state.particles, &state.tree, ti, tl);
     }
 
     fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {

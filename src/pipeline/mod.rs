@@ -60,9 +60,13 @@ pub trait Stage: Send {
     fn restore(&mut self, _arrays: StageArrays, _state: &mut State) -> Result<()> {
         Ok(())
     }
-    /// Predict the quantities this stage evolves to tick `ti`, after every particle drifted
-    /// there by `dt` [internal time].
+    /// Predict the quantities this stage evolves to tick `ti` for every particle, after every
+    /// particle drifted there by `dt` [internal time] (quantities that only some readers need
+    /// are better predicted on demand, as the gas's are: `physics::gas_prediction`).
     fn drift(&mut self, _state: &mut State, _tl: &Timeline, _ti: u64, _dt: f64) {}
+    /// Bring every particle's quantities that this stage predicts on demand to tick `ti`
+    /// (before snapshots and diagnostics read them all).
+    fn synchronise(&mut self, _state: &mut State, _tl: &Timeline, _ti: u64) {}
     /// Half-kick the quantities this stage integrates for the `active` particles by half
     /// their bin's step; `opening` is true for the kick that starts a step.
     fn half_kick(&mut self, _state: &mut State, _active: &ActiveSet, _tl: &Timeline, _ti: u64, _opening: bool) {}
@@ -150,6 +154,13 @@ impl Pipeline {
     pub fn drift(&mut self, state: &mut State, tl: &Timeline, ti: u64, dt: f64) {
         for s in &mut self.stages {
             s.drift(state, tl, ti, dt);
+        }
+    }
+
+    /// Every stage's on-demand predictions brought to tick `ti` for every particle.
+    pub fn synchronise(&mut self, state: &mut State, tl: &Timeline, ti: u64) {
+        for s in &mut self.stages {
+            s.synchronise(state, tl, ti);
         }
     }
 

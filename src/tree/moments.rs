@@ -67,8 +67,15 @@ impl Tree {
     /// `refresh` after the particles moved (and their kernel radii changed) but kept the masses
     /// and softenings of the last `refresh` or build: the tree's copies of those are reused.
     pub fn refresh_positions(&mut self, pos: &[Vec3], h_gas: &[f64]) {
-        gather_in_order(&mut self.pos, &self.order, pos);
         fill_h_gas(&mut self.h_gas, &self.order, h_gas);
+        self.refresh_moved(pos);
+    }
+
+    /// `refresh_positions` keeping the tree's own gas kernel radii (bounds that the gas
+    /// stages maintain with `update_h_gas_of`; zero where none were given).
+    pub fn refresh_moved(&mut self, pos: &[Vec3]) {
+        gather_in_order(&mut self.pos, &self.order, pos);
+        self.h_gas.resize(self.order.len(), 0.0);
         let geometry_only = self.geometry_only;
         // leaves in parallel
         let (tp, tm, th, tg) = (&self.pos, &self.mass, &self.h_soft, &self.h_gas);
@@ -111,18 +118,23 @@ impl Tree {
             .for_each(|(s, (n, b))| *s = search_node(n, b));
     }
 
-    /// `update_h_gas` when only the particles `changed` (indices, increasing) have new kernel
-    /// radii: their copies, their leaves and those leaves' ancestors are updated, O(changed x
-    /// depth) instead of O(n); the nodes end exactly as a full `update_h_gas` leaves them.
-    pub fn update_h_gas_of(&mut self, h_gas: &[f64], changed: &[usize]) {
-        if 8 * changed.len() >= self.order.len() || self.h_gas.len() != self.order.len() {
-            return self.update_h_gas(h_gas);
+    /// Give the particles `changed` (indices) the kernel radii `h_of(i)`: their copies, their
+    /// leaves and those leaves' ancestors are updated, O(changed x depth) instead of O(n) (all
+    /// nodes at once when many changed); the nodes end exactly as a full `update_h_gas` of the
+    /// same radii leaves them.
+    pub fn update_h_gas_of(&mut self, changed: &[usize], h_of: impl Fn(usize) -> f64) {
+        if self.h_gas.len() != self.order.len() {
+            self.h_gas.resize(self.order.len(), 0.0);
+        }
+        for &i in changed {
+            self.h_gas[self.slot[i] as usize] = h_of(i);
+        }
+        if 8 * changed.len() >= self.order.len() {
+            return self.aggregate_h_gas();
         }
         let mut slots: Vec<u32> = changed.iter().map(|&i| self.slot[i]).collect();
-        for (&i, &k) in changed.iter().zip(&slots) {
-            self.h_gas[k as usize] = h_gas.get(i).copied().unwrap_or(0.0);
-        }
         slots.sort_unstable();
+        slots.dedup();
         // every node on the paths from the root to the changed slots, in depth-first order
         let mut path = Vec::new();
         self.descend_to(&slots, |_| false, |i, _| path.push(i));
@@ -149,6 +161,11 @@ impl Tree {
     /// after the density stage changed the smoothing lengths.
     pub fn update_h_gas(&mut self, h_gas: &[f64]) {
         fill_h_gas(&mut self.h_gas, &self.order, h_gas);
+        self.aggregate_h_gas();
+    }
+
+    /// Every node's largest gas kernel radius from the tree's copies `h_gas`.
+    fn aggregate_h_gas(&mut self) {
         let tg = &self.h_gas;
         self.nodes.par_iter_mut().filter(|n| n.leaf).for_each(|n| {
             let r = n.start as usize..(n.start + n.count) as usize;
@@ -316,7 +333,7 @@ mod tests {
         }
         let mut full = tree.clone();
         full.update_h_gas(&hg);
-        tree.update_h_gas_of(&hg, &changed);
+        tree.update_h_gas_of(&changed, |i| hg[i]);
         assert_eq!(tree.h_gas, full.h_gas);
         assert!(tree.nodes.iter().zip(&full.nodes).all(|(a, b)| a.h_gas_max == b.h_gas_max));
         assert!(tree.search.iter().zip(&full.search).all(|(a, b)| a.h_gas_max == b.h_gas_max));

@@ -4,6 +4,7 @@
 use super::Tree;
 use crate::config::{GravityConfig, GravitySolver, TreeConfig};
 use crate::error::{Result, SimError};
+use crate::physics::gas_prediction::kernel_radius_bounds;
 use crate::physics::gravity::spline_support;
 use crate::pipeline::{Stage, StageArrays, State, StepCtx};
 
@@ -69,13 +70,16 @@ impl Stage for TreeStage {
         if stale {
             state.tree = Tree::default(); // free the old tree before building the new one
             let geometry_only = self.gravity.solver == GravitySolver::None;
-            state.tree = Tree::build_with(&p.all.pos, &p.all.mass, h_soft, &p.gas.h, self.cfg.leaf_size, geometry_only);
+            // gas kernel radii as the bounds their predictions stay under until their steps end
+            let h_gas = kernel_radius_bounds(p, ctx.timeline);
+            state.tree = Tree::build_with(&p.all.pos, &p.all.mass, h_soft, &h_gas, self.cfg.leaf_size, geometry_only);
             // the forces of this step are computed at the positions the tree was built from
             self.active_since_build = 0;
             self.rebuilds += 1;
         } else {
             // masses and softenings are those of the build (a change rebuilds, above)
-            state.tree.refresh_positions(&p.all.pos, &p.gas.h);
+            // the gas kernel radii stay the bounds the SPH stages keep (`gas_prediction`)
+            state.tree.refresh_moved(&p.all.pos);
             self.active_since_build += ctx.active.len() as u64;
             self.refreshes += 1;
         }
@@ -96,6 +100,7 @@ impl Stage for TreeStage {
             ("order".into(), t.order.iter().map(|&i| i as f64).collect()),
             ("nodes".into(), nodes),
             ("meta".into(), vec![self.active_since_build as f64, t.leaf_size as f64]),
+            ("h_gas".into(), t.h_gas.clone()),
         ]
     }
 
@@ -132,7 +137,19 @@ impl Stage for TreeStage {
         }
         self.h_soft = spline_support(p, &self.gravity);
         self.h_soft_n_gas = p.n_gas;
-        t.refresh(&p.all.pos, &p.all.mass, &self.h_soft, &p.gas.h);
+        // the kernel-radius bounds as they were (in tree order), so that the searches find
+        // the same candidates as in the run that wrote the checkpoint
+        let h_gas = get("h_gas")?;
+        if h_gas.len() != t.order.len() {
+            return Err(bad());
+        }
+        let mut by_particle = vec![0.0; p.n_gas];
+        for (&i, &h) in t.order.iter().zip(h_gas) {
+            if (i as usize) < p.n_gas {
+                by_particle[i as usize] = h;
+            }
+        }
+        t.refresh(&p.all.pos, &p.all.mass, &self.h_soft, &by_particle);
         state.tree = t;
         Ok(())
     }

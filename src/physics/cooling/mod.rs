@@ -110,6 +110,13 @@ pub fn cooling_function(cfg: &Config) -> Result<CoolingFunction> {
 }
 
 impl Cooling {
+    /// The floor on u [internal velocity^2]: the gas's predictions stay at or above it
+    /// (`physics::gas_prediction`), since the linear prediction from a step's mean cooling rate
+    /// would undershoot where the gas reached the floor early in the step.
+    pub fn u_floor(&self) -> f64 {
+        self.function.u_floor() / self.cgs.u
+    }
+
     /// The stage for `cfg` (reads and checks the table).
     pub fn new(cfg: &Config) -> Result<Self> {
         let units = cfg.units.units();
@@ -224,28 +231,6 @@ impl Stage for Cooling {
                 self.pending[i] = 0.0;
             }
         }
-    }
-
-    /// Keep the predicted u (and A) of drifted particles at or above the floor: the linear
-    /// prediction from the step's mean cooling rate would undershoot where the gas reached the
-    /// floor early in the step. Only the predicted values change, not the half-kicked ones.
-    fn drift(&mut self, state: &mut State, _tl: &Timeline, _ti: u64, _dt: f64) {
-        let g = &mut state.particles.gas;
-        if !g.has_sph() {
-            return;
-        }
-        let u_floor = self.function.u_floor() / self.cgs.u;
-        let eos = &self.eos;
-        g.u.par_iter_mut()
-            .zip(g.entropy.par_iter_mut())
-            .zip(g.density.par_iter())
-            .with_min_len(crate::math::PAR_MIN_LEN)
-            .for_each(|((u, a), &rho)| {
-                if *u < u_floor {
-                    *u = u_floor;
-                    *a = eos.entropy_from_u(u_floor, rho);
-                }
-            });
     }
 
     fn radiated_energy(&self, _state: &State) -> f64 {
