@@ -97,6 +97,9 @@ pub struct Tree {
     /// kernel radii), not masses, centres of mass, quadrupoles and softenings: set by the
     /// tree stage for runs without gravity.
     pub geometry_only: bool,
+    /// Per-node bounding boxes while a refresh aggregates them, kept so that a refresh reuses
+    /// the allocation (a fresh one per step faulted in megabytes of pages).
+    bounds: Vec<moments::Bounds>,
 }
 
 impl Tree {
@@ -139,5 +142,6 @@ impl Tree {
             + (self.order.capacity() + self.slot.capacity()) * 4
             + self.pos.capacity() * std::mem::size_of::<Vec3>()
             + (self.mass.capacity() + self.h_soft.capacity() + self.h_gas.capacity()) * 8
+            + self.bounds.capacity() * std::mem::size_of::<moments::Bounds>()
     }
 }

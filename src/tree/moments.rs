@@ -27,8 +27,8 @@ fn add6(a: &mut [f64; 6], b: &[f64; 6]) {
 }
 
 /// Per-node bounding boxes used while aggregating.
-#[derive(Clone, Copy)]
-struct Bounds {
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Bounds {
     lo: Vec3,
     hi: Vec3,
 }
@@ -68,32 +68,40 @@ impl Tree {
     /// and softenings of the last `refresh` or build: the tree's copies of those are reused.
     pub fn refresh_positions(&mut self, pos: &[Vec3], h_gas: &[f64]) {
         fill_h_gas(&mut self.h_gas, &self.order, h_gas);
-        self.refresh_moved(pos);
+        self.refresh_nodes(pos, true);
     }
 
     /// `refresh_positions` keeping the tree's own gas kernel radii (bounds that the gas
-    /// stages maintain with `update_h_gas_of`; zero where none were given).
+    /// stages maintain with `update_h_gas_of`) and the leaves' masses and largest radii,
+    /// which only the particles' positions leave unchanged.
     pub fn refresh_moved(&mut self, pos: &[Vec3]) {
+        self.refresh_nodes(pos, false);
+    }
+
+    /// The copies of `pos` and every node's box and moments; with `full`, also the leaves'
+    /// masses and largest softening and gas kernel radii from the tree's copies.
+    fn refresh_nodes(&mut self, pos: &[Vec3], full: bool) {
         gather_in_order(&mut self.pos, &self.order, pos);
         self.h_gas.resize(self.order.len(), 0.0);
         let geometry_only = self.geometry_only;
         // leaves in parallel
         let (tp, tm, th, tg) = (&self.pos, &self.mass, &self.h_soft, &self.h_gas);
-        let mut bounds: Vec<Bounds> = self
-            .nodes
-            .par_iter_mut()
-            .map(|node| {
-                if !node.leaf {
-                    return Bounds { lo: Vec3::zeros(), hi: Vec3::zeros() };
+        let mut bounds = std::mem::take(&mut self.bounds);
+        bounds.resize(self.nodes.len(), Bounds::default());
+        self.nodes.par_iter_mut().zip(bounds.par_iter_mut()).with_min_len(256).for_each(|(node, b)| {
+            if !node.leaf {
+                return;
+            }
+            let r = node.start as usize..(node.start + node.count) as usize;
+            if full {
+                node.h_gas_max = tg[r.clone()].iter().copied().fold(0.0, f64::max);
+                if !geometry_only {
+                    node.mass = tm[r.clone()].iter().sum();
+                    node.h_soft_max = th[r.clone()].iter().copied().fold(0.0, f64::max);
                 }
-                let r = node.start as usize..(node.start + node.count) as usize;
-                let h_gas_max = tg[r.clone()].iter().copied().fold(0.0, f64::max);
-                if geometry_only {
-                    return leaf_box(node, &tp[r], h_gas_max);
-                }
-                leaf_moments(node, &tp[r.clone()], &tm[r.clone()], &th[r.clone()], h_gas_max)
-            })
-            .collect();
+            }
+            *b = if geometry_only { leaf_box(node, &tp[r]) } else { leaf_moments(node, &tp[r.clone()], &tm[r]) };
+        });
         // internal nodes bottom-up, disjoint subtrees in parallel
         if !self.nodes.is_empty() {
             aggregate(&mut self.nodes, &mut bounds, geometry_only);
@@ -116,6 +124,7 @@ impl Tree {
             .zip(self.nodes.par_iter().zip(bounds.par_iter()))
             .with_min_len(1024)
             .for_each(|(s, (n, b))| *s = search_node(n, b));
+        self.bounds = bounds;
     }
 
     /// Give the particles `changed` (indices) the kernel radii `h_of(i)`: their copies, their
@@ -198,14 +207,18 @@ fn aggregate(nodes: &mut [Node], bounds: &mut [Bounds], geometry_only: bool) {
         return;
     }
     let (root_bounds, mut rest_bounds) = bounds.split_first_mut().expect("one bounds entry per node");
-    let mut children = Vec::with_capacity(8);
+    // an octree node has at most eight children: their subtrees on the stack, not the heap
+    let mut children: [(&mut [Node], &mut [Bounds]); 8] = Default::default();
+    let mut n_children = 0;
     while !rest.is_empty() {
         let k = rest[0].skip as usize;
         let (c, r) = std::mem::take(&mut rest).split_at_mut(k);
         let (cb, rb) = std::mem::take(&mut rest_bounds).split_at_mut(k);
-        children.push((c, cb));
+        children[n_children] = (c, cb);
+        n_children += 1;
         (rest, rest_bounds) = (r, rb);
     }
+    let children = &mut children[..n_children];
     if root.count > PAR_SUBTREE {
         children.par_iter_mut().for_each(|(c, b)| aggregate(c, b, geometry_only));
     } else {
@@ -251,8 +264,8 @@ fn merge_children<'a>(
     b
 }
 
-/// A leaf's bounding box and gas kernel radius alone (`Tree::geometry_only`).
-fn leaf_box(node: &mut Node, pos: &[Vec3], h_gas: f64) -> Bounds {
+/// A leaf's bounding box alone (`Tree::geometry_only`).
+fn leaf_box(node: &mut Node, pos: &[Vec3]) -> Bounds {
     let mut b = Bounds { lo: Vec3::repeat(f64::INFINITY), hi: Vec3::repeat(f64::NEG_INFINITY) };
     for x in pos {
         b.lo = b.lo.inf(x);
@@ -260,26 +273,24 @@ fn leaf_box(node: &mut Node, pos: &[Vec3], h_gas: f64) -> Bounds {
     }
     node.centre = (b.lo + b.hi) * 0.5;
     node.side = (b.hi - b.lo).max();
-    node.h_gas_max = h_gas;
     b
 }
 
-fn leaf_moments(node: &mut Node, pos: &[Vec3], mass: &[f64], h_soft: &[f64], h_gas: f64) -> Bounds {
-    let b = leaf_box(node, pos, h_gas);
-    let (mut m, mut mx) = (0.0, Vec3::zeros());
+/// A leaf's box, centre of mass and quadrupole, from its particles and its mass `node.mass`.
+fn leaf_moments(node: &mut Node, pos: &[Vec3], mass: &[f64]) -> Bounds {
+    let b = leaf_box(node, pos);
+    let mut mx = Vec3::zeros();
     for (x, &mi) in pos.iter().zip(mass) {
-        m += mi;
         mx += x * mi;
     }
+    let m = node.mass;
     let com = if m > 0.0 { mx / m } else { node.centre };
     let mut quad = [0.0; 6];
     for (x, &mi) in pos.iter().zip(mass) {
         add6(&mut quad, &quad_of(mi, x - com));
     }
-    node.mass = m;
     node.com = com;
     node.quad = quad;
-    node.h_soft_max = h_soft.iter().cloned().fold(0.0, f64::max);
     b
 }
 
