@@ -409,7 +409,9 @@ pub struct TreeConfig {
     pub leaf_size: usize,
     /// Gravity targets sharing one interaction list: the walk runs once per tree node of at
     /// most this many particles, accepting a node only if the criterion holds for the whole
-    /// group (0 = one walk per particle). Default 32.
+    /// group (0 = one walk per particle). Default 64: on a 2e5-particle Hernquist sphere it
+    /// gives both faster and more accurate forces than 32 (2.0e5 against 1.8e5 forces/s/core,
+    /// p99 error 8.2e-4 against 1.3e-3 at the default tolerance; `galforge bench gravity`).
     pub group_size: usize,
     /// Rebuild the tree once the force computations since the last build exceed this fraction
     /// of the particle number, on the next step that moves at least 5% of the particles (or
@@ -420,7 +422,7 @@ pub struct TreeConfig {
 
 impl Default for TreeConfig {
     fn default() -> Self {
-        Self { leaf_size: 16, group_size: 32, rebuild_fraction: 0.1 }
+        Self { leaf_size: 16, group_size: 64, rebuild_fraction: 0.1 }
     }
 }
 

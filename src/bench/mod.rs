@@ -33,7 +33,7 @@ pub struct GravityBenchParams {
     #[arg(long, default_value_t = 16)]
     pub leaf_size: usize,
     /// Targets sharing one interaction list (0 = one walk per particle).
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = 64)]
     pub group_size: usize,
     /// Particles compared with direct summation.
     #[arg(long = "check", default_value_t = 1000)]
