@@ -2,9 +2,11 @@
 //!
 //! One step (KDK leapfrog with individual power-of-two timesteps):
 //! snapshots due before the next sync point are written from predicted values → drift every
-//! particle to the sync point → forces for the active particles (the stages in order) →
-//! second half-kick of the active particles → new bins from the votes → first half-kick →
-//! diagnostics row, log line, snapshots due now, re-sort, checkpoint when due.
+//! particle's position to the sync point → forces for the active particles (the stages in
+//! order; the gas's SPH quantities are predicted on demand where the stages read them,
+//! `physics::gas_prediction`) → second half-kick of the active particles → new bins from the
+//! votes → first half-kick → diagnostics row, log line, snapshots due now (every on-demand
+//! prediction brought to the tick first), re-sort, checkpoint when due.
 
 use crate::config::{Boundary, Config};
 use crate::diagnostics::{self, DiagnosticsFile, Logger};

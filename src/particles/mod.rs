@@ -183,10 +183,11 @@ pub fn new_indices(perm: &[usize]) -> Vec<usize> {
 }
 
 /// Apply permutation `perm` to `v`: new `v[k]` = old `v[perm[k]]`.
-pub fn permute_vec<T: Clone>(v: &mut Vec<T>, perm: &[usize]) {
+pub fn permute_vec<T: Clone + Send + Sync>(v: &mut Vec<T>, perm: &[usize]) {
+    use rayon::prelude::*;
     if v.is_empty() {
         return;
     }
     let old = std::mem::take(v);
-    *v = perm.iter().map(|&p| old[p].clone()).collect();
+    *v = perm.par_iter().with_min_len(crate::math::PAR_MIN_LEN).map(|&p| old[p].clone()).collect();
 }
