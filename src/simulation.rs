@@ -421,7 +421,7 @@ impl Simulation {
         // the SPH stages need every velocity at this tick, active ones from their old
         // acceleration, which the zeroing below removes
         let t0 = Instant::now();
-        self.state.predict_velocities(self.clock.ti_current, &self.timeline);
+        self.state.predict_active_velocities(&self.active, self.clock.ti_current, &self.timeline);
         let all = &mut self.state.particles.all;
         self.active.for_each_mut2(&mut all.acc, &mut all.pot, |_, a, p| {
             *a = Vec3::zeros();

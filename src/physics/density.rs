@@ -9,8 +9,10 @@
 //! `density` stage in `physics::sph` drives it.
 
 use crate::error::{Result, SimError};
+use crate::integrate::timeline::Timeline;
 use crate::kernel::Kernel;
 use crate::math::Vec3;
+use crate::particles::Particles;
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
 use crate::tree::neighbours::separation;
 use crate::tree::Tree;
@@ -29,11 +31,38 @@ pub struct DensityParams {
     pub period: Option<Vec3>,
 }
 
+/// The gas velocities at the current tick, as the density loop reads them.
+#[derive(Clone, Copy)]
+pub enum Velocities<'a> {
+    /// Every gas particle's, in one slice.
+    All(&'a [Vec3]),
+    /// `predicted[j]` where `known[j]` (the active gas, whose accelerations are zeroed by
+    /// now), the others predicted here from their half-step velocities and accelerations.
+    Partly { predicted: &'a [Vec3], known: &'a [bool], particles: &'a Particles, ti: u64, tl: &'a Timeline },
+}
+
+impl Velocities<'_> {
+    /// Velocity of gas particle j.
+    #[inline]
+    pub fn of(&self, j: usize) -> Vec3 {
+        match *self {
+            Velocities::All(v) => v[j],
+            Velocities::Partly { predicted, known, particles, ti, tl } => {
+                if known[j] {
+                    predicted[j]
+                } else {
+                    crate::integrate::kick_drift::predicted_velocity(particles, j, ti, tl)
+                }
+            }
+        }
+    }
+}
+
 /// Particle arrays the density loop reads (gas first, as in `Particles`).
 #[derive(Clone, Copy)]
 pub struct DensityInput<'a> {
     pub pos: &'a [Vec3],
-    pub vel: &'a [Vec3],
+    pub vel: Velocities<'a>,
     pub mass: &'a [f64],
     /// Number of gas particles (indices below it are gas).
     pub n_gas: usize,
@@ -131,7 +160,7 @@ fn sums<K: Kernel>(mass: &[f64], c: &Candidates, h: f64) -> (f64, f64, u32) {
 /// div v (its trace), curl v and tr(S S^T) of its traceless symmetric part S; with `div_prev`
 /// also R_i = (1 / rho_i) sum_j sign(div v_j) m_j W(r_ij, h_i) (Cullen & Dehnen 2010, eq. 17).
 fn density_at<K: Kernel>(
-    vel: &[Vec3],
+    vel: &Velocities,
     mass: &[f64],
     div_prev: Option<&[f64]>,
     i: usize,
@@ -140,6 +169,7 @@ fn density_at<K: Kernel>(
 ) -> DensityAt {
     let (mut rho, mut drho_dh, mut n_ngb, mut sign_sum) = (0.0, 0.0, 0u32, 0.0);
     let mut g = nalgebra::Matrix3::<f64>::zeros();
+    let v_i = vel.of(i);
     for ((&j, d), &r) in c.idx.iter().zip(&c.d).zip(&c.r) {
         if r >= h {
             continue;
@@ -155,7 +185,7 @@ fn density_at<K: Kernel>(
         }
         if j != i && r > 0.0 {
             let grad = d * (K::dw_dr(r, h) / r);
-            g += (vel[j] - vel[i]) * grad.transpose() * m;
+            g += (vel.of(j) - v_i) * grad.transpose() * m;
         }
     }
     g /= rho;
@@ -180,7 +210,7 @@ pub fn solve_density<K: Kernel>(
     targets: &[usize],
     params: &DensityParams,
 ) -> Result<Vec<DensityAt>> {
-    let input = DensityInput { pos, vel, mass, n_gas, h_guess, div_prev: None };
+    let input = DensityInput { pos, vel: Velocities::All(vel), mass, n_gas, h_guess, div_prev: None };
     density_of::<K>(&input, tree, targets, params)
 }
 
@@ -218,7 +248,7 @@ pub fn density_of<K: Kernel>(
             if h > c.reach {
                 gather(h, c);
             }
-            *o = density_at::<K>(vel, mass, div_prev, i, h, c);
+            *o = density_at::<K>(&vel, mass, div_prev, i, h, c);
         }
         Ok(())
     })?;
@@ -379,5 +409,45 @@ mod tests {
             checked += 1;
         }
         assert!(checked > 500);
+    }
+
+    /// The velocities predicted inside the loop for the particles not marked known give the
+    /// same bits as a loop over velocities all predicted beforehand (`Velocities::All`).
+    #[test]
+    fn velocities_predicted_in_the_loop_equal_the_precomputed_ones() {
+        use crate::integrate::kick_drift::predicted_velocity;
+        use crate::particles::{common::Common, gas::Gas};
+        let pos = lattice(14, 0.3);
+        let n = pos.len();
+        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract() - 0.5;
+        let mut all = Common::with_len(n);
+        all.pos = pos.clone();
+        all.mass = vec![1.0 / n as f64; n];
+        for k in 0..n {
+            all.vel[k] = Vec3::new(f(k, 0.31), f(k, 0.47), f(k, 0.83));
+            all.acc[k] = Vec3::new(f(k, 0.12), f(k, 0.71), f(k, 0.29)) * 40.0;
+            all.time_bin[k] = 3 + (k % 4) as u8;
+            all.ti_begin[k] = (k % 2) as u64 * 8;
+        }
+        let p = Particles::new(n, all, Gas::with_len(n));
+        let tl = Timeline::new(0.0, 1.0, 0.01).unwrap();
+        let ti = 16;
+        let exact: Vec<Vec3> = (0..n).map(|j| predicted_velocity(&p, j, ti, &tl)).collect();
+        // a third known (their entries precomputed), the rest stale until predicted in the loop
+        let known: Vec<bool> = (0..n).map(|k| k % 3 == 0).collect();
+        let partial: Vec<Vec3> = (0..n).map(|k| if known[k] { exact[k] } else { Vec3::repeat(f64::NAN) }).collect();
+        let tree = Tree::build(&pos, &p.all.mass, &vec![0.0; n], &[], 16);
+        let params =
+            DensityParams { neighbours: 50.0, tolerance: 1e-8, max_iterations: 100, period: Some(Vec3::repeat(1.0)) };
+        let targets: Vec<usize> = (0..n).step_by(5).collect();
+        let h0 = vec![0.1; n];
+        let run = |vel: Velocities| {
+            let input = DensityInput { pos: &pos, vel, mass: &p.all.mass, n_gas: n, h_guess: &h0, div_prev: None };
+            density_of::<CubicSpline>(&input, &tree, &targets, &params).unwrap()
+        };
+        let a = run(Velocities::All(&exact));
+        let b = run(Velocities::Partly { predicted: &partial, known: &known, particles: &p, ti, tl: &tl });
+        assert_eq!(a, b);
+        assert!(a.iter().all(|d| d.div_v.is_finite()) && a.iter().any(|d| d.div_v != 0.0));
     }
 }

@@ -15,7 +15,7 @@ use crate::io::fields::{FieldData, Values};
 use crate::kernel::{CubicSpline, WendlandC2, WendlandC4};
 use crate::math::Vec3;
 use crate::particles::Particles;
-use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams};
+use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams, Velocities};
 use crate::physics::eos::Eos;
 use crate::physics::gas_prediction::{kernel_radius_bound, GasPredictor};
 use crate::physics::hydro_force::{
@@ -227,8 +227,14 @@ impl Stage for Density {
         }
         let mut params = self.params;
         params.period = state.periodic();
-        let vel = gas_velocities(&state.vel_pred, state.particles.n_gas)?;
+        let predicted = gas_velocities(&state.vel_pred, state.particles.n_gas)?;
         let p = &state.particles;
+        let vel = if state.vel_pred_complete {
+            Velocities::All(predicted)
+        } else {
+            let (ti, tl) = (ctx.ti_current, ctx.timeline);
+            Velocities::Partly { predicted, known: &ctx.active.mask, particles: p, ti, tl }
+        };
         let cd = self.hydro.viscosity == ViscosityKind::CullenDehnen;
         let input = DensityInput {
             pos: &p.all.pos,
@@ -600,9 +606,17 @@ impl Stage for HydroForce {
         match &candidates {
             Some(list) => {
                 let list = list.iter().map(|&j| j as usize);
-                self.predictor.predict_list(&mut state.particles, &state.tree, list, ti, tl);
+                self.predictor.predict_list(&mut state.particles, &state.tree, list.clone(), ti, tl);
+                if !state.vel_pred_complete {
+                    state.predict_velocities_of(list, ctx.active, ti, tl);
+                }
             }
-            None => self.predictor.predict_all(&mut state.particles, &state.tree, ti, tl),
+            None => {
+                self.predictor.predict_all(&mut state.particles, &state.tree, ti, tl);
+                if !state.vel_pred_complete {
+                    state.predict_velocities_of(0..n_gas, ctx.active, ti, tl);
+                }
+            }
         }
         let vel = gas_velocities(&state.vel_pred, state.particles.n_gas)?;
         let p = &state.particles;

@@ -28,12 +28,24 @@ pub struct State {
     /// zeroed for the new one (`predict_velocities`); the SPH stages and kicks of this step
     /// read them.
     pub vel_pred: Vec<Vec3>,
+    /// True when `vel_pred` holds every gas particle; otherwise only the active gas's entries
+    /// (and those a stage refreshed with `predict_velocities_of`) are current, and readers
+    /// predict the others themselves (`predicted_velocity`: their accelerations are intact).
+    pub vel_pred_complete: bool,
 }
 
 impl State {
     /// State of `particles` with no tree yet.
     pub fn new(particles: Particles, boundary: Boundary, period: Vec3) -> Self {
-        Self { particles, boundary, period, tree: Tree::default(), woken: vec![], vel_pred: vec![] }
+        Self {
+            particles,
+            boundary,
+            period,
+            tree: Tree::default(),
+            woken: vec![],
+            vel_pred: vec![],
+            vel_pred_complete: false,
+        }
     }
 
     /// Fill `vel_pred` for tick `ti`: v_half + a (t - t_mid) with each gas particle's last
@@ -47,6 +59,42 @@ impl State {
             .enumerate()
             .with_min_len(crate::math::PAR_MIN_LEN)
             .for_each(|(i, v)| *v = crate::integrate::kick_drift::predicted_velocity(p, i, ti, tl));
+        self.vel_pred_complete = true;
+    }
+
+    /// `predict_velocities` for the `active` gas alone when it is a small share of the gas
+    /// (the other entries are then stale: see `vel_pred_complete`), for all gas otherwise.
+    pub fn predict_active_velocities(
+        &mut self,
+        active: &ActiveSet,
+        ti: u64,
+        tl: &crate::integrate::timeline::Timeline,
+    ) {
+        let n_gas = self.particles.n_gas;
+        let gas = &active.list[..active.list.partition_point(|&i| i < n_gas)];
+        if SPARSE_SHARE * gas.len() >= n_gas {
+            return self.predict_velocities(ti, tl);
+        }
+        self.vel_pred.resize(n_gas, Vec3::zeros());
+        for &i in gas {
+            self.vel_pred[i] = crate::integrate::kick_drift::predicted_velocity(&self.particles, i, ti, tl);
+        }
+        self.vel_pred_complete = false;
+    }
+
+    /// Bring the `vel_pred` entries of the gas particles `list` that `active` does not mark
+    /// to tick `ti` (after `predict_active_velocities`; the active ones are current already and
+    /// their accelerations are zeroed).
+    pub fn predict_velocities_of(
+        &mut self,
+        list: impl Iterator<Item = usize>,
+        active: &ActiveSet,
+        ti: u64,
+        tl: &crate::integrate::timeline::Timeline,
+    ) {
+        for j in list.filter(|&j| !active.mask[j]) {
+            self.vel_pred[j] = crate::integrate::kick_drift::predicted_velocity(&self.particles, j, ti, tl);
+        }
     }
 
     /// Re-sort the particles (new index k holds old particle `perm[k]`), keeping the tree's
@@ -56,6 +104,7 @@ impl State {
         self.tree.remap(perm);
         // a per-step value, predicted again before the next force computation
         self.vel_pred.clear();
+        self.vel_pred_complete = false;
     }
 
     /// Nearest-image separation `a - b` under the boundary conditions.
