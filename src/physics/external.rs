@@ -26,6 +26,47 @@ pub enum Profile {
     Nfw { gm_norm: f64, rs: f64 },
 }
 
+/// E_c(s) = Phi + r |a| / 2 of the circular orbits at equally spaced s = ln r over the
+/// range `circular_time_at_energy` searches, so that a vote starts the root search from the
+/// two nodes around its energy instead of the whole range (about half the evaluations).
+#[derive(Debug, Clone)]
+pub struct CircularTable {
+    s0: f64,
+    ds: f64,
+    energy: Vec<f64>,
+}
+
+/// Nodes of a `CircularTable` (0.045 apart in ln r over its 20 decades).
+const CIRCULAR_NODES: usize = 1025;
+
+impl CircularTable {
+    /// The table of `profile` with the range of `circular_time_at_energy(.., r_scale)`.
+    pub fn new(profile: &Profile, r_scale: f64) -> Self {
+        let (s0, s1) = ((1e-10 * r_scale).ln(), (1e10 * r_scale).ln());
+        let ds = (s1 - s0) / (CIRCULAR_NODES - 1) as f64;
+        let energy = (0..CIRCULAR_NODES).map(|k| profile.circular(node(s0, ds, k).exp()).0).collect();
+        Self { s0, ds, energy }
+    }
+
+    /// `Profile::circular_time_at_energy` of `profile` (the table's) at energy `e`.
+    pub fn circular_time(&self, profile: &Profile, e: f64) -> Option<f64> {
+        let last = self.energy.len() - 1;
+        let s = |k: usize| node(self.s0, self.ds, k);
+        // the first node at or above e: the root lies in (k - 1, k]
+        let k = self.energy.partition_point(|&ec| ec < e);
+        if k == 0 || k > last {
+            return profile.circular_time_in(e, (s(0), self.energy[0] - e), (s(last), self.energy[last] - e));
+        }
+        profile.circular_time_in(e, (s(k - 1), self.energy[k - 1] - e), (s(k), self.energy[k] - e))
+    }
+}
+
+/// Node k of a table starting at s0 with spacing ds (the last node computed the same way).
+#[inline]
+fn node(s0: f64, ds: f64, k: usize) -> f64 {
+    s0 + ds * k as f64
+}
+
 /// mu(x) = ln(1 + x) - x / (1 + x), the NFW enclosed-mass function, with a series at small x.
 pub fn nfw_mu(x: f64) -> f64 {
     if x < 1e-4 {
@@ -65,8 +106,17 @@ impl Profile {
     /// that energy (an unbound particle).
     pub fn circular_time_at_energy(&self, e: f64, r_scale: f64) -> Option<f64> {
         let f = |s: f64| self.circular(s.exp()).0 - e;
-        let (mut a, mut b) = ((1e-10 * r_scale).ln(), (1e10 * r_scale).ln());
-        let (mut fa, mut fb) = (f(a), f(b));
+        let (a, b) = ((1e-10 * r_scale).ln(), (1e10 * r_scale).ln());
+        self.circular_time_in(e, (a, f(a)), (b, f(b)))
+    }
+
+    /// `circular_time_at_energy` from the bracket (a, E_c(e^a) - e), (b, E_c(e^b) - e) in
+    /// s = ln r, the whole range's ends or a `CircularTable`'s nodes around the root.
+    fn circular_time_in(&self, e: f64, (mut a, mut fa): (f64, f64), (mut b, mut fb): (f64, f64)) -> Option<f64> {
+        let f = |s: f64| self.circular(s.exp()).0 - e;
+        if fb == 0.0 {
+            return Some(self.circular(b.exp()).1);
+        }
         if !(fb > 0.0) {
             return None;
         }
@@ -150,6 +200,9 @@ pub struct ExternalPotential {
     centre: Vec3,
     /// This potential's part of each particle's Phi [internal velocity^2].
     pot_ext: Vec<f64>,
+    /// The circular-orbit energies of the orbital vote, made at its first use (it needs the
+    /// run's G).
+    circular: std::sync::OnceLock<CircularTable>,
 }
 
 impl ExternalPotential {
@@ -161,6 +214,7 @@ impl ExternalPotential {
             criterion: ts.external_criterion,
             centre: Vec3::from(cfg.centre),
             pot_ext: vec![],
+            circular: std::sync::OnceLock::new(),
         }
     }
 }
@@ -213,6 +267,8 @@ impl Stage for ExternalPotential {
         let (pos, vel) = (&state.particles.all.pos, &state.particles.all.vel);
         let (eta, centre, criterion) = (self.eta, self.centre, self.criterion);
         let r_scale = self.r_scale();
+        let table = (criterion == ExternalCriterion::Orbital)
+            .then(|| self.circular.get_or_init(|| CircularTable::new(&profile, r_scale)));
         votes.vote_each(&ctx.active.list, "external", |i| {
             let d = pos[i] - centre;
             let (acc, pot) = profile.acc_pot(d);
@@ -228,7 +284,7 @@ impl Stage for ExternalPotential {
                 // at vote time active particles are synchronised: vel is v(t)
                 ExternalCriterion::Orbital => {
                     let e = pot + 0.5 * vel[i].norm_squared();
-                    profile.circular_time_at_energy(e, r_scale).unwrap_or_else(local)
+                    table.and_then(|t| t.circular_time(&profile, e)).unwrap_or_else(local)
                 }
             };
             eta * t_dyn
@@ -336,6 +392,32 @@ mod tests {
             }
         }
         p.circular((0.5 * (lo + hi)).exp()).1
+    }
+
+    /// Starting from the table's nodes around the energy gives the root of the search over
+    /// the whole range (the slow twin), for bound energies from deep inside to far out and for
+    /// energies on the nodes themselves; unbound energies give None either way.
+    #[test]
+    fn circular_table_gives_the_whole_range_root() {
+        for p in &every_profile() {
+            let table = CircularTable::new(p, 1.0);
+            // from 1e-4 scale radii out (further in, E_c's rounding leaves both searches ~1e-5 off)
+            let mut radii: Vec<f64> = (-35..=70).map(|k| 1.3f64.powi(k)).collect();
+            radii.extend(
+                (0..CIRCULAR_NODES).step_by(97).map(|k| node(table.s0, table.ds, k).exp()).filter(|&r| r > 1e-4),
+            );
+            for r in radii {
+                let e = p.circular(r).0;
+                let (fast, slow) = (table.circular_time(p, e), p.circular_time_at_energy(e, 1.0));
+                // as against bisection: where E_c is flat in ln r rounding moves the root
+                let tol = if r < 0.01 { 1e-7 } else { 1e-10 };
+                match (fast, slow) {
+                    (Some(a), Some(b)) => assert!((a / b - 1.0).abs() < tol, "{p:?} r = {r}: {a} vs {b}"),
+                    (a, b) => assert_eq!(a.is_some(), b.is_some(), "{p:?} r = {r}"),
+                }
+            }
+            assert!(table.circular_time(p, 1e300).is_none());
+        }
     }
 
     #[test]
