@@ -128,20 +128,33 @@ impl GasPredictor {
         if self.eos.kind == crate::config::EosKind::Isothermal {
             return;
         }
-        // the thermal variable from its value after the step's opening half-kick
-        let half = 0.5 * Timeline::ticks_of_bin(step.1) as f64;
-        let elapsed = (ti as f64 - step.0 as f64) - half;
-        let x = (thermal + rate * elapsed * tl.tick).max(0.5 * thermal);
-        let eos = &self.eos;
-        (*s.u, *s.a) = if eos.integrates_entropy {
-            (eos.u_from_entropy(x, *s.rho), x)
-        } else {
-            (x, eos.entropy_from_u(x, *s.rho))
-        };
+        (*s.u, *s.a) = predicted_u_and_a(&self.eos, (thermal, rate), step, *s.rho, ti, tl);
         if *s.u < self.u_floor {
             *s.u = self.u_floor;
-            *s.a = eos.entropy_from_u(self.u_floor, *s.rho);
+            *s.a = self.eos.entropy_from_u(self.u_floor, *s.rho);
         }
+    }
+}
+
+/// (u, A) at tick `ti` and density `rho` of a gas particle whose thermal variable was
+/// `thermal` after its step's opening half-kick, with rate `rate`, over the step (ti_begin,
+/// bin) `step`: like the velocity in `predicted_velocity`, never below half the kicked value.
+#[inline]
+pub fn predicted_u_and_a(
+    eos: &Eos,
+    (thermal, rate): (f64, f64),
+    step: (u64, u8),
+    rho: f64,
+    ti: u64,
+    tl: &Timeline,
+) -> (f64, f64) {
+    let half = 0.5 * Timeline::ticks_of_bin(step.1) as f64;
+    let elapsed = (ti as f64 - step.0 as f64) - half;
+    let x = (thermal + rate * elapsed * tl.tick).max(0.5 * thermal);
+    if eos.integrates_entropy {
+        (eos.u_from_entropy(x, rho), x)
+    } else {
+        (x, eos.entropy_from_u(x, rho))
     }
 }
 

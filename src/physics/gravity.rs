@@ -196,13 +196,10 @@ impl Stage for Gravity {
     }
 
     fn restore(&mut self, arrays: StageArrays, _state: &mut State) -> Result<()> {
-        for (name, v) in arrays {
-            match name.as_str() {
-                "pot_self" => self.pot_self = v,
-                "acc_norm" => self.acc_norm = v,
-                _ => {}
-            }
-        }
+        crate::pipeline::restore_named(
+            arrays,
+            &mut [("pot_self", &mut self.pot_self), ("acc_norm", &mut self.acc_norm)],
+        );
         Ok(())
     }
 }

@@ -17,7 +17,7 @@ use crate::math::Vec3;
 use crate::particles::Particles;
 use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams, Velocities};
 use crate::physics::eos::Eos;
-use crate::physics::gas_prediction::{kernel_radius_bound, GasPredictor};
+use crate::physics::gas_prediction::{kernel_radius_bound, predicted_u_and_a, GasPredictor};
 use crate::physics::hydro_force::{
     balsara, force_loop_candidates, hydro_rates_and_wake, GasState, HydroRates, PressureForm,
 };
@@ -50,8 +50,7 @@ macro_rules! with_kernel {
 
 /// The active gas particles: the prefix of the (increasing) active list below `n_gas`.
 fn active_gas<'a>(ctx: &'a StepCtx, n_gas: usize) -> &'a [usize] {
-    let list = &ctx.active.list;
-    &list[..list.partition_point(|&i| i < n_gas)]
+    ctx.active.below(n_gas)
 }
 
 /// Velocities of the gas particles predicted to the current tick (`State::vel_pred`, taken
@@ -120,7 +119,7 @@ fn first_guess_h_from_tree(tree: &Tree, p: &Particles, neighbours: f64, fallback
 /// The density and smoothing-length stage.
 pub struct Density {
     hydro: HydroConfig,
-    eos: Eos,
+    /// The equation of state (its `eos`) and the on-demand predictions.
     predictor: GasPredictor,
     params: DensityParams,
     /// Neighbours found inside h over the last computation: (min, max, mean) for the log.
@@ -136,9 +135,8 @@ impl Density {
             max_iterations: cfg.hydro.h_max_iterations,
             period: None,
         };
-        let eos = Eos::new(&cfg.hydro);
-        let predictor = GasPredictor::new(eos, 0.0);
-        Self { hydro: cfg.hydro.clone(), eos, predictor, params, last_neighbours: (0, 0, 0.0) }
+        let predictor = GasPredictor::new(Eos::new(&cfg.hydro), 0.0);
+        Self { hydro: cfg.hydro.clone(), predictor, params, last_neighbours: (0, 0, 0.0) }
     }
 
     /// The stage with predicted u kept at or above the cooling floor `u_floor` [internal
@@ -252,7 +250,8 @@ impl Stage for Density {
         let mut stats = (u32::MAX, 0u32, 0.0f64);
         for (k, (&i, d)) in targets.iter().zip(&results).enumerate() {
             if cd {
-                let v_sig = if g.v_sig[i] > 0.0 { g.v_sig[i] } else { 2.0 * self.eos.sound_speed(d.rho, 1.0) };
+                let v_sig =
+                    if g.v_sig[i] > 0.0 { g.v_sig[i] } else { 2.0 * self.predictor.eos.sound_speed(d.rho, 1.0) };
                 g.alpha[i] = self.cullen_dehnen(d, g.div_v[i], g.alpha[i], v_sig, elapsed[k]);
             }
             g.density[i] = d.rho;
@@ -266,20 +265,18 @@ impl Stage for Density {
         if first {
             // the thermal variable from the initial u and the first density
             for i in 0..n_gas {
-                g.thermal[i] = self.eos.thermal_of_u(g.u[i], g.density[i]);
+                g.thermal[i] = self.predictor.eos.thermal_of_u(g.u[i], g.density[i]);
             }
         }
+        // the thermal state of the active particles at their new density, at this tick
         for &i in targets {
             g.ti_predicted[i] = ctx.ti_current as f64;
-        }
-        // the thermal state of the active particles at their new density
-        for &i in targets {
-            if self.eos.integrates_entropy {
+            if self.predictor.eos.integrates_entropy {
                 let a = if first { g.thermal[i] } else { g.entropy[i] };
-                g.u[i] = self.eos.u_from_entropy(a, g.density[i]);
+                g.u[i] = self.predictor.eos.u_from_entropy(a, g.density[i]);
                 g.entropy[i] = a;
             } else {
-                g.entropy[i] = self.eos.entropy_from_u(g.u[i], g.density[i]);
+                g.entropy[i] = self.predictor.eos.entropy_from_u(g.u[i], g.density[i]);
             }
         }
         // exact at this tick; raised to the step's bound at the opening kick (`HydroForce`)
@@ -300,7 +297,7 @@ impl Stage for Density {
             description: desc.into(),
             values: Values::F64(v.to_vec().into()),
         };
-        let pressure: Vec<f64> = (0..g.u.len()).map(|i| self.eos.pressure(g.density[i], g.u[i])).collect();
+        let pressure: Vec<f64> = (0..g.u.len()).map(|i| self.predictor.eos.pressure(g.density[i], g.u[i])).collect();
         let inv_time = Dims::new(-1, 0, 1);
         vec![
             f("Pressure", Dims::PRESSURE, "Gas pressure P = (gamma - 1) rho u", &pressure),
@@ -329,7 +326,7 @@ fn kick_heating_correction(eos: &Eos, work_acc: Vec3, rho: f64, v_mean: Vec3, v_
 /// The hydrodynamic force stage.
 pub struct HydroForce {
     hydro: HydroConfig,
-    eos: Eos,
+    /// The equation of state (its `eos`) and the on-demand predictions.
     predictor: GasPredictor,
     cfl: f64,
     eta_thermal: f64,
@@ -360,11 +357,9 @@ impl HydroForce {
     /// Stage with the settings of `cfg.hydro` and `cfg.timestep`.
     pub fn new(cfg: &Config) -> Self {
         let t = &cfg.timestep;
-        let eos = Eos::new(&cfg.hydro);
         Self {
             hydro: cfg.hydro.clone(),
-            eos,
-            predictor: GasPredictor::new(eos, 0.0),
+            predictor: GasPredictor::new(Eos::new(&cfg.hydro), 0.0),
             cfl: t.cfl,
             eta_thermal: t.eta_thermal,
             limiter: t.limiter.then_some(t.limiter_bins),
@@ -392,7 +387,7 @@ impl HydroForce {
     /// current tick of every gas particle in `only` (all gas when None), which the pair sums
     /// read for every neighbour; the other entries keep older values that the step never reads.
     fn fill_pair_inputs(&mut self, p: &Particles, only: Option<&[u32]>) {
-        let (g, n_gas, eos, floor) = (&p.gas, p.n_gas, &self.eos, self.floor);
+        let (g, n_gas, eos, floor) = (&p.gas, p.n_gas, &self.predictor.eos, self.floor);
         let balsara_on = self.hydro.balsara;
         for v in [&mut self.pressure, &mut self.sound_speed, &mut self.visc_alpha] {
             v.resize(n_gas, 0.0);
@@ -462,45 +457,27 @@ impl HydroForce {
 
     /// The thermal variable's rate from the pair sums of particle i.
     fn thermal_rate(&self, r: &HydroRates, rho: f64) -> f64 {
-        if self.eos.kind == EosKind::Isothermal {
+        if self.predictor.eos.kind == EosKind::Isothermal {
             return 0.0;
         }
         let heating = r.du_visc + r.du_cond;
-        if self.eos.integrates_entropy {
-            self.eos.thermal_rate_of_heating(heating, rho)
+        if self.predictor.eos.integrates_entropy {
+            self.predictor.eos.thermal_rate_of_heating(heating, rho)
         } else {
             r.du_adiabatic + heating
         }
     }
 
-    /// u and A of the gas particles in `mask` (all when None) from their thermal variable
-    /// predicted to tick `ti`, like the velocity in `predicted_velocity`.
-    fn set_predicted_thermal(eos: &Eos, p: &mut Particles, active: Option<&ActiveSet>, ti: u64, tl: &Timeline) {
+    /// u and A of the `active` gas particles at tick `ti` from their thermal variable
+    /// (`gas_prediction::predicted_u_and_a`).
+    fn set_predicted_thermal(eos: &Eos, p: &mut Particles, active: &ActiveSet, ti: u64, tl: &Timeline) {
         let all = &p.all;
         let g = &mut p.gas;
         let (thermal, rate, rho) = (&g.thermal, &g.thermal_rate, &g.density);
-        let predict = |i: usize, u: &mut f64, a: &mut f64| {
-            let half = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
-            let elapsed = (ti as f64 - all.ti_begin[i] as f64) - half;
-            let x = (thermal[i] + rate[i] * elapsed * tl.tick).max(0.5 * thermal[i]);
-            if eos.integrates_entropy {
-                *a = x;
-                *u = eos.u_from_entropy(x, rho[i]);
-            } else {
-                *u = x;
-                *a = eos.entropy_from_u(x, rho[i]);
-            }
-        };
-        match active {
-            Some(active) => active.for_each_mut2(&mut g.u, &mut g.entropy, predict),
-            None => {
-                g.u.par_iter_mut()
-                    .zip(g.entropy.par_iter_mut())
-                    .enumerate()
-                    .with_min_len(crate::math::PAR_MIN_LEN)
-                    .for_each(|(i, (u, a))| predict(i, u, a))
-            }
-        }
+        active.for_each_mut2(&mut g.u, &mut g.entropy, |i, u, a| {
+            let step = (all.ti_begin[i], all.time_bin[i]);
+            (*u, *a) = predicted_u_and_a(eos, (thermal[i], rate[i]), step, rho[i], ti, tl);
+        });
     }
 
     /// Shorten the step of inactive gas particle j so that it ends at the first tick after
@@ -598,7 +575,7 @@ impl Stage for HydroForce {
         let targets = active_gas(ctx, n_gas);
         // with few active particles only the force loop's candidates are read: they alone are
         // predicted to this tick and get their pair inputs
-        let sparse = 8 * targets.len() < n_gas;
+        let sparse = ctx.active.is_few_of(n_gas);
         let period = state.periodic();
         let (ti, tl) = (ctx.ti_current, ctx.timeline);
         let p = &state.particles;
@@ -611,12 +588,8 @@ impl Stage for HydroForce {
                     state.predict_velocities_of(list, ctx.active, ti, tl);
                 }
             }
-            None => {
-                self.predictor.predict_all(&mut state.particles, &state.tree, ti, tl);
-                if !state.vel_pred_complete {
-                    state.predict_velocities_of(0..n_gas, ctx.active, ti, tl);
-                }
-            }
+            // the same test made `State::predict_active_velocities` predict every velocity
+            None => self.predictor.predict_all(&mut state.particles, &state.tree, ti, tl),
         }
         let vel = gas_velocities(&state.vel_pred, state.particles.n_gas)?;
         let p = &state.particles;
@@ -661,7 +634,7 @@ impl Stage for HydroForce {
         let p = &mut state.particles;
         for (&i, r) in targets.iter().zip(&rates) {
             p.all.acc[i] += r.acc;
-            p.gas.set_work_acc(i, if self.eos.integrates_entropy { r.acc_visc } else { r.acc });
+            p.gas.set_work_acc(i, if self.predictor.eos.integrates_entropy { r.acc_visc } else { r.acc });
             p.gas.thermal_rate[i] = self.thermal_rate(r, p.gas.density[i]);
             p.gas.v_sig[i] = r.v_sig;
             if self.floor.is_some() {
@@ -737,7 +710,7 @@ impl Stage for HydroForce {
             }
             if ctx.active.mask[j] {
                 p.all.time_bin[j] = b; // a smaller bin always divides the current tick
-            } else if let Some(shift) = Self::wake(&self.eos, p, j, b, ti, ctx.timeline) {
+            } else if let Some(shift) = Self::wake(&self.predictor.eos, p, j, b, ti, ctx.timeline) {
                 woken.push((j, shift));
             }
         }
@@ -750,14 +723,13 @@ impl Stage for HydroForce {
         if opening && state.particles.gas.has_sph() {
             // the tree's kernel radii of the active gas: their bounds over the new steps
             let p = &state.particles;
-            let gas = &active.list[..active.list.partition_point(|&i| i < n_gas)];
-            state.tree.update_h_gas_of(gas, |i| kernel_radius_bound(p, i, tl));
+            state.tree.update_h_gas_of(active.below(n_gas), |i| kernel_radius_bound(p, i, tl));
         }
         let p = &mut state.particles;
-        if n_gas == 0 || !p.gas.has_sph() || self.eos.kind == EosKind::Isothermal {
+        if n_gas == 0 || !p.gas.has_sph() || self.predictor.eos.kind == EosKind::Isothermal {
             return;
         }
-        let (all, g, eos) = (&p.all, &mut p.gas, &self.eos);
+        let (all, g, eos) = (&p.all, &mut p.gas, &self.predictor.eos);
         // the force loop's velocities, still those of this tick (kicks follow the forces);
         // without them (no force computed yet) the kick books the plain rate
         let v_force = state.vel_pred.get(..n_gas);
@@ -778,7 +750,7 @@ impl Stage for HydroForce {
             }
         });
         if opening {
-            Self::set_predicted_thermal(&self.eos, p, Some(active), ti, tl);
+            Self::set_predicted_thermal(&self.predictor.eos, p, active, ti, tl);
         }
     }
 
@@ -826,13 +798,8 @@ impl Stage for HydroForce {
     }
 
     fn restore(&mut self, arrays: crate::pipeline::StageArrays, _state: &mut State) -> Result<()> {
-        for (name, v) in arrays {
-            match name.as_str() {
-                "floor_rate" => self.floor_rate = v,
-                "floor_energy" => self.floor_energy = v,
-                _ => {}
-            }
-        }
+        let slots = &mut [("floor_rate", &mut self.floor_rate), ("floor_energy", &mut self.floor_energy)];
+        crate::pipeline::restore_named(arrays, slots);
         Ok(())
     }
 

@@ -71,12 +71,11 @@ impl State {
         tl: &crate::integrate::timeline::Timeline,
     ) {
         let n_gas = self.particles.n_gas;
-        let gas = &active.list[..active.list.partition_point(|&i| i < n_gas)];
-        if SPARSE_SHARE * gas.len() >= n_gas {
+        if !active.is_few_of(n_gas) {
             return self.predict_velocities(ti, tl);
         }
         self.vel_pred.resize(n_gas, Vec3::zeros());
-        for &i in gas {
+        for &i in active.below(n_gas) {
             self.vel_pred[i] = crate::integrate::kick_drift::predicted_velocity(&self.particles, i, ti, tl);
         }
         self.vel_pred_complete = false;
@@ -136,6 +135,18 @@ impl ActiveSet {
     /// Every one of `n` particles active.
     pub fn all(n: usize) -> Self {
         Self { list: (0..n).collect(), mask: vec![true; n] }
+    }
+
+    /// The active particles with indices below `n` (the active gas for n = n_gas).
+    pub fn below(&self, n: usize) -> &[usize] {
+        &self.list[..self.list.partition_point(|&i| i < n)]
+    }
+
+    /// True when the active particles below `n` are fewer than one in `SPARSE_SHARE` of them:
+    /// the test by which the velocity predictions and the SPH force loop choose to work on the
+    /// active particles and their neighbours alone.
+    pub fn is_few_of(&self, n: usize) -> bool {
+        SPARSE_SHARE * self.below(n).len() < n
     }
 
     /// Number of active particles.

@@ -18,6 +18,16 @@ use crate::io::fields::FieldData;
 /// Named per-particle arrays a stage saves in a checkpoint.
 pub type StageArrays = Vec<(String, Vec<f64>)>;
 
+/// Move each of `arrays` into the slot of its name (`Stage::restore`); names without a slot
+/// are ignored, slots without an array keep their value.
+pub fn restore_named(arrays: StageArrays, slots: &mut [(&str, &mut Vec<f64>)]) {
+    for (name, v) in arrays {
+        if let Some((_, slot)) = slots.iter_mut().find(|(n, _)| *n == name) {
+            **slot = v;
+        }
+    }
+}
+
 /// One piece of physics in the step.
 pub trait Stage: Send {
     /// Short name used in the log and timers.

@@ -200,8 +200,8 @@ impl Stage for Cooling {
         let (eos, entropy) = (&this.eos, this.eos.integrates_entropy);
         let u_floor = this.function.u_floor() / this.cgs.u;
         // the active gas particles: (index, new thermal variable, energy radiated)
-        let gas_end = active.list.partition_point(|&i| i < n_gas);
-        let updates: Vec<(usize, f64, f64)> = active.list[..gas_end]
+        let updates: Vec<(usize, f64, f64)> = active
+            .below(n_gas)
             .par_iter()
             .with_min_len(crate::math::PAR_MIN_LEN)
             .map(|&i| {
@@ -289,20 +289,14 @@ impl Stage for Cooling {
 
     fn restore(&mut self, arrays: StageArrays, state: &mut State) -> Result<()> {
         let n_gas = state.particles.n_gas;
-        for (name, a) in arrays {
-            if !a.is_empty() && a.len() != n_gas {
-                return Err(SimError::Physics {
-                    stage: "cooling",
-                    msg: format!("checkpoint array `{name}` has {} entries for {n_gas} gas particles", a.len()),
-                });
-            }
-            match name.as_str() {
-                "radiated" => self.radiated = a,
-                "pending" => self.pending = a,
-                "power" => self.power = a,
-                _ => {}
-            }
+        if let Some((name, a)) = arrays.iter().find(|(_, a)| !a.is_empty() && a.len() != n_gas) {
+            return Err(SimError::Physics {
+                stage: "cooling",
+                msg: format!("checkpoint array `{name}` has {} entries for {n_gas} gas particles", a.len()),
+            });
         }
+        let slots = &mut [("radiated", &mut self.radiated), ("pending", &mut self.pending), ("power", &mut self.power)];
+        crate::pipeline::restore_named(arrays, slots);
         self.resize(n_gas);
         Ok(())
     }
