@@ -31,6 +31,7 @@
 //!   summation with spline softening, external potentials, radiative cooling with its tables
 //!   and exact integration).
 //! - [`kernel`]: SPH kernels (cubic spline, Wendland C2 and C4).
+//! - [`simd`]: run-time choice of AVX2 copies of the generic SPH neighbour loops.
 //! - [`integrate`]: integer timeline, kicks and drifts, timestep bins.
 //! - [`io`]: snapshot fields, HDF5 snapshots, initial-condition reading, checkpoints.
 //! - [`ic`]: initial-condition generators (halos, the disk-galaxy halo of live dark matter and
@@ -58,6 +59,7 @@ pub mod math;
 pub mod particles;
 pub mod physics;
 pub mod pipeline;
+pub mod simd;
 pub mod simulation;
 pub mod stages;
 pub mod study;

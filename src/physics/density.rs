@@ -97,13 +97,15 @@ pub struct DensityAt {
     pub n_ngb: u32,
 }
 
-/// Candidate neighbours of one particle with their separations x_i - x_j and distances,
-/// gathered once per radius so that the Newton iterations only re-evaluate the kernel.
+/// Candidate neighbours of one particle with their separations x_i - x_j, distances and
+/// masses, gathered once per radius so that the Newton iterations only re-evaluate the kernel
+/// over contiguous arrays (`kernel_sums`).
 #[derive(Default)]
 struct Candidates {
     idx: Vec<u32>,
     d: Vec<Vec3>,
     r: Vec<f64>,
+    m: Vec<f64>,
     /// The radius they were gathered within.
     reach: f64,
 }
@@ -113,77 +115,150 @@ impl Candidates {
         self.idx.clear();
         self.d.clear();
         self.r.clear();
+        self.m.clear();
         self.reach = reach;
     }
 
-    fn push(&mut self, j: u32, d: Vec3, r: f64) {
+    fn push(&mut self, j: u32, d: Vec3, r: f64, m: f64) {
         self.idx.push(j);
         self.d.push(d);
         self.r.push(r);
+        self.m.push(m);
     }
 
     /// The gas particles within `reach` of particle i, from its own tree walk.
-    fn gather(&mut self, tree: &Tree, pos: &[Vec3], i: usize, reach: f64, n_gas: usize, period: Option<Vec3>) {
+    #[allow(clippy::too_many_arguments)]
+    fn gather(
+        &mut self,
+        tree: &Tree,
+        pos: &[Vec3],
+        mass: &[f64],
+        i: usize,
+        reach: f64,
+        n_gas: usize,
+        period: Option<Vec3>,
+    ) {
         self.clear(reach);
         let x = pos[i];
         tree.visit_ball(x, reach, None, n_gas, period, |j, r2| {
-            self.push(j, separation(x, pos[j as usize], period), r2.sqrt());
+            self.push(j, separation(x, pos[j as usize], period), r2.sqrt(), mass[j as usize]);
         });
     }
 
     /// The particles within `reach` of `x` among a group's candidates (which must hold them all).
-    fn filter(&mut self, group: &GroupCandidates, x: Vec3, reach: f64) {
+    fn filter(&mut self, group: &GroupCandidates, mass: &[f64], x: Vec3, reach: f64) {
         self.clear(reach);
         let r2 = reach * reach;
-        group.within(group.relative(x), |_| r2, |m, d, d2| self.push(group.index(m), d, d2.sqrt()));
+        group.within(
+            group.relative(x),
+            |_| r2,
+            |m, d, d2| {
+                let j = group.index(m);
+                self.push(j, d, d2.sqrt(), mass[j as usize]);
+            },
+        );
     }
 }
 
-/// Kernel sums for support h over the candidates: (rho, d rho/dh, count inside h).
-fn sums<K: Kernel>(mass: &[f64], c: &Candidates, h: f64) -> (f64, f64, u32) {
-    let (mut rho, mut drho, mut n) = (0.0, 0.0, 0);
-    for (&j, &r) in c.idx.iter().zip(&c.r) {
+/// Kernel sums of one particle at support h over its candidates: rho = sum_j m_j W(r_ij, h),
+/// d rho / dh = -h^-4 sum_j m_j [3 w(q) + q w'(q)] and the number inside h. Candidates beyond
+/// h add nothing (the kernels are zero there), so the sum needs no test on r.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct KernelSums {
+    rho: f64,
+    drho_dh: f64,
+    n_ngb: u32,
+}
+
+/// Width of the lanes `kernel_sums` adds candidates into.
+const LANES: usize = 4;
+
+/// `KernelSums` over distances `r` and masses `m`, four candidates at a time into lanes that
+/// are added in a fixed order at the end: the loop vectorises, and the bits are the same for
+/// every vector width. Compiled for AVX2 as well and chosen at run time (`simd::dispatch`).
+fn kernel_sums<K: Kernel>(r: &[f64], m: &[f64], h: f64) -> KernelSums {
+    crate::simd::dispatch!(kernel_sums_lanes::<K>(r, m, h))
+}
+
+#[inline(always)]
+fn kernel_sums_lanes<K: Kernel>(r: &[f64], m: &[f64], h: f64) -> KernelSums {
+    const L: usize = LANES;
+    let n = r.len().min(m.len());
+    let h_inv = 1.0 / h;
+    let mut lanes = [[0.0f64; L]; 3];
+    let full = n - n % L;
+    let lane = |v: &[f64], c: usize| -> [f64; L] { v[c..c + L].try_into().unwrap_or([0.0; L]) };
+    for c in (0..full).step_by(L) {
+        add_kernel_lanes::<K>(lane(r, c), lane(m, c), h_inv, &mut lanes);
+    }
+    if full < n {
+        // padding lanes sit at the support (q = 1: nothing added, not counted)
+        let (mut rr, mut mm) = ([h; L], [0.0; L]);
+        rr[..n - full].copy_from_slice(&r[full..n]);
+        mm[..n - full].copy_from_slice(&m[full..n]);
+        add_kernel_lanes::<K>(rr, mm, h_inv, &mut lanes);
+    }
+    let h3_inv = h_inv * h_inv * h_inv;
+    KernelSums {
+        rho: lane_sum(&lanes[0]) * h3_inv,
+        drho_dh: -lane_sum(&lanes[1]) * h3_inv * h_inv,
+        n_ngb: lane_sum(&lanes[2]) as u32,
+    }
+}
+
+/// One chunk of `kernel_sums_lanes`: m w(q), m [3 w(q) + q w'(q)] and the count q < 1 of four
+/// candidates into `lanes`.
+#[inline(always)]
+fn add_kernel_lanes<K: Kernel>(r: [f64; LANES], m: [f64; LANES], h_inv: f64, lanes: &mut [[f64; LANES]; 3]) {
+    for l in 0..LANES {
+        let q = r[l] * h_inv;
+        let w = K::w(q);
+        lanes[0][l] += m[l] * w;
+        lanes[1][l] += m[l] * (3.0 * w + q * K::dw_dq(q));
+        lanes[2][l] += if q < 1.0 { 1.0 } else { 0.0 };
+    }
+}
+
+/// Fixed-order sum of four lanes.
+#[inline(always)]
+fn lane_sum(v: &[f64; LANES]) -> f64 {
+    (v[0] + v[1]) + (v[2] + v[3])
+}
+
+/// The exact twin of `kernel_sums`: one candidate at a time, in order, inside h only.
+fn kernel_sums_exact<K: Kernel>(r: &[f64], m: &[f64], h: f64) -> KernelSums {
+    let mut s = KernelSums { rho: 0.0, drho_dh: 0.0, n_ngb: 0 };
+    for (&r, &m) in r.iter().zip(m) {
         if r < h {
-            let m = mass[j as usize];
             let (w, dw_dh) = K::value_and_dw_dh(r, h);
-            rho += m * w;
-            drho += m * dw_dh;
-            n += 1;
+            s.rho += m * w;
+            s.drho_dh += m * dw_dh;
+            s.n_ngb += 1;
         }
     }
-    (rho, drho, n)
+    s
 }
 
-/// Everything the density loop returns for particle i at its converged support h, in one
-/// pass over the candidates: rho, d rho / dh, f, and the SPH velocity gradient
-/// (grad v)_ab = d v_a / d x_b = (1 / rho_i) sum_j m_j (v_j - v_i)_a (grad_i W_ij)_b with
-/// div v (its trace), curl v and tr(S S^T) of its traceless symmetric part S; with `div_prev`
-/// also R_i = (1 / rho_i) sum_j sign(div v_j) m_j W(r_ij, h_i) (Cullen & Dehnen 2010, eq. 17).
-fn density_at<K: Kernel>(
-    vel: &Velocities,
-    mass: &[f64],
-    div_prev: Option<&[f64]>,
-    i: usize,
-    h: f64,
-    c: &Candidates,
-) -> DensityAt {
-    let (mut rho, mut drho_dh, mut n_ngb, mut sign_sum) = (0.0, 0.0, 0u32, 0.0);
+/// Everything the density loop returns for particle i at its converged support h: rho,
+/// d rho / dh, f (from `kernel_sums`, as the solve used them), and in one pass over the
+/// candidates the SPH velocity gradient (grad v)_ab = d v_a / d x_b = (1 / rho_i) sum_j m_j
+/// (v_j - v_i)_a (grad_i W_ij)_b with div v (its trace), curl v and tr(S S^T) of its traceless
+/// symmetric part S; with `div_prev` also R_i = (1 / rho_i) sum_j sign(div v_j) m_j W(r_ij, h_i)
+/// (Cullen & Dehnen 2010, eq. 17).
+fn density_at<K: Kernel>(vel: &Velocities, div_prev: Option<&[f64]>, i: usize, h: f64, c: &Candidates) -> DensityAt {
+    let KernelSums { rho, drho_dh, n_ngb } = kernel_sums::<K>(&c.r, &c.m, h);
+    let mut sign_sum = 0.0;
     let mut g = nalgebra::Matrix3::<f64>::zeros();
     let v_i = vel.of(i);
-    for ((&j, d), &r) in c.idx.iter().zip(&c.d).zip(&c.r) {
+    for (((&j, d), &r), &m) in c.idx.iter().zip(&c.d).zip(&c.r).zip(&c.m) {
         if r >= h {
             continue;
         }
         let j = j as usize;
-        let m = mass[j];
-        let (w, dw_dh) = K::value_and_dw_dh(r, h);
-        rho += m * w;
-        drho_dh += m * dw_dh;
-        n_ngb += 1;
         if let Some(dp) = div_prev {
-            sign_sum += dp[j].signum() * m * w;
+            sign_sum += dp[j].signum() * m * K::value(r, h);
         }
-        if j != i && r > 0.0 {
+        if r > 0.0 {
             let grad = d * (K::dw_dr(r, h) / r);
             g += (vel.of(j) - v_i) * grad.transpose() * m;
         }
@@ -239,16 +314,16 @@ pub fn density_of<K: Kernel>(
         for (i, o) in groups.particles(g).zip(out) {
             let gather = |radius: f64, c: &mut Candidates| {
                 if radius <= reach {
-                    c.filter(gc, pos[i], radius);
+                    c.filter(gc, mass, pos[i], radius);
                 } else {
-                    c.gather(tree, pos, i, radius, n_gas, period);
+                    c.gather(tree, pos, mass, i, radius, n_gas, period);
                 }
             };
-            let h = solve_h::<K>(mass, i, h_guess[i], m_sph, params, c, &gather)?;
+            let h = solve_h::<K>(i, h_guess[i], m_sph, params, c, &gather)?;
             if h > c.reach {
                 gather(h, c);
             }
-            *o = density_at::<K>(&vel, mass, div_prev, i, h, c);
+            *o = density_at::<K>(&vel, div_prev, i, h, c);
         }
         Ok(())
     })?;
@@ -257,7 +332,6 @@ pub fn density_of<K: Kernel>(
 
 /// Newton-Raphson on g(h) = (4 pi / 3) h^3 rho(h) - M_sph with a bisection safeguard.
 fn solve_h<K: Kernel>(
-    mass: &[f64],
     i: usize,
     h0: f64,
     m_sph: f64,
@@ -273,7 +347,7 @@ fn solve_h<K: Kernel>(
         if h > c.reach || h < 0.6 * c.reach {
             gather(GATHER_MARGIN * h, c);
         }
-        let (rho, drho, _) = sums::<K>(mass, c, h);
+        let KernelSums { rho, drho_dh: drho, .. } = kernel_sums::<K>(&c.r, &c.m, h);
         let g = 4.0 * PI / 3.0 * h * h * h * rho - m_sph;
         let dg = 4.0 * PI * h * h * rho + 4.0 * PI / 3.0 * h * h * h * drho;
         if g < 0.0 {
@@ -317,10 +391,10 @@ pub fn density_brute_force<K: Kernel>(
     c.clear(f64::INFINITY);
     for j in 0..n_gas {
         let d = separation(pos[i], pos[j], period);
-        c.push(j as u32, d, d.norm());
+        c.push(j as u32, d, d.norm(), mass[j]);
     }
-    let (rho, drho, _) = sums::<K>(mass, &c, h);
-    (rho, drho)
+    let s = kernel_sums_exact::<K>(&c.r, &c.m, h);
+    (s.rho, s.drho_dh)
 }
 
 #[cfg(test)]
@@ -387,6 +461,31 @@ mod tests {
                 assert!(x.f_gradh > 0.5 && x.f_gradh < 2.0);
             }
         }
+    }
+
+    /// The lane sums (both the baseline and the run-time chosen copy) against the exact twin
+    /// that adds one candidate at a time inside h: equal to round-off, the same count, and the
+    /// two copies bit for bit.
+    #[test]
+    fn lane_sums_equal_the_exact_ones() {
+        fn check<K: Kernel>() {
+            let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract();
+            for n in [0usize, 1, 3, 4, 5, 17, 64, 131] {
+                let h = 0.37;
+                let r: Vec<f64> = (0..n).map(|k| 1.3 * h * f(k, 0.618_034)).collect();
+                let m: Vec<f64> = (0..n).map(|k| 0.5 + f(k, 0.414_214)).collect();
+                let fast = kernel_sums::<K>(&r, &m, h);
+                let exact = kernel_sums_exact::<K>(&r, &m, h);
+                assert_eq!(fast, kernel_sums_lanes::<K>(&r, &m, h), "{}: copies differ at n = {n}", K::NAME);
+                assert_eq!(fast.n_ngb, exact.n_ngb, "{}: count at n = {n}", K::NAME);
+                let scale = m.iter().sum::<f64>() / (h * h * h * h);
+                assert!((fast.rho - exact.rho).abs() <= 1e-14 * scale * h, "{}: rho at n = {n}", K::NAME);
+                assert!((fast.drho_dh - exact.drho_dh).abs() <= 1e-13 * scale, "{}: drho/dh at n = {n}", K::NAME);
+            }
+        }
+        check::<CubicSpline>();
+        check::<WendlandC2>();
+        check::<crate::kernel::WendlandC4>();
     }
 
     /// A linear velocity field v = A x (inside the box, away from the wrap): div v = tr A and
