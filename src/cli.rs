@@ -592,16 +592,22 @@ pub enum BenchKind {
 /// Tables `galforge tables` writes.
 #[derive(Debug, Subcommand)]
 pub enum TablesKind {
-    /// The cooling tables: primordial H + He in CIE computed from the KWH96 rates, and the
-    /// Wiersma et al. (2009) CIE table with metals converted to galforge's layout.
+    /// The cooling tables: primordial H + He computed from the KWH96 rates in CIE and in
+    /// photoionisation equilibrium with a UV background, and the Wiersma et al. (2009) CIE table
+    /// with metals converted to galforge's layout.
     Cooling {
-        /// Directory to write cooling_primordial_cie.hdf5 and cooling_cie_metals_w09.hdf5 into.
+        /// Directory to write cooling_primordial_cie.hdf5, cooling_primordial_uvb_fg20.hdf5 and
+        /// cooling_cie_metals_w09.hdf5 into.
         #[arg(long, default_value = "tables")]
         out: PathBuf,
         /// The Wiersma et al. (2009) z_collis.hdf5 to convert (default: the copy in galforge's
         /// tables/sources/).
         #[arg(long, value_name = "FILE")]
         wiersma: Option<PathBuf>,
+        /// The UV background in the TREECOOL layout (default: Faucher-Giguère 2020, the copy in
+        /// galforge's tables/sources/).
+        #[arg(long, value_name = "FILE")]
+        uvb: Option<PathBuf>,
         /// Hydrogen mass fraction X.
         #[arg(long, default_value_t = 0.76)]
         hydrogen_fraction: f64,

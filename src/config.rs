@@ -645,18 +645,30 @@ pub enum CoolingModel {
     PrimordialCie,
     /// Wiersma et al. (2009) CIE H + He plus metal lines scaled by `metallicity_solar`, from `table`.
     CieMetals,
+    /// Primordial H + He in photoionisation equilibrium with a UV background (KWH96 rates with
+    /// the Gamma_gamma terms, photoheating): the Faucher-Giguere (2020) table, or the table
+    /// computed at start-up from `uvb_file`.
+    PrimordialUvb,
 }
 
 /// `[cooling]`: radiative cooling in the first-law term.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CoolingConfig {
-    /// "none", "constant-lambda", "primordial-cie" or "cie-metals". Default "none".
+    /// "none", "constant-lambda", "primordial-cie", "cie-metals" or "primordial-uvb". Default
+    /// "none".
     pub model: CoolingModel,
     /// HDF5 cooling table. Default "" = the model's table in galforge's tables/ directory
-    /// (tables/cooling_primordial_cie.hdf5 or tables/cooling_cie_metals_w09.hdf5), or in
-    /// $GALFORGE_TABLES when that is set. A relative path is taken from the working directory.
+    /// (tables/cooling_primordial_cie.hdf5, tables/cooling_cie_metals_w09.hdf5 or
+    /// tables/cooling_primordial_uvb_fg20.hdf5), or in $GALFORGE_TABLES when that is set. A
+    /// relative path is taken from the working directory.
     pub table: PathBuf,
+    /// primordial-uvb: the UV background in the TREECOOL layout (seven columns: log10(1 + z) and
+    /// the HI, HeI, HeII photoionisation [s^-1] and photoheating [erg s^-1] rates). Unless
+    /// `table` is set, the run computes its cooling function at `redshift` from it at start-up
+    /// (0.1 s; exact in z), and `table` = a primordial-uvb table instead interpolates that
+    /// table in ln(1 + z). Default "" = Faucher-Giguere (2020), tables/sources/TREECOOL_FG20.txt.
+    pub uvb_file: PathBuf,
     /// Lambda / n_H^2 of the constant-lambda model [erg cm^3 s^-1]. Default 1e-23.
     pub lambda_cgs: f64,
     /// Mean molecular weight of the constant-lambda model (for T from u). Default 0.59.
@@ -664,7 +676,8 @@ pub struct CoolingConfig {
     /// Hydrogen mass fraction X (n_H = X rho / m_p); a table must have been computed for it.
     /// Default 0.76.
     pub hydrogen_fraction: f64,
-    /// Redshift of the CMB for Compton cooling (primordial-cie). Default 0.
+    /// Redshift of the run: the CMB's for Compton cooling and, for primordial-uvb, the UV
+    /// background's. Default 0.
     pub redshift: f64,
     /// Metallicity Z / Z_sun scaling the metal-line part of cie-metals. Default 1.
     pub metallicity_solar: f64,
@@ -677,6 +690,7 @@ impl Default for CoolingConfig {
         Self {
             model: CoolingModel::None,
             table: PathBuf::new(),
+            uvb_file: PathBuf::new(),
             lambda_cgs: 1e-23,
             mu: 0.59,
             hydrogen_fraction: 0.76,

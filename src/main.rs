@@ -59,8 +59,8 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Analyze(args) => galforge::analysis::analyze::run(&args),
         Command::Ic { problem } => ic(problem),
         Command::Study { kind } => study(kind),
-        Command::Tables { kind: TablesKind::Cooling { out, wiersma, hydrogen_fraction } } => {
-            tables_cooling(&out, wiersma, hydrogen_fraction)
+        Command::Tables { kind: TablesKind::Cooling { out, wiersma, uvb, hydrogen_fraction } } => {
+            tables_cooling(&out, wiersma, uvb, hydrogen_fraction)
         }
         Command::Bench { kind } => bench(kind),
     }
@@ -92,16 +92,24 @@ fn run(config: &Path, set: &[String], restart: Option<Option<PathBuf>>, threads:
     Ok(())
 }
 
-fn tables_cooling(out: &std::path::Path, wiersma: Option<std::path::PathBuf>, x: f64) -> Result<()> {
-    use galforge::physics::cooling::table;
+fn tables_cooling(
+    out: &std::path::Path,
+    wiersma: Option<std::path::PathBuf>,
+    uvb: Option<std::path::PathBuf>,
+    x: f64,
+) -> Result<()> {
+    use galforge::physics::cooling::{table, uvb::FG20_FILE};
     if !(x > 0.0 && x <= 1.0) {
         return Err(SimError::Usage(format!("--hydrogen-fraction {x}: must lie in (0, 1]")));
     }
-    let source = wiersma
-        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tables").join(table::WIERSMA_SOURCE));
-    for p in table::write_all(out, &source, x)? {
+    let tables = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tables");
+    let source = wiersma.unwrap_or_else(|| tables.join(table::WIERSMA_SOURCE));
+    let uvb = uvb.unwrap_or_else(|| tables.join(FG20_FILE));
+    let (paths, residual) = table::write_all(out, &source, &uvb, x)?;
+    for p in paths {
         println!("wrote {}", p.display());
     }
+    println!("photoionisation equilibrium: largest relative residual of the electron balance {residual:.1e}");
     Ok(())
 }
 

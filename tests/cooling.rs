@@ -18,7 +18,7 @@ const N_H: f64 = 10.0;
 fn committed_tables_are_what_the_command_writes() {
     let dir = scratch();
     galforge_ok(&["tables", "cooling", "--out", s(dir.path())]);
-    for name in ["cooling_primordial_cie.hdf5", "cooling_cie_metals_w09.hdf5"] {
+    for name in ["cooling_primordial_cie.hdf5", "cooling_primordial_uvb_fg20.hdf5", "cooling_cie_metals_w09.hdf5"] {
         let fresh = std::fs::read(dir.path().join(name)).unwrap();
         let committed = std::fs::read(root().join("tables").join(name)).unwrap();
         assert!(fresh == committed, "tables/{name} differs from what `galforge tables cooling` writes");

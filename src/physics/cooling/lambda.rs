@@ -56,7 +56,7 @@ fn segment(xs: &[f64], x: f64) -> usize {
 }
 
 /// (1 - exp(-b d)) / b, which tends to d as b -> 0.
-fn g(b: f64, d: f64) -> f64 {
+pub(super) fn g(b: f64, d: f64) -> f64 {
     if (b * d).abs() < 1e-12 {
         d
     } else {
@@ -65,7 +65,7 @@ fn g(b: f64, d: f64) -> f64 {
 }
 
 /// The d > 0 with g(b, d) = q, when it exists (b q < 1).
-fn g_inverse(b: f64, q: f64) -> f64 {
+pub(super) fn g_inverse(b: f64, q: f64) -> f64 {
     if (b * q).abs() < 1e-12 {
         q
     } else {

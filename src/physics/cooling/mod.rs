@@ -18,8 +18,10 @@
 //! diagnostics.
 
 pub mod lambda;
+pub mod net;
 pub mod rates;
 pub mod table;
+pub mod uvb;
 
 use crate::config::{Config, CoolingModel};
 use crate::error::{Result, SimError};
@@ -31,6 +33,7 @@ use crate::physics::eos::Eos;
 use crate::pipeline::{ActiveSet, Stage, StageArrays, State, StepCtx};
 use crate::units::{Dims, M_PROTON_CGS};
 use lambda::{CollapseParams, CoolingFunction};
+use net::NetCooling;
 use rayon::prelude::*;
 use std::path::PathBuf;
 use table::CoolingTable;
@@ -48,7 +51,7 @@ struct CgsFactors {
 
 /// The radiative cooling stage.
 pub struct Cooling {
-    function: CoolingFunction,
+    function: Function,
     eos: Eos,
     cgs: CgsFactors,
     /// Hydrogen mass fraction X.
@@ -63,6 +66,14 @@ pub struct Cooling {
     /// Mean radiated power of the opening half [internal energy per tick], for the limiter's
     /// wake-up (which shifts the half-kicked thermal variable by its rate times the shift).
     power: Vec<f64>,
+    /// The same three books for the energy absorbed from a UV background (photoheating alone:
+    /// `radiated` is net of it, and of the floor's lifts).
+    absorbed: Vec<f64>,
+    pending_absorbed: Vec<f64>,
+    power_absorbed: Vec<f64>,
+    /// What the model does and does not photoionise, for the log's first diagnostics row
+    /// (taken when written).
+    description: Option<String>,
 }
 
 /// The table file a config names, or the model's default.
@@ -71,19 +82,126 @@ pub fn table_path(cfg: &Config) -> PathBuf {
     if !c.table.as_os_str().is_empty() {
         return c.table.clone();
     }
-    let name = if c.model == CoolingModel::CieMetals { table::METALS_FILE } else { table::PRIMORDIAL_FILE };
+    let name = match c.model {
+        CoolingModel::CieMetals => table::METALS_FILE,
+        CoolingModel::PrimordialUvb => table::UVB_FILE,
+        _ => table::PRIMORDIAL_FILE,
+    };
     table::default_table_dir().join(name)
 }
 
-/// The run's cooling function from its config (reads the table for the tabulated models).
-pub fn cooling_function(cfg: &Config) -> Result<CoolingFunction> {
+/// The UV background file of a config: `cooling.uvb_file`, or the Faucher-Giguere (2020) file in
+/// tables/sources/.
+pub fn uvb_path(cfg: &Config) -> PathBuf {
+    let f = &cfg.cooling.uvb_file;
+    if f.as_os_str().is_empty() {
+        table::default_table_dir().join(uvb::FG20_FILE)
+    } else {
+        f.clone()
+    }
+}
+
+/// A run's cooling function: Lambda > 0 in collisional ionisation equilibrium (or constant),
+/// or Lambda_net of either sign with a UV background.
+#[derive(Debug, Clone)]
+pub enum Function {
+    Cie(CoolingFunction),
+    Net(NetCooling),
+}
+
+impl Function {
+    /// Specific energy [erg g^-1] after `dt` [s] of isochoric cooling (or heating) from `u`
+    /// at hydrogen density `n_h` [cm^-3] and density `rho` [g cm^-3].
+    pub fn cool(&self, u: f64, n_h: f64, rho: f64, dt: f64) -> f64 {
+        match self {
+            Function::Cie(f) => f.cool(u, n_h, rho, dt),
+            Function::Net(f) => f.cool(u, n_h, rho, dt),
+        }
+    }
+
+    /// Lambda_net / n_H^2 [erg cm^3 s^-1] (negative: net heating).
+    pub fn lambda(&self, u: f64, n_h: f64) -> f64 {
+        match self {
+            Function::Cie(f) => f.lambda(u, n_h),
+            Function::Net(f) => f.lambda(u, n_h),
+        }
+    }
+
+    /// Temperature [K] at `u` [erg g^-1] and `n_h` [cm^-3].
+    pub fn temperature(&self, u: f64, n_h: f64) -> f64 {
+        match self {
+            Function::Cie(f) => f.temperature(u),
+            Function::Net(f) => f.temperature(u, n_h),
+        }
+    }
+
+    /// n_e / n_H at `u` [erg g^-1] and `n_h` [cm^-3].
+    pub fn electron_abundance(&self, u: f64, n_h: f64) -> f64 {
+        match self {
+            Function::Cie(f) => f.electron_abundance(u),
+            Function::Net(f) => f.electron_abundance(u, n_h),
+        }
+    }
+
+    /// Specific energy of the temperature floor [erg g^-1].
+    pub fn u_floor(&self) -> f64 {
+        match self {
+            Function::Cie(f) => f.u_floor(),
+            Function::Net(f) => f.u_floor(),
+        }
+    }
+}
+
+/// The run's cooling function from its config (reads the table for the tabulated models, or
+/// computes the UV-background table from `cooling.uvb_file`).
+pub fn cooling_function(cfg: &Config) -> Result<Function> {
     let c = &cfg.cooling;
     let gamma = cfg.hydro.gamma;
     if c.model == CoolingModel::ConstantLambda {
-        return Ok(CoolingFunction::constant(c.lambda_cgs, c.mu, c.hydrogen_fraction, gamma, c.t_min_kelvin));
+        return Ok(Function::Cie(CoolingFunction::constant(
+            c.lambda_cgs,
+            c.mu,
+            c.hydrogen_fraction,
+            gamma,
+            c.t_min_kelvin,
+        )));
     }
-    let path = table_path(cfg);
-    let t = CoolingTable::read(&path)?;
+    // primordial-uvb at a fixed redshift: the slice at exactly that redshift, computed from the
+    // background (0.1 s), unless a table is named
+    let uvb_slice = c.model == CoolingModel::PrimordialUvb && c.table.as_os_str().is_empty();
+    let (path, t) = if uvb_slice {
+        let file = uvb_path(cfg);
+        let background = uvb::UvBackground::read(&file)?;
+        (
+            file,
+            CoolingTable::primordial_uvb_at(
+                c.hydrogen_fraction,
+                &background,
+                vec![c.redshift],
+                table::UVB_SLICE_ROWS_PER_DEX,
+            )
+            .0,
+        )
+    } else {
+        let path = table_path(cfg);
+        let t = CoolingTable::read(&path)?;
+        (path, t)
+    };
+    if c.model == CoolingModel::PrimordialUvb {
+        if t.model != "primordial-uvb" {
+            return Err(SimError::input(
+                &path,
+                format!(
+                    "table model is `{}` but cooling.model = \"primordial-uvb\" needs a `primordial-uvb` table",
+                    t.model
+                ),
+            ));
+        }
+        check_hydrogen_fraction(&path, &t, c.hydrogen_fraction)?;
+        return NetCooling::from_table(&t, gamma, c.redshift, c.t_min_kelvin)
+            .map(Function::Net)
+            .map_err(|m| SimError::input(&path, m));
+    }
     let want = if c.model == CoolingModel::CieMetals { "cie-metals" } else { "primordial-cie" };
     if t.model != want {
         return Err(SimError::input(
@@ -91,22 +209,60 @@ pub fn cooling_function(cfg: &Config) -> Result<CoolingFunction> {
             format!("table model is `{}` but cooling.model = \"{want}\" needs a `{want}` table", t.model),
         ));
     }
-    if (t.hydrogen_fraction - c.hydrogen_fraction).abs() > 1e-9 {
-        return Err(SimError::input(
-            &path,
-            format!(
-                "table was computed for hydrogen fraction {} but cooling.hydrogen_fraction = {}",
-                t.hydrogen_fraction, c.hydrogen_fraction
-            ),
-        ));
-    }
+    check_hydrogen_fraction(&path, &t, c.hydrogen_fraction)?;
     let p = CollapseParams {
         gamma,
         redshift: c.redshift,
         metallicity_solar: c.metallicity_solar,
         t_min_kelvin: c.t_min_kelvin,
     };
-    CoolingFunction::from_table(&t, &p).map_err(|m| SimError::input(&path, m))
+    CoolingFunction::from_table(&t, &p).map(Function::Cie).map_err(|m| SimError::input(&path, m))
+}
+
+/// The log's line on what a cooling model does and does not photoionise.
+fn describe(cfg: &Config) -> String {
+    let c = &cfg.cooling;
+    let floor = c.t_min_kelvin;
+    match c.model {
+        CoolingModel::PrimordialUvb => {
+            let bg = if c.uvb_file.as_os_str().is_empty() {
+                format!("Faucher-Giguere (2020, tables/{})", uvb::FG20_FILE)
+            } else {
+                c.uvb_file.display().to_string()
+            };
+            let how = if c.table.as_os_str().is_empty() {
+                "rates computed at start-up for this redshift".to_string()
+            } else {
+                format!("table {} interpolated in ln(1 + z)", c.table.display())
+            };
+            format!(
+                "cooling: primordial-uvb: H and He in photoionisation equilibrium with the UV background {bg} at z = {} \
+                 ({how}), photoheating included, Lambda_net of either sign integrated exactly; no metals; floor {floor} K",
+                c.redshift
+            )
+        }
+        CoolingModel::CieMetals => format!(
+            "cooling: cie-metals: H, He and metals in collisional ionisation equilibrium (Wiersma et al. 2009 z_collis): \
+             nothing is photoionised, no UV background; floor {floor} K"
+        ),
+        CoolingModel::PrimordialCie => format!(
+            "cooling: primordial-cie: H and He in collisional ionisation equilibrium, no UV background; floor {floor} K"
+        ),
+        _ => format!("cooling: constant Lambda / n_H^2 = {:e} erg cm^3 s^-1, no UV background; floor {floor} K", c.lambda_cgs),
+    }
+}
+
+fn check_hydrogen_fraction(path: &std::path::Path, t: &CoolingTable, x: f64) -> Result<()> {
+    if (t.hydrogen_fraction - x).abs() > 1e-9 {
+        return Err(SimError::input(
+            path,
+            format!(
+                "table was computed for hydrogen fraction {} but cooling.hydrogen_fraction = {x}",
+                t.hydrogen_fraction
+            ),
+        ));
+    }
+    Ok(())
 }
 
 impl Cooling {
@@ -133,15 +289,34 @@ impl Cooling {
             radiated: vec![],
             pending: vec![],
             power: vec![],
+            absorbed: vec![],
+            pending_absorbed: vec![],
+            power_absorbed: vec![],
+            description: Some(describe(cfg)),
         })
     }
 
     /// Give the per-particle books `n` entries (new entries zero).
     fn resize(&mut self, n: usize) {
-        self.radiated.resize(n, 0.0);
-        self.pending.resize(n, 0.0);
-        self.power.resize(n, 0.0);
+        for v in self.books_mut() {
+            v.resize(n, 0.0);
+        }
     }
+
+    /// The six per-particle books, in checkpoint order.
+    fn books_mut(&mut self) -> [&mut Vec<f64>; 6] {
+        [
+            &mut self.radiated,
+            &mut self.pending,
+            &mut self.power,
+            &mut self.absorbed,
+            &mut self.pending_absorbed,
+            &mut self.power_absorbed,
+        ]
+    }
+
+    /// Names of the books in checkpoints.
+    const BOOKS: [&'static str; 6] = ["radiated", "pending", "power", "absorbed", "pending_absorbed", "power_absorbed"];
 
     /// Hydrogen number density [cm^-3] of internal density `rho`.
     fn n_h(&self, rho: f64) -> f64 {
@@ -158,10 +333,11 @@ impl Cooling {
     fn du_dt(&self, u: f64, rho: f64) -> f64 {
         let c = &self.cgs;
         let n_h = self.n_h(rho);
-        if u * c.u <= self.function.u_floor() {
+        let lambda = self.function.lambda(u * c.u, n_h);
+        if u * c.u <= self.function.u_floor() && lambda > 0.0 {
             return 0.0;
         }
-        -n_h * n_h / (rho * c.rho) * self.function.lambda(u * c.u, n_h) * c.time / c.u
+        -n_h * n_h / (rho * c.rho) * lambda * c.time / c.u
     }
 }
 
@@ -184,6 +360,8 @@ impl Stage for Cooling {
         for &(j, shift) in &state.woken {
             self.radiated[j] += self.power[j] * shift;
             self.pending[j] += self.power[j] * shift;
+            self.absorbed[j] += self.power_absorbed[j] * shift;
+            self.pending_absorbed[j] += self.power_absorbed[j] * shift;
         }
         Ok(())
     }
@@ -199,8 +377,9 @@ impl Stage for Cooling {
         let this = &*self;
         let (eos, entropy) = (&this.eos, this.eos.integrates_entropy);
         let u_floor = this.function.u_floor() / this.cgs.u;
-        // the active gas particles: (index, new thermal variable, energy radiated)
-        let updates: Vec<(usize, f64, f64)> = active
+        // the active gas particles: (index, new thermal variable, energy radiated net of what
+        // the floor lifted and the background heated, energy absorbed from the background)
+        let updates: Vec<(usize, f64, f64, f64)> = active
             .below(n_gas)
             .par_iter()
             .with_min_len(crate::math::PAR_MIN_LEN)
@@ -211,30 +390,55 @@ impl Stage for Cooling {
                 let half = 0.5 * tl.dt_of_bin(all.time_bin[i]);
                 // the floor holds after every kick: gas that the hydro took below it (adiabatic
                 // expansion) is raised to it, booked as negative radiated energy
-                let u_new = this.cool_internal(u, rho, half).max(u_floor);
+                let u_cooled = this.cool_internal(u, rho, half);
+                let u_new = u_cooled.max(u_floor);
                 let x_new = if entropy { eos.entropy_from_u(u_new, rho) } else { u_new };
-                (i, x_new, all.mass[i] * (u - u_new))
+                (i, x_new, all.mass[i] * (u - u_new), all.mass[i] * (u_cooled - u).max(0.0))
             })
             .collect();
-        for (i, x_new, e) in updates {
+        for (i, x_new, e, heat) in updates {
             let half_dt = 0.5 * tl.dt_of_bin(all.time_bin[i]);
             if opening && half_dt > 0.0 {
                 g.thermal_rate[i] += (x_new - g.thermal[i]) / half_dt;
             }
             g.thermal[i] = x_new;
             self.radiated[i] += e;
+            self.absorbed[i] += heat;
             if opening {
                 let half_ticks = 0.5 * Timeline::ticks_of_bin(all.time_bin[i]) as f64;
                 self.pending[i] = e;
                 self.power[i] = e / half_ticks;
+                self.pending_absorbed[i] = heat;
+                self.power_absorbed[i] = heat / half_ticks;
             } else {
                 self.pending[i] = 0.0;
+                self.pending_absorbed[i] = 0.0;
             }
         }
     }
 
     fn radiated_energy(&self, _state: &State) -> f64 {
         ordered_sum(self.radiated.len(), |i| self.radiated[i] - self.pending[i])
+    }
+
+    fn diagnostics_columns(&self) -> Vec<&'static str> {
+        if matches!(self.function, Function::Net(_)) {
+            vec!["e_absorbed"]
+        } else {
+            vec![]
+        }
+    }
+
+    /// e_absorbed: the energy the gas has absorbed from the UV background up to now (e_rad is
+    /// net of it: radiated minus absorbed, so e_total stays as it was). The first row also
+    /// logs what the model photoionises.
+    fn diagnostics(&mut self, _state: &State) -> (Vec<f64>, Vec<String>) {
+        let lines: Vec<String> = self.description.take().into_iter().collect();
+        if !matches!(self.function, Function::Net(_)) {
+            return (vec![], lines);
+        }
+        let n = self.absorbed.len();
+        (vec![ordered_sum(n, |i| self.absorbed[i] - self.pending_absorbed[i])], lines)
     }
 
     fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {
@@ -245,8 +449,9 @@ impl Stage for Cooling {
         }
         let c = &self.cgs;
         let n = p.n_gas;
-        let t: Vec<f64> = (0..n).into_par_iter().map(|i| self.function.temperature(g.u[i] * c.u)).collect();
-        let ne: Vec<f64> = (0..n).into_par_iter().map(|i| self.function.electron_abundance(g.u[i] * c.u)).collect();
+        let at = |i: usize| (g.u[i] * c.u, self.n_h(g.density[i]));
+        let t: Vec<f64> = (0..n).into_par_iter().map(|i| self.function.temperature(at(i).0, at(i).1)).collect();
+        let ne: Vec<f64> = (0..n).into_par_iter().map(|i| self.function.electron_abundance(at(i).0, at(i).1)).collect();
         let rate: Vec<f64> = (0..n).into_par_iter().map(|i| self.du_dt(g.u[i], g.density[i])).collect();
         let radiated = if self.radiated.len() == n { self.radiated.clone() } else { vec![0.0; n] };
         let f = |name: &str, dims: Dims, desc: &str, v: Vec<f64>| FieldData {
@@ -273,18 +478,16 @@ impl Stage for Cooling {
         let n = self.radiated.len();
         if n > 0 {
             let perm = &perm[..n];
-            permute_vec(&mut self.radiated, perm);
-            permute_vec(&mut self.pending, perm);
-            permute_vec(&mut self.power, perm);
+            for v in self.books_mut() {
+                permute_vec(v, perm);
+            }
         }
     }
 
     fn save(&self, _state: &State) -> StageArrays {
-        vec![
-            ("radiated".into(), self.radiated.clone()),
-            ("pending".into(), self.pending.clone()),
-            ("power".into(), self.power.clone()),
-        ]
+        let books =
+            [&self.radiated, &self.pending, &self.power, &self.absorbed, &self.pending_absorbed, &self.power_absorbed];
+        Self::BOOKS.iter().zip(books).map(|(name, v)| (name.to_string(), v.clone())).collect()
     }
 
     fn restore(&mut self, arrays: StageArrays, state: &mut State) -> Result<()> {
@@ -295,7 +498,15 @@ impl Stage for Cooling {
                 msg: format!("checkpoint array `{name}` has {} entries for {n_gas} gas particles", a.len()),
             });
         }
-        let slots = &mut [("radiated", &mut self.radiated), ("pending", &mut self.pending), ("power", &mut self.power)];
+        let [a, b, c, d, e, f] = self.books_mut();
+        let slots = &mut [
+            ("radiated", a),
+            ("pending", b),
+            ("power", c),
+            ("absorbed", d),
+            ("pending_absorbed", e),
+            ("power_absorbed", f),
+        ];
         crate::pipeline::restore_named(arrays, slots);
         self.resize(n_gas);
         Ok(())

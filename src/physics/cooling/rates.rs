@@ -150,6 +150,68 @@ pub fn primordial_cie(t: f64, n_h: f64, z: f64, x: f64) -> (f64, f64, f64) {
     (cooling_terms(t, &n, n_h, z).total(), n.e, n.mean_molecular_weight(x))
 }
 
+/// Photoionisation equilibrium with a UV background (KWH96 eqs. 33-38 with the Gamma_gamma
+/// terms): at temperature `t` [K], hydrogen density `n_h` [cm^-3] and hydrogen fraction `x`,
+/// with photoionisation rates `photo`. The abundances depend on n_e through Gamma_gamma / n_e;
+/// for a trial x_e = n_e / n_H they are explicit (with the ratios of `Abundances::cie`), and
+/// the electrons they imply, X_e(x_e), fall as x_e rises, so ln x_e - ln X_e(x_e) has one root,
+/// bracketed by x_e = 1e-30 (fully ionising) and x_e = 1 + 2y (the most electrons there are),
+/// found by bisection in ln x_e to 1e-13. Returns the abundances and the relative residual
+/// |x_e / X_e(x_e) - 1| at the root. Without a background this is `Abundances::cie`.
+pub fn photoionisation_equilibrium(t: f64, n_h: f64, x: f64, photo: &super::uvb::PhotoRates) -> (Abundances, f64) {
+    if photo.is_zero() {
+        return (Abundances::cie(t, x), 0.0);
+    }
+    let r = RateCoefficients::at(t);
+    let y = helium_per_hydrogen(x);
+    let state = |xe: f64| -> Abundances {
+        let ne = xe * n_h;
+        let g_h0 = r.gamma_h0 + photo.gamma_h0 / ne;
+        let g_he0 = r.gamma_he0 + photo.gamma_he0 / ne;
+        let g_hep = r.gamma_hep + photo.gamma_hep / ne;
+        let h0 = r.alpha_hp / (r.alpha_hp + g_h0);
+        let hp = g_h0 / (r.alpha_hp + g_h0);
+        let he1_over_he0 = g_he0 / (r.alpha_hep + r.alpha_d);
+        let he2_over_he1 = g_hep / r.alpha_hepp;
+        let he0 = y / (1.0 + he1_over_he0 * (1.0 + he2_over_he1));
+        let hep = y / (1.0 / he1_over_he0.max(f64::MIN_POSITIVE) + 1.0 + he2_over_he1);
+        let hepp = hep * he2_over_he1;
+        Abundances { h0, hp, he0, hep, hepp, e: hp + hep + 2.0 * hepp }
+    };
+    let mismatch = |ln_xe: f64| ln_xe - state(ln_xe.exp()).e.max(f64::MIN_POSITIVE).ln();
+    let (mut lo, mut hi) = (1e-30f64.ln(), (1.0 + 2.0 * y).ln());
+    if mismatch(lo) >= 0.0 {
+        hi = lo;
+    }
+    while hi - lo > 1e-13 {
+        let mid = 0.5 * (lo + hi);
+        if mismatch(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let xe = (0.5 * (lo + hi)).exp();
+    let n = state(xe);
+    (Abundances { e: xe, ..n }, (xe / n.e - 1.0).abs())
+}
+
+/// Photoheating per n_H^2 [erg cm^3 s^-1]: (n_HI qdot_HI + n_HeI qdot_HeI + n_HeII qdot_HeII)
+/// / n_H^2 for abundances `n` (per n_H) at hydrogen density `n_h` [cm^-3].
+pub fn photoheating(n: &Abundances, n_h: f64, photo: &super::uvb::PhotoRates) -> f64 {
+    (n.h0 * photo.heat_h0 + n.he0 * photo.heat_he0 + n.hep * photo.heat_hep) / n_h
+}
+
+/// Lambda_net / n_H^2 = (cooling - photoheating) / n_H^2 [erg cm^3 s^-1], n_e / n_H and mu of
+/// primordial gas in photoionisation equilibrium with `photo` at temperature `t` [K], hydrogen
+/// density `n_h` [cm^-3], redshift `z` (for Compton exchange with the CMB) and hydrogen
+/// fraction `x`; and the equilibrium's residual.
+pub fn primordial_uvb(t: f64, n_h: f64, z: f64, x: f64, photo: &super::uvb::PhotoRates) -> ([f64; 3], f64) {
+    let (n, residual) = photoionisation_equilibrium(t, n_h, x, photo);
+    let net = cooling_terms(t, &n, n_h, z).total() - photoheating(&n, n_h, photo);
+    ([net, n.e, n.mean_molecular_weight(x)], residual)
+}
+
 /// Specific energy u = k T / ((gamma - 1) mu(T) m_p) [erg g^-1] of primordial CIE gas at
 /// temperature `t` [K], with the equilibrium mean molecular weight mu(T).
 pub fn u_of_temperature(t: f64, gamma: f64, x: f64) -> f64 {

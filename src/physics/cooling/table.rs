@@ -25,6 +25,9 @@ use std::path::{Path, PathBuf};
 pub const PRIMORDIAL_FILE: &str = "cooling_primordial_cie.hdf5";
 /// File name of the Wiersma et al. (2009) CIE table with metals in tables/.
 pub const METALS_FILE: &str = "cooling_cie_metals_w09.hdf5";
+/// File name of the primordial table in photoionisation equilibrium with the Faucher-Giguère
+/// (2020) UV background in tables/.
+pub const UVB_FILE: &str = "cooling_primordial_uvb_fg20.hdf5";
 /// The Wiersma et al. (2009) source data shipped in tables/sources/.
 pub const WIERSMA_SOURCE: &str = "sources/wiersma09_z_collis.hdf5";
 
@@ -51,6 +54,9 @@ pub struct CoolingTable {
     pub base: TableFields,
     /// Metal lines and ionisation state at solar metallicity (cie-metals).
     pub solar_metals: Option<TableFields>,
+    /// Photoheating per n_H^2 [erg cm^3 s^-1] (primordial-uvb; `base.lambda` is net of it), so
+    /// that cooling and heating can each be interpolated in the logarithm.
+    pub photoheating: Option<Vec<f64>>,
 }
 
 /// The axes of the primordial table. log T runs from 1 to 9 in 0.02 dex, refined to 0.005 dex
@@ -64,6 +70,22 @@ fn primordial_axes() -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     log_t.extend((0..=210).map(|k| 4.8 + 0.02 * k as f64));
     let log_nh = (0..=45).map(|k| -6.0 + 0.2 * k as f64).collect();
     let z = vec![0.0, 1.0, 2.0, 4.0, 6.0, 8.0, 10.0];
+    (log_t, log_nh, z)
+}
+
+/// Density rows per dex of the committed UV-background table (7.6 MB): Lambda_net between its
+/// rows is within 3% of the rates (tests/uvb.rs).
+pub const UVB_TABLE_ROWS_PER_DEX: usize = 5;
+/// Density rows per dex of the slice a run computes at its redshift: within 1% of the rates.
+pub const UVB_SLICE_ROWS_PER_DEX: usize = 10;
+
+/// The axes of the UV-background table: the primordial table's temperatures, log n_H from -7
+/// to 2 with `rows_per_dex` rows per dex (photoionisation makes the abundances depend on
+/// density), and 15 redshifts 0..10.
+fn uvb_axes(rows_per_dex: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let (log_t, _, _) = primordial_axes();
+    let log_nh = (0..=9 * rows_per_dex).map(|k| -7.0 + k as f64 / rows_per_dex as f64).collect();
+    let z = vec![0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0];
     (log_t, log_nh, z)
 }
 
@@ -111,7 +133,85 @@ impl CoolingTable {
             redshift,
             base: f,
             solar_metals: None,
+            photoheating: None,
         }
+    }
+
+    /// The primordial H + He table in photoionisation equilibrium with the UV background
+    /// `background` (`rates::primordial_uvb`: the KWH96 rates with the Gamma_gamma terms and
+    /// photoheating), for hydrogen mass fraction `x`. Also returns the largest relative
+    /// residual of the electron balance over the table.
+    pub fn primordial_uvb(x: f64, background: &super::uvb::UvBackground) -> (Self, f64) {
+        let z = uvb_axes(UVB_TABLE_ROWS_PER_DEX).2;
+        Self::primordial_uvb_at(x, background, z, UVB_TABLE_ROWS_PER_DEX)
+    }
+
+    /// `primordial_uvb` at the redshifts `redshift` (increasing) only, with `rows_per_dex`
+    /// density rows per dex: a run at a fixed redshift takes its one slice, exact in z, instead
+    /// of interpolating the table between its redshifts (the background changes fast through
+    /// reionisation).
+    pub fn primordial_uvb_at(
+        x: f64,
+        background: &super::uvb::UvBackground,
+        redshift: Vec<f64>,
+        rows_per_dex: usize,
+    ) -> (Self, f64) {
+        use rayon::prelude::*;
+        let (log_t, log_nh, _) = uvb_axes(rows_per_dex);
+        let mut nodes = Vec::with_capacity(redshift.len() * log_nh.len());
+        for &z in &redshift {
+            for &lnh in &log_nh {
+                nodes.push((z, lnh));
+            }
+        }
+        let rows: Vec<(Vec<[f64; 4]>, f64)> = nodes
+            .par_iter()
+            .map(|&(z, lnh)| {
+                let photo = background.rates_at(z);
+                let mut worst = 0.0f64;
+                let row = log_t
+                    .iter()
+                    .map(|&lt| {
+                        let (t, n_h) = (10f64.powf(lt), 10f64.powf(lnh));
+                        let (n, residual) = rates::photoionisation_equilibrium(t, n_h, x, &photo);
+                        worst = worst.max(residual);
+                        let heat = rates::photoheating(&n, n_h, &photo);
+                        let net = rates::cooling_terms(t, &n, n_h, z).total() - heat;
+                        [net, n.e, n.mean_molecular_weight(x), heat]
+                    })
+                    .collect();
+                (row, worst)
+            })
+            .collect();
+        let mut f = TableFields { lambda: vec![], electron_abundance: vec![], mu: vec![] };
+        let (mut worst, mut heating) = (0.0f64, vec![]);
+        for (row, w) in rows {
+            worst = worst.max(w);
+            for [l, ne, mu, heat] in row {
+                f.lambda.push(l);
+                f.electron_abundance.push(ne);
+                f.mu.push(mu);
+                heating.push(heat);
+            }
+        }
+        let table = Self {
+            model: "primordial-uvb".into(),
+            source: format!(
+                "computed by galforge from the Katz, Weinberg & Hernquist (1996) Table 1 and 2 rates (Cen 1992) in \
+                 photoionisation equilibrium (KWH96 eqs. 33-38 with the Gamma_gamma terms) with photoheating, \
+                 UV background {}",
+                background.name
+            ),
+            reference: "Katz, Weinberg & Hernquist 1996, ApJS 105, 19; Faucher-Giguere 2020, MNRAS 493, 1614".into(),
+            hydrogen_fraction: x,
+            log_t,
+            log_nh,
+            redshift,
+            base: f,
+            solar_metals: None,
+            photoheating: Some(heating),
+        };
+        (table, worst)
     }
 
     /// The cie-metals table from the Wiersma, Schaye & Smith (2009) CLOUDY CIE file
@@ -165,6 +265,7 @@ impl CoolingTable {
             redshift: vec![0.0],
             base: TableFields { lambda: blend(&lam), electron_abundance: blend(&ne), mu: blend(&mu) },
             solar_metals: Some(TableFields { lambda: metals, electron_abundance: ne_sun, mu: mu_sun }),
+            photoheating: None,
         })
     }
 
@@ -212,6 +313,10 @@ impl CoolingTable {
             grid("lambda_metals_solar", &m.lambda, "erg cm^3 s^-1", "metal-line Lambda / n_H^2 at solar metallicity")?;
             grid("electron_abundance_solar", &m.electron_abundance, "", "n_e / n_H at solar metallicity")?;
             grid("mean_molecular_weight_solar", &m.mu, "", "mu at solar metallicity")?;
+        }
+        if let Some(h) = &self.photoheating {
+            let what = "photoheating per n_H^2 by the UV background (lambda_net is cooling minus this)";
+            grid("photoheating", h, "erg cm^3 s^-1", what)?;
         }
         Ok(())
     }
@@ -282,7 +387,27 @@ impl CoolingTable {
         } else {
             None
         };
-        Ok(Self { model, source, reference, hydrogen_fraction, log_t, log_nh, redshift, base, solar_metals })
+        let photoheating = if model == "primordial-uvb" {
+            let h = grid("photoheating")?;
+            if let Some(k) = h.iter().position(|&x| x < 0.0) {
+                return Err(bad(format!("dataset `photoheating` entry {k} is negative")));
+            }
+            Some(h)
+        } else {
+            None
+        };
+        Ok(Self {
+            model,
+            source,
+            reference,
+            hydrogen_fraction,
+            log_t,
+            log_nh,
+            redshift,
+            base,
+            solar_metals,
+            photoheating,
+        })
     }
 }
 
@@ -295,15 +420,20 @@ pub fn default_table_dir() -> PathBuf {
     }
 }
 
-/// Write both tables into `dir` (`galforge tables cooling`): the primordial one computed here and
-/// the cie-metals one converted from `wiersma_source`. Returns the paths written.
-pub fn write_all(dir: &Path, wiersma_source: &Path, x: f64) -> Result<Vec<PathBuf>> {
+/// Write the three tables into `dir` (`galforge tables cooling`): the primordial CIE one and the
+/// UV-background one (from the TREECOOL file `uvb_source`) computed here, and the cie-metals one
+/// converted from `wiersma_source`. Returns the paths written and the UV table's largest
+/// electron-balance residual.
+pub fn write_all(dir: &Path, wiersma_source: &Path, uvb_source: &Path, x: f64) -> Result<(Vec<PathBuf>, f64)> {
     std::fs::create_dir_all(dir).map_err(|e| SimError::output(dir, e))?;
     let primordial = dir.join(PRIMORDIAL_FILE);
     CoolingTable::primordial(x).write(&primordial)?;
+    let uvb = dir.join(UVB_FILE);
+    let (table, residual) = CoolingTable::primordial_uvb(x, &super::uvb::UvBackground::read(uvb_source)?);
+    table.write(&uvb)?;
     let metals = dir.join(METALS_FILE);
     CoolingTable::wiersma(wiersma_source, x)?.write(&metals)?;
-    Ok(vec![primordial, metals])
+    Ok((vec![primordial, uvb, metals], residual))
 }
 
 #[cfg(test)]
