@@ -679,6 +679,11 @@ pub struct CoolingConfig {
     /// Redshift of the run: the CMB's for Compton cooling and, for primordial-uvb, the UV
     /// background's. Default 0.
     pub redshift: f64,
+    /// primordial-uvb with a redshift that changes with time: rows [t, z] (t in internal time
+    /// units, increasing; z >= 0), z(t) linear in t of ln(1 + z) between rows and held beyond
+    /// them. The cooling function follows it between slices 0.02 apart in ln(1 + z). Default []
+    /// = the constant `redshift`.
+    pub redshift_of_time: Vec<[f64; 2]>,
     /// Metallicity Z / Z_sun scaling the metal-line part of cie-metals. Default 1.
     pub metallicity_solar: f64,
     /// Temperature floor [K]: no gas cools below it. Default 1e4.
@@ -695,10 +700,42 @@ impl Default for CoolingConfig {
             mu: 0.59,
             hydrogen_fraction: 0.76,
             redshift: 0.0,
+            redshift_of_time: vec![],
             metallicity_solar: 1.0,
             t_min_kelvin: 1e4,
         }
     }
+}
+
+/// Check `cooling.redshift_of_time` (rows [t, z], t increasing, z >= 0; only with
+/// primordial-uvb and a zero `cooling.redshift`); returns its largest z (0 when empty).
+fn validate_redshift_of_time(c: &CoolingConfig) -> std::result::Result<f64, String> {
+    let rows = &c.redshift_of_time;
+    if rows.is_empty() {
+        return Ok(0.0);
+    }
+    let key = "key `cooling.redshift_of_time`";
+    if c.model != CoolingModel::PrimordialUvb {
+        return Err(format!("{key}: a time-dependent redshift needs cooling.model = \"primordial-uvb\""));
+    }
+    if c.redshift != 0.0 {
+        return Err(format!("{key}: set either it or cooling.redshift (= {}), not both", c.redshift));
+    }
+    if !c.table.as_os_str().is_empty() {
+        return Err(format!("{key}: follows the background file, not cooling.table; leave cooling.table empty"));
+    }
+    if rows.len() < 2 {
+        return Err(format!("{key}: needs at least two rows [t, z]"));
+    }
+    for (k, [t, z]) in rows.iter().enumerate() {
+        if !t.is_finite() || !(*z >= 0.0) || !z.is_finite() {
+            return Err(format!("{key}: row {k} = [{t}, {z}]: t must be finite and z finite and >= 0"));
+        }
+        if k > 0 && !(*t > rows[k - 1][0]) {
+            return Err(format!("{key}: row {k}: t = {t} must exceed the previous row's {}", rows[k - 1][0]));
+        }
+    }
+    Ok(rows.iter().map(|r| r[1]).fold(0.0, f64::max))
 }
 
 impl Config {
@@ -863,7 +900,8 @@ impl Config {
         non_negative("cooling.redshift", c.redshift)?;
         non_negative("cooling.metallicity_solar", c.metallicity_solar)?;
         positive("cooling.t_min_kelvin", c.t_min_kelvin)?;
-        let t_cmb = crate::physics::cooling::rates::T_CMB0_K * (1.0 + c.redshift);
+        let z_max = validate_redshift_of_time(c)?;
+        let t_cmb = crate::physics::cooling::rates::T_CMB0_K * (1.0 + c.redshift.max(z_max));
         if c.t_min_kelvin <= t_cmb {
             return Err(format!(
                 "key `cooling.t_min_kelvin` = {}: must be above the CMB temperature {t_cmb:.3} K at cooling.redshift (Compton heating is not modelled)",

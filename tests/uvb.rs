@@ -264,3 +264,127 @@ fn a_malformed_background_file_is_named_with_its_line() {
     assert!(err.contains("TREECOOL_bad") && err.contains("line 2, column 3"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
 }
+
+/// `cooling.redshift_of_time` follows z(t) by blending slices SLICE_STEP apart in ln(1 + z):
+/// against the exact function at redshifts halfway between slices, the worst departure of
+/// Lambda_net over the gross rate, printed: within 1% below z = 2.9, within 5% through helium
+/// and hydrogen reionisation, where the background's rates jump between its rows.
+#[test]
+fn redshift_schedule_blends_slices_close_to_the_exact_function() {
+    use galforge::physics::cooling::schedule::{RedshiftSchedule, SLICE_STEP};
+    let mut s = RedshiftSchedule::new(&[[0.0, 0.0], [1.0, 10.0]], fg20(), X, GAMMA, 10.0);
+    for k in [10, 60, 120, 135, 138, 140, 160, 190, 200, 210, 230] {
+        let l = (k as f64 + 0.5) * SLICE_STEP;
+        let z = l.exp_m1();
+        let blend = s.function_at_ln1pz(l).unwrap();
+        let (err, t, n_h) = worst_error(&blend, z);
+        let (exact, _, _) = worst_error(&function_at(z), z);
+        println!("z {z:.4}: blend {err:.3e} (exact slice {exact:.3e}) of the gross rate, worst at T {t:.3e} K, n_H {n_h:.2e}");
+        assert!(err < if z < 2.9 { 0.01 } else { 0.05 }, "z {z}: {err}");
+    }
+    assert!((s.redshift_at(0.5) - (0.5 * 11f64.ln()).exp_m1()).abs() < 1e-12);
+}
+
+/// `galforge ic lattice` of uniform gas at n_H [cm^-3] and temperature t0 [K] (galactic units),
+/// u from the rates' equilibrium mu; returns the file.
+fn uniform_box(dir: &std::path::Path, n_h: f64, t0: f64, z: f64) -> std::path::PathBuf {
+    use galforge::units::{Dims, Units};
+    let units = Units::galactic();
+    let photo = fg20().rates_at(z);
+    let rho = n_h * M_PROTON_CGS / X;
+    let mu = rates::primordial_uvb(t0, n_h, z, X, &photo).0[2];
+    let u = K_BOLTZMANN_CGS * t0 / ((GAMMA - 1.0) * mu * M_PROTON_CGS);
+    let ics = dir.join(format!("box_{t0}.hdf5"));
+    let (rho_arg, u_arg) = (
+        format!("{:.17e}", rho / units.cgs_factor(Dims::DENSITY)),
+        format!("{:.17e}", u / units.cgs_factor(Dims::SPECIFIC_ENERGY)),
+    );
+    galforge_ok(&[
+        "ic",
+        "lattice",
+        "--n-side",
+        "6",
+        "--box",
+        "1000",
+        "--rho",
+        &rho_arg,
+        "--u",
+        &u_arg,
+        "--out",
+        s(&ics),
+    ]);
+    ics
+}
+
+/// The median Temperature field of a run's last snapshot.
+fn final_temperature(out: &std::path::Path, k: usize) -> f64 {
+    let f = hdf5::File::open(out.join(format!("snapshot_{k:04}.hdf5"))).unwrap();
+    let mut t: Vec<f64> = f.group("PartType0").unwrap().dataset("Temperature").unwrap().read_raw().unwrap();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+/// Whole runs (SPH, kicks, the cooling stage) of a uniform box at n_H = 1e-2 cm^-3 and z = 0:
+/// from 1e3 K (heated) and 1e6 K (cooled), with steps of 1/4 to 1/256 of the run, the gas ends
+/// within 1% of the T_eq of the rates; the energy taken from the background is in e_absorbed.
+/// With z(t) from 3 to 0 over the first half, the gas ends at T_eq(z = 0) too.
+#[test]
+fn isochoric_runs_reach_the_equilibrium_temperature() {
+    use galforge::units::Units;
+    let dir = scratch();
+    let n_h = 1e-2;
+    let t_eq = t_eq_from_rates(n_h, 0.0, &fg20().rates_at(0.0));
+    // 40 relaxation times at the equilibrium: the run's own function gives the slope
+    let f = function_at(0.0);
+    let rho = n_h * M_PROTON_CGS / X;
+    let u_eq = f.u_of_temperature(t_eq, n_h);
+    let slope = (f.lambda(u_eq * 1.0001, n_h) - f.lambda(u_eq * 0.9999, n_h)) / (2e-4 * u_eq);
+    let t_relax = rho / (n_h * n_h * slope);
+    let u_hot = f.u_of_temperature(1e6, n_h);
+    let t_cool_hot = u_hot * rho / (n_h * n_h * f.lambda(u_hot, n_h));
+    let t_end = (40.0 * t_relax).max(5.0 * t_cool_hot) / Units::galactic().time_s();
+    for t0 in [1e3, 1e6] {
+        let ics = uniform_box(dir.path(), n_h, t0, 0.0);
+        for k in [2u32, 8] {
+            let out = dir.path().join(format!("run_{t0}_{k}"));
+            let sets = [
+                format!("time.t_end={t_end:.17e}"),
+                format!("time.dt_max={:.17e}", t_end / f64::from(1u32 << k)),
+                format!("output.times=[0.0, {t_end:.17e}]"),
+                "cooling.model=\"primordial-uvb\"".into(),
+                "cooling.t_min_kelvin=100".into(),
+            ];
+            let sets: Vec<&str> = sets.iter().map(|x| x.as_str()).collect();
+            run_with("configs/cooling_box.toml", &ics, &out, &sets);
+            let t_end_k = final_temperature(&out, 1);
+            let (h, rows) = read_diagnostics(&out.join("diagnostics.csv"));
+            let absorbed = column(&h, &rows, "e_absorbed");
+            println!(
+                "from {t0:e} K, dt = t_end / {}: {t_end_k:.5e} K against T_eq {t_eq:.5e}; e_absorbed {:.3e}",
+                1 << k,
+                absorbed.last().unwrap()
+            );
+            assert!((t_end_k / t_eq - 1.0).abs() < 0.01, "from {t0} K, 2^{k} steps: {t_end_k} vs {t_eq}");
+            if t0 < t_eq {
+                assert!(*absorbed.last().unwrap() > 0.0, "heating books absorbed energy");
+            }
+        }
+    }
+    let ics = uniform_box(dir.path(), n_h, 1e6, 3.0);
+    let out = dir.path().join("schedule");
+    let sets = [
+        format!("time.t_end={t_end:.17e}"),
+        format!("time.dt_max={:.17e}", t_end / 64.0),
+        format!("output.times=[0.0, {t_end:.17e}]"),
+        "cooling.model=\"primordial-uvb\"".into(),
+        "cooling.t_min_kelvin=100".into(),
+        format!("cooling.redshift_of_time=[[0.0, 3.0], [{:.17e}, 0.0]]", 0.5 * t_end),
+    ];
+    let sets: Vec<&str> = sets.iter().map(|x| x.as_str()).collect();
+    run_with("configs/cooling_box.toml", &ics, &out, &sets);
+    let log = std::fs::read_to_string(out.join("galforge.log")).unwrap();
+    assert!(log.contains("z from 3 at t = 0"), "the log names the schedule");
+    let t_final = final_temperature(&out, 1);
+    println!("z(t) from 3 to 0: {t_final:.5e} K against T_eq(z = 0) {t_eq:.5e}");
+    assert!((t_final / t_eq - 1.0).abs() < 0.01, "{t_final} vs {t_eq}");
+}

@@ -20,6 +20,7 @@
 pub mod lambda;
 pub mod net;
 pub mod rates;
+pub mod schedule;
 pub mod table;
 pub mod uvb;
 
@@ -74,6 +75,9 @@ pub struct Cooling {
     /// What the model does and does not photoionise, for the log's first diagnostics row
     /// (taken when written).
     description: Option<String>,
+    /// A redshift that changes with time (`cooling.redshift_of_time`), which `function`
+    /// follows.
+    schedule: Option<schedule::RedshiftSchedule>,
 }
 
 /// The table file a config names, or the model's default.
@@ -235,10 +239,22 @@ fn describe(cfg: &Config) -> String {
             } else {
                 format!("table {} interpolated in ln(1 + z)", c.table.display())
             };
+            let z = if c.redshift_of_time.is_empty() {
+                format!("z = {}", c.redshift)
+            } else {
+                let r = &c.redshift_of_time;
+                format!(
+                    "z from {} at t = {} to {} at t = {} (cooling.redshift_of_time, slices {} apart in ln(1 + z))",
+                    r[0][1],
+                    r[0][0],
+                    r[r.len() - 1][1],
+                    r[r.len() - 1][0],
+                    schedule::SLICE_STEP
+                )
+            };
             format!(
-                "cooling: primordial-uvb: H and He in photoionisation equilibrium with the UV background {bg} at z = {} \
-                 ({how}), photoheating included, Lambda_net of either sign integrated exactly; no metals; floor {floor} K",
-                c.redshift
+                "cooling: primordial-uvb: H and He in photoionisation equilibrium with the UV background {bg} at {z} \
+                 ({how}), photoheating included, Lambda_net of either sign integrated exactly; no metals; floor {floor} K"
             )
         }
         CoolingModel::CieMetals => format!(
@@ -281,8 +297,26 @@ impl Cooling {
             rho: units.cgs_factor(Dims::DENSITY),
             time: units.time_s(),
         };
+        let c = &cfg.cooling;
+        let mut schedule = None;
+        let function = if c.redshift_of_time.is_empty() {
+            cooling_function(cfg)?
+        } else {
+            let file = uvb_path(cfg);
+            let background = uvb::UvBackground::read(&file)?;
+            let mut s = schedule::RedshiftSchedule::new(
+                &c.redshift_of_time,
+                background,
+                c.hydrogen_fraction,
+                cfg.hydro.gamma,
+                c.t_min_kelvin,
+            );
+            let f = s.update(cfg.time.t_begin).map_err(|m| SimError::input(&file, m))?;
+            schedule = Some(s);
+            Function::Net(f.ok_or_else(|| SimError::input(&file, "no cooling function at the start"))?)
+        };
         Ok(Self {
-            function: cooling_function(cfg)?,
+            function,
             eos: Eos::new(&cfg.hydro),
             cgs,
             x: cfg.cooling.hydrogen_fraction,
@@ -293,6 +327,7 @@ impl Cooling {
             pending_absorbed: vec![],
             power_absorbed: vec![],
             description: Some(describe(cfg)),
+            schedule,
         })
     }
 
@@ -346,8 +381,17 @@ impl Stage for Cooling {
         "cooling"
     }
 
-    fn run(&mut self, _ctx: &StepCtx, state: &mut State) -> Result<()> {
+    /// Follow a time-dependent redshift: the kicks of this step cool with the function at the
+    /// step's time.
+    fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
         self.resize(state.particles.n_gas);
+        if let Some(s) = &mut self.schedule {
+            let t = ctx.timeline.time(ctx.ti_current);
+            let next = s.update(t).map_err(|msg| SimError::Physics { stage: "cooling", msg })?;
+            if let Some(f) = next {
+                self.function = Function::Net(f);
+            }
+        }
         Ok(())
     }
 

@@ -129,6 +129,31 @@ impl NetCooling {
         Ok(f)
     }
 
+    /// The function between two collapsed at redshifts z_a and z_b, at weight `w` in
+    /// ln(1 + z) from `a` to `b`: cooling and heating blended in their logarithms, ln u and n_e
+    /// linearly (the tables' own z interpolation), the floor recomputed. Err when the two do
+    /// not share their axes.
+    pub fn between(a: &Self, b: &Self, w: f64, t_min_kelvin: f64) -> Result<Self, String> {
+        if a.ln_t != b.ln_t || a.ln_nh != b.ln_nh {
+            return Err("redshift slices with different axes".into());
+        }
+        let mix = |x: &[f64], y: &[f64], f: fn(f64, f64, f64) -> f64| -> Vec<f64> {
+            x.iter().zip(y).map(|(&p, &q)| f(p, q, w)).collect()
+        };
+        let mut f = Self {
+            ln_t: a.ln_t.clone(),
+            ln_nh: a.ln_nh.clone(),
+            ln_u: mix(&a.ln_u, &b.ln_u, linear_mix),
+            cooling: mix(&a.cooling, &b.cooling, log_mix),
+            heating: mix(&a.heating, &b.heating, log_mix),
+            electron_abundance: mix(&a.electron_abundance, &b.electron_abundance, linear_mix),
+            ln_u_floor: 0.0,
+        };
+        f.ln_u_floor =
+            (0..f.ln_nh.len()).map(|j| f.ln_u_at_ln_t(j, t_min_kelvin.ln())).fold(f64::NEG_INFINITY, f64::max);
+        Ok(f)
+    }
+
     fn n_t(&self) -> usize {
         self.ln_t.len()
     }
