@@ -37,6 +37,10 @@ pub struct NetCooling {
     /// logarithm; Lambda_net is their difference.
     cooling: Vec<f64>,
     heating: Vec<f64>,
+    /// Their logarithms (NaN where a value is not positive), so that a node blends with one
+    /// exponential.
+    ln_cooling: Vec<f64>,
+    ln_heating: Vec<f64>,
     /// n_e / n_H per (row, node).
     electron_abundance: Vec<f64>,
     /// ln u of the temperature floor: the largest over the rows of u at `t_min_kelvin`, so that
@@ -85,6 +89,8 @@ impl NetCooling {
             ln_u: Vec::with_capacity(n_n * n_t),
             cooling: Vec::with_capacity(n_n * n_t),
             heating: Vec::with_capacity(n_n * n_t),
+            ln_cooling: vec![],
+            ln_heating: vec![],
             electron_abundance: Vec::with_capacity(n_n * n_t),
             ln_u_floor: f64::NEG_INFINITY,
         };
@@ -126,7 +132,15 @@ impl NetCooling {
         }
         let floor = (0..n_n).map(|j| f.ln_u_at_ln_t(j, t_min_kelvin.ln())).fold(f64::NEG_INFINITY, f64::max);
         f.ln_u_floor = floor;
+        f.set_logarithms();
         Ok(f)
+    }
+
+    /// Fill `ln_cooling` and `ln_heating` from the values.
+    fn set_logarithms(&mut self) {
+        let ln = |v: &[f64]| -> Vec<f64> { v.iter().map(|&x| if x > 0.0 { x.ln() } else { f64::NAN }).collect() };
+        self.ln_cooling = ln(&self.cooling);
+        self.ln_heating = ln(&self.heating);
     }
 
     /// The function between two collapsed at redshifts z_a and z_b, at weight `w` in
@@ -147,10 +161,13 @@ impl NetCooling {
             cooling: mix(&a.cooling, &b.cooling, log_mix),
             heating: mix(&a.heating, &b.heating, log_mix),
             electron_abundance: mix(&a.electron_abundance, &b.electron_abundance, linear_mix),
+            ln_cooling: vec![],
+            ln_heating: vec![],
             ln_u_floor: 0.0,
         };
         f.ln_u_floor =
             (0..f.ln_nh.len()).map(|j| f.ln_u_at_ln_t(j, t_min_kelvin.ln())).fold(f64::NEG_INFINITY, f64::max);
+        f.set_logarithms();
         Ok(f)
     }
 
@@ -196,7 +213,15 @@ impl NetCooling {
             (self.cooling[i], self.heating[i])
         } else {
             let next = i + self.n_t();
-            (log_mix(self.cooling[i], self.cooling[next], r.w), log_mix(self.heating[i], self.heating[next], r.w))
+            let blend = |v: &[f64], ln: &[f64]| {
+                let (a, b) = (ln[i], ln[next]);
+                if a.is_nan() || b.is_nan() {
+                    linear_mix(v[i], v[next], r.w)
+                } else {
+                    (a + r.w * (b - a)).exp()
+                }
+            };
+            (blend(&self.cooling, &self.ln_cooling), blend(&self.heating, &self.ln_heating))
         };
         (self.at(&self.ln_u, r, k), c - h)
     }
@@ -258,7 +283,8 @@ impl NetCooling {
         let mut k = self.segment(r, s);
         // the step in units of the integral of du / Lambda [g^-1 ... cgs]: n_H^2 dt / rho
         let mut budget = n_h * n_h / rho * dt;
-        let heating = Piece::of(self, r, k).value(s) < 0.0;
+        let mut piece = Piece::of(self, r, k);
+        let heating = piece.value(s) < 0.0;
         if !heating && s <= self.ln_u_floor {
             return u0;
         }
@@ -267,7 +293,6 @@ impl NetCooling {
             return u0; // above the table's hottest node nothing heats
         }
         loop {
-            let piece = Piece::of(self, r, k);
             // the end of this segment in the direction of motion (the floor below, the table's
             // top above)
             let end = if heating {
@@ -295,6 +320,7 @@ impl NetCooling {
                 }
                 k -= 1;
             }
+            piece = Piece::of(self, r, k);
         }
     }
 }
@@ -339,6 +365,9 @@ struct Piece {
     /// True when Lambda_net has one sign at both nodes (power law); false when it changes sign
     /// or vanishes (linear in u).
     power_law: bool,
+    /// Power law: ln |Lambda_net| at s0 and d ln |Lambda| / d ln u.
+    ln_l0: f64,
+    slope: f64,
 }
 
 /// How far a step gets in one segment.
@@ -352,12 +381,14 @@ enum Advance {
 impl Piece {
     fn of(f: &NetCooling, r: Row, k: usize) -> Self {
         let ((s0, l0), (s1, l1)) = (f.node(r, k), f.node(r, k + 1));
-        Self { s0, s1, l0, l1, power_law: l0 * l1 > 0.0 && l0.abs() > LAMBDA_MIN_CGS && l1.abs() > LAMBDA_MIN_CGS }
-    }
-
-    /// d ln |Lambda| / d ln u of a power-law segment.
-    fn slope(&self) -> f64 {
-        (self.l1.abs().ln() - self.l0.abs().ln()) / (self.s1 - self.s0)
+        let power_law = l0 * l1 > 0.0 && l0.abs() > LAMBDA_MIN_CGS && l1.abs() > LAMBDA_MIN_CGS;
+        let (ln_l0, slope) = if power_law {
+            let a = l0.abs().ln();
+            (a, (l1.abs().ln() - a) / (s1 - s0))
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        Self { s0, s1, l0, l1, power_law, ln_l0, slope }
     }
 
     /// Root u* and slope m [Lambda per u] of a linear segment.
@@ -370,7 +401,7 @@ impl Piece {
     /// Lambda_net at ln u = s.
     fn value(&self, s: f64) -> f64 {
         if self.power_law {
-            self.l0.signum() * (self.l0.abs().ln() + self.slope() * (s - self.s0)).exp()
+            self.l0.signum() * (self.ln_l0 + self.slope * (s - self.s0)).exp()
         } else {
             let (u0, u1) = (self.s0.exp(), self.s1.exp());
             self.l0 + (self.l1 - self.l0) * (s.exp() - u0) / (u1 - u0)
@@ -383,8 +414,9 @@ impl Piece {
         if self.power_law {
             // |Lambda| = |Lambda(s)| e^{a (s' - s)}: the integral of du / |Lambda| from s by d
             // is (u / |Lambda|)(s) times g(b, d) going down and h(b, d) going up, b = 1 - a
-            let b = 1.0 - self.slope();
-            let scale = (s - self.value(s).abs().ln()).exp();
+            let b = 1.0 - self.slope;
+            // (u / |Lambda|)(s), with ln |Lambda(s)| from the power law itself
+            let scale = (s - (self.ln_l0 + self.slope * (s - self.s0))).exp();
             let (down, d_end) = (end < s, (s - end).abs());
             let whole = scale * if down { g(b, d_end) } else { h(b, d_end) };
             if whole < budget {
