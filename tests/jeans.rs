@@ -168,3 +168,68 @@ fn pressure_floor_counts_agree_and_the_floor_stops_the_collapse() {
     assert!(off_1 > 2.0 * off_0, "without the floor the unresolved gas collapses: {off_0} -> {off_1}");
     assert!(fl_1 < fl_0, "the floor holds it up: {fl_0} -> {fl_1}");
 }
+
+/// Issue 15 point 4: at deliberately poor resolution (the gas-rich disk above, cooling to its
+/// 1e4 K floor so that it stays cold, 48 neighbours; most of its gas starts below Bate &
+/// Burkert's resolution mass 1.5 N_ngb m in Jeans mass) the gas fragments without the Jeans
+/// floor: in 50 Myr knots collapse to more than ten times the densest gas of the initial
+/// conditions, and friends-of-friends on that gas (linking length half the median h of it,
+/// groups of at least 32 particles: `analysis::clumps::friends_of_friends`) finds clumps
+/// lighter than the resolution mass. With the floor no gas gets that dense, so no such clump
+/// forms.
+#[test]
+fn without_the_floor_unresolved_gas_fragments_below_the_resolution_mass() {
+    use galforge::analysis::clumps::{friends_of_friends, CLUMP_MIN_MEMBERS};
+    use galforge::math::Vec3;
+    let tmp = scratch();
+    let ics = gas_rich_disk(tmp.path());
+    let read = |path: &std::path::Path, name: &str| -> Vec<f64> {
+        let f = hdf5::File::open(path).unwrap();
+        f.group("PartType0").unwrap().dataset(name).unwrap().read_raw().unwrap()
+    };
+    let m_gas = read(&ics, "Masses")[0];
+    let m_res = 1.5 * 48.0 * m_gas;
+    // clump masses (descending) of the gas denser than ten times the initial maximum
+    let clumps = |action: &str| -> (Vec<f64>, f64) {
+        let out = tmp.path().join(format!("clumps_{action}"));
+        let act = format!("jeans.action=\"{action}\"");
+        let sets = [
+            "time.t_end=0.05",
+            "output.times=[0.0, 0.05]",
+            &act,
+            "hydro.neighbours=48",
+            "cooling.model=\"primordial-cie\"",
+        ];
+        run_with("configs/disk_equilibrium.toml", &ics, &out, &sets);
+        let (snap0, snap1) = (out.join("snapshot_0000.hdf5"), out.join("snapshot_0001.hdf5"));
+        let rho_cut = 10.0 * read(&snap0, "Density").into_iter().fold(0.0, f64::max);
+        let (rho, h, m) = (read(&snap1, "Density"), read(&snap1, "SmoothingLength"), read(&snap1, "Masses"));
+        let x = read(&snap1, "Coordinates");
+        let dense: Vec<usize> = (0..rho.len()).filter(|&i| rho[i] > rho_cut).collect();
+        let rho_max = rho.iter().copied().fold(0.0, f64::max) / (rho_cut / 10.0);
+        if dense.len() < CLUMP_MIN_MEMBERS {
+            return (vec![], rho_max);
+        }
+        let mut hd: Vec<f64> = dense.iter().map(|&i| h[i]).collect();
+        hd.sort_by(f64::total_cmp);
+        let pos: Vec<Vec3> = dense.iter().map(|&i| Vec3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2])).collect();
+        let labels = friends_of_friends(&pos, 0.5 * hd[hd.len() / 2]);
+        let mut groups = std::collections::HashMap::<usize, (usize, f64)>::new();
+        for (k, &l) in labels.iter().enumerate() {
+            let g = groups.entry(l).or_default();
+            g.0 += 1;
+            g.1 += m[dense[k]];
+        }
+        let mut masses: Vec<f64> = groups.values().filter(|g| g.0 >= CLUMP_MIN_MEMBERS).map(|g| g.1).collect();
+        masses.sort_by(|a, b| b.total_cmp(a));
+        (masses, rho_max)
+    };
+    let (off, rho_off) = clumps("off");
+    let (floor, rho_floor) = clumps("floor");
+    println!(
+        "resolution mass {m_res:.4e}; densest gas over the initial densest: off {rho_off:.1}, floor {rho_floor:.2}; clumps off {off:?}, floor {floor:?}"
+    );
+    let below = |c: &[f64]| c.iter().filter(|&&m| m < m_res).count();
+    assert!(off.len() >= 3 && below(&off) >= 1, "without the floor the gas fragments below the resolution mass");
+    assert_eq!(below(&floor), 0, "with the floor no clump is below the resolution mass");
+}

@@ -59,9 +59,10 @@ fn union(parent: &mut [usize], i: usize, j: usize) {
 pub struct Clumps {
     /// Groups with at least `CLUMP_MIN_MEMBERS` members.
     pub count: usize,
-    /// Their total mass and the mass of the largest [internal mass].
+    /// Their total mass and the masses of the largest and the smallest [internal mass].
     pub mass: f64,
     pub largest: f64,
+    pub smallest: f64,
     /// The linking length used [internal length].
     pub linking_length: f64,
 }
@@ -80,7 +81,7 @@ pub const LINK_PER_H: f64 = 0.5;
 /// ones (h below `DENSE_H_FRACTION` of the median h of `sel`) with b = `LINK_PER_H` times the
 /// median h of the dense ones; groups of at least `CLUMP_MIN_MEMBERS`.
 pub fn dense_clumps(pos: &[Vec3], h: &[f64], mass: &[f64], sel: &[usize]) -> Clumps {
-    let none = Clumps { count: 0, mass: 0.0, largest: 0.0, linking_length: 0.0 };
+    let none = Clumps { count: 0, mass: 0.0, largest: 0.0, smallest: 0.0, linking_length: 0.0 };
     if sel.is_empty() || h.len() != pos.len() {
         return none;
     }
@@ -107,6 +108,7 @@ pub fn dense_clumps(pos: &[Vec3], h: &[f64], mass: &[f64], sel: &[usize]) -> Clu
         count: clumps.len(),
         mass: clumps.iter().sum::<f64>() + 0.0,
         largest: clumps.iter().copied().fold(0.0, f64::max),
+        smallest: if clumps.is_empty() { 0.0 } else { clumps.iter().copied().fold(f64::INFINITY, f64::min) },
         linking_length: b,
     }
 }
