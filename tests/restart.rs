@@ -214,6 +214,28 @@ fn cooling_stop_and_restart_is_bit_identical() {
     assert!(column(&h, &rows, "e_rad").last().is_some_and(|&e| e > 0.0), "the run radiated");
 }
 
+/// The same with the UV background and a redshift that changes through the run
+/// (`cooling.redshift_of_time`): its function depends on the time alone, and the absorbed
+/// energy's books survive the checkpoint, so the restarted run is bit-identical too.
+#[test]
+fn uv_background_with_a_redshift_schedule_restarts_bit_identically() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ics.hdf5");
+    galforge_ok(&["ic", "cooling-halo", "--n", "400", "--out", s(&ics)]);
+    let sets = [
+        "time.t_end=0.02",
+        "output.times=[0.0, 0.01, 0.02]",
+        "run.reorder_every=8",
+        "cooling.model=\"primordial-uvb\"",
+        "cooling.t_min_kelvin=100",
+        "cooling.redshift_of_time=[[0.0, 2.0], [0.02, 1.5]]",
+    ];
+    let n = stopped_twice_matches(tmp.path(), "configs/cooling_halo.toml", &ics, &sets, (40, 45), "snapshot_0002.hdf5");
+    assert!(n >= 4, "compared {n} files");
+    let (h, rows) = read_diagnostics(&tmp.path().join("out").join("diagnostics.csv"));
+    assert!(column(&h, &rows, "e_absorbed").last().is_some(), "the absorbed energy is booked");
+}
+
 /// Run `config` on `ics` with `sets` into tmp/full, then again into tmp/out stopped after
 /// `stops.0` steps, restarted and stopped after `stops.1`, and restarted to the end; the first
 /// leg must not reach `last_snapshot`. Returns the number of files found identical.

@@ -15,7 +15,7 @@ use super::uvb::UvBackground;
 /// percent where the background's rates jump through helium and hydrogen reionisation
 /// (tests/uvb.rs gives the figures).
 pub const SLICE_STEP: f64 = 0.01;
-/// Change of ln(1 + z) that rebuilds the run's function.
+/// Resolution in ln(1 + z) of the run's function.
 const FOLLOW: f64 = 1e-4;
 
 /// The schedule and its slices.
@@ -80,11 +80,13 @@ impl RedshiftSchedule {
         NetCooling::between(&a, &b, w, self.t_min_kelvin)
     }
 
-    /// The function for time `t` [internal] when z(t) has moved by more than FOLLOW in
-    /// ln(1 + z) since the last one (or none was made yet), None otherwise.
+    /// The function for time `t` [internal] when ln(1 + z(t)), rounded to a multiple of
+    /// FOLLOW, differs from the last one's (or none was made yet), None otherwise. The rounding
+    /// makes the function a function of t alone, so a run restarted from a checkpoint cools as
+    /// the uninterrupted one.
     pub fn update(&mut self, t: f64) -> Result<Option<NetCooling>, String> {
-        let l = self.ln1pz_at(t);
-        if (l - self.current).abs() <= FOLLOW {
+        let l = (self.ln1pz_at(t) / FOLLOW).round() * FOLLOW;
+        if l == self.current {
             return Ok(None);
         }
         self.function_at_ln1pz(l).map(Some)
