@@ -191,22 +191,11 @@ pub fn cooling_function(cfg: &Config) -> Result<Function> {
         let t = CoolingTable::read(&path)?;
         (path, t)
     };
-    if c.model == CoolingModel::PrimordialUvb {
-        if t.model != "primordial-uvb" {
-            return Err(SimError::input(
-                &path,
-                format!(
-                    "table model is `{}` but cooling.model = \"primordial-uvb\" needs a `primordial-uvb` table",
-                    t.model
-                ),
-            ));
-        }
-        check_hydrogen_fraction(&path, &t, c.hydrogen_fraction)?;
-        return NetCooling::from_table(&t, gamma, c.redshift, c.t_min_kelvin)
-            .map(Function::Net)
-            .map_err(|m| SimError::input(&path, m));
-    }
-    let want = if c.model == CoolingModel::CieMetals { "cie-metals" } else { "primordial-cie" };
+    let want = match c.model {
+        CoolingModel::PrimordialUvb => "primordial-uvb",
+        CoolingModel::CieMetals => "cie-metals",
+        _ => "primordial-cie",
+    };
     if t.model != want {
         return Err(SimError::input(
             &path,
@@ -214,6 +203,11 @@ pub fn cooling_function(cfg: &Config) -> Result<Function> {
         ));
     }
     check_hydrogen_fraction(&path, &t, c.hydrogen_fraction)?;
+    if c.model == CoolingModel::PrimordialUvb {
+        return NetCooling::from_table(&t, gamma, c.redshift, c.t_min_kelvin)
+            .map(Function::Net)
+            .map_err(|m| SimError::input(&path, m));
+    }
     let p = CollapseParams {
         gamma,
         redshift: c.redshift,
