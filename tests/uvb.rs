@@ -243,22 +243,10 @@ fn a_malformed_background_file_is_named_with_its_line() {
     std::fs::write(&bad, "0.0 1e-13 1e-13 1e-15 1e-24 1e-24 1e-26\n0.1 1e-13 oops 1e-15 1e-24 1e-24 1e-26\n").unwrap();
     let ics = dir.path().join("ics.hdf5");
     galforge_ok(&["ic", "cooling-halo", "--n", "500", "--out", s(&ics)]);
-    let (ics_set, out_set) = (format!("ics.file={}", s(&ics)), format!("output.dir={}", s(&dir.path().join("out"))));
     let uvb_set = format!("cooling.uvb_file=\"{}\"", s(&bad));
-    let out = galforge(&[
-        "run",
-        "configs/cooling_halo.toml",
-        "--set",
-        &ics_set,
-        "--set",
-        &out_set,
-        "--set",
-        "cooling.model=\"primordial-uvb\"",
-        "--set",
-        &uvb_set,
-        "--set",
-        "cooling.t_min_kelvin=100",
-    ]);
+    let sets = ["cooling.model=\"primordial-uvb\"", &uvb_set, "cooling.t_min_kelvin=100"];
+    let args = run_args("configs/cooling_halo.toml", &ics, &dir.path().join("out"), &sets);
+    let out = galforge(&args.iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("TREECOOL_bad") && err.contains("line 2, column 3"), "{err}");

@@ -76,14 +76,23 @@ pub fn orbit_ics(out: &Path, extra: &[&str]) {
     galforge_ok(&args);
 }
 
+/// The arguments `run CONFIG --set ics.file=ICS --set output.dir=OUT --set X...`.
+pub fn run_args(config: &str, ics: &Path, out: &Path, sets: &[&str]) -> Vec<String> {
+    let mut args: Vec<String> = vec!["run".into(), config.into()];
+    for x in [format!("ics.file={}", s(ics)), format!("output.dir={}", s(out))]
+        .into_iter()
+        .chain(sets.iter().map(|x| x.to_string()))
+    {
+        args.push("--set".into());
+        args.push(x);
+    }
+    args
+}
+
 /// `galforge run CONFIG --set ics.file=ICS --set output.dir=OUT --set X...`, insisting on success.
 pub fn run_with(config: &str, ics: &Path, out: &Path, sets: &[&str]) -> Output {
-    let (ics_set, out_set) = (format!("ics.file={}", s(ics)), format!("output.dir={}", s(out)));
-    let mut args = vec!["run", config, "--set", &ics_set, "--set", &out_set];
-    for x in sets {
-        args.extend(["--set", x]);
-    }
-    galforge_ok(&args)
+    let args = run_args(config, ics, out, sets);
+    galforge_ok(&args.iter().map(String::as_str).collect::<Vec<_>>())
 }
 
 /// `galforge check CFG` and `galforge run CFG` both exit 2 with one stderr line containing

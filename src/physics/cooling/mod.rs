@@ -525,7 +525,7 @@ impl Stage for Cooling {
     fn save(&self, _state: &State) -> StageArrays {
         let books =
             [&self.radiated, &self.pending, &self.power, &self.absorbed, &self.pending_absorbed, &self.power_absorbed];
-        Self::BOOKS.iter().zip(books).map(|(name, v)| (name.to_string(), v.clone())).collect()
+        Self::BOOKS.into_iter().zip(books).map(|(name, v)| (name.to_string(), v.clone())).collect()
     }
 
     fn restore(&mut self, arrays: StageArrays, state: &mut State) -> Result<()> {
@@ -536,16 +536,8 @@ impl Stage for Cooling {
                 msg: format!("checkpoint array `{name}` has {} entries for {n_gas} gas particles", a.len()),
             });
         }
-        let [a, b, c, d, e, f] = self.books_mut();
-        let slots = &mut [
-            ("radiated", a),
-            ("pending", b),
-            ("power", c),
-            ("absorbed", d),
-            ("pending_absorbed", e),
-            ("power_absorbed", f),
-        ];
-        crate::pipeline::restore_named(arrays, slots);
+        let mut slots: Vec<(&str, &mut Vec<f64>)> = Self::BOOKS.into_iter().zip(self.books_mut()).collect();
+        crate::pipeline::restore_named(arrays, &mut slots);
         self.resize(n_gas);
         Ok(())
     }

@@ -103,14 +103,11 @@ impl NetCooling {
                 let t = 10f64.powf(table.log_t[it]);
                 f.ln_u.push((K_BOLTZMANN_CGS * t / ((gamma - 1.0) * mu * M_PROTON_CGS)).ln());
                 // the table's lambda_net is cooling minus heating: take them apart
-                let cooling: Vec<f64> = (0..2)
-                    .map(|d| {
-                        let i = table.index((iz + d).min(zs.len() - 1), inh, it);
-                        b.lambda[i] + heating[i]
-                    })
-                    .collect();
-                let mix = |a: f64, c: f64| if wz == 0.0 { a } else { log_mix(a, c, wz) };
-                f.cooling.push(mix(cooling[0], cooling[1]));
+                let cooling = |d: usize| {
+                    let i = table.index((iz + d).min(zs.len() - 1), inh, it);
+                    b.lambda[i] + heating[i]
+                };
+                f.cooling.push(if wz == 0.0 { cooling(0) } else { log_mix(cooling(0), cooling(1), wz) });
                 f.heating.push(blend_with(heating, inh, it, log_mix));
                 f.electron_abundance.push(blend(&b.electron_abundance, inh, it));
             }

@@ -58,26 +58,30 @@ impl RedshiftSchedule {
         r[k][1] + w * (r[k + 1][1] - r[k][1])
     }
 
-    /// The function at ln(1 + z) = k SLICE_STEP, computed now if it is not kept.
-    fn slice(&mut self, k: i64) -> Result<NetCooling, String> {
-        if let Some((_, f)) = self.slices.iter().find(|(j, _)| *j == k) {
-            return Ok(f.clone());
+    /// Keep the function at ln(1 + z) = k SLICE_STEP, computing it now if it is not kept.
+    fn keep_slice(&mut self, k: i64) -> Result<(), String> {
+        if self.slices.iter().any(|(j, _)| *j == k) {
+            return Ok(());
         }
         let z = (k as f64 * SLICE_STEP).exp_m1().max(0.0);
         let (table, _) = CoolingTable::primordial_uvb_at(self.x, &self.background, vec![z], UVB_SLICE_ROWS_PER_DEX);
-        let f = NetCooling::from_table(&table, self.gamma, z, self.t_min_kelvin)?;
-        self.slices.push((k, f.clone()));
-        Ok(f)
+        self.slices.push((k, NetCooling::from_table(&table, self.gamma, z, self.t_min_kelvin)?));
+        Ok(())
     }
 
     /// The function at ln(1 + z) = `l`: the blend of the slices around it.
     pub fn function_at_ln1pz(&mut self, l: f64) -> Result<NetCooling, String> {
         let k = (l / SLICE_STEP).floor() as i64;
         let w = l / SLICE_STEP - k as f64;
-        let (a, b) = (self.slice(k)?, self.slice(k + 1)?);
+        self.keep_slice(k)?;
+        self.keep_slice(k + 1)?;
         self.slices.retain(|(j, _)| *j == k || *j == k + 1);
         self.current = l;
-        NetCooling::between(&a, &b, w, self.t_min_kelvin)
+        let of = |j: i64| self.slices.iter().find(|(i, _)| *i == j).map(|(_, f)| f);
+        match (of(k), of(k + 1)) {
+            (Some(a), Some(b)) => NetCooling::between(a, b, w, self.t_min_kelvin),
+            _ => Err("redshift slice missing".into()),
+        }
     }
 
     /// The function for time `t` [internal] when ln(1 + z(t)), rounded to a multiple of
