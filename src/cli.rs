@@ -205,6 +205,15 @@ pub enum RadialDispersionArg {
     QProfile,
 }
 
+/// `--disk-phases` of `ic disk-galaxy`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum DiskPhasesArg {
+    /// Local Gaussian velocities at the drawn radius (SDH05, MakeNewDisk).
+    Local,
+    /// Each star moved along its planar orbit to a point drawn uniformly in time.
+    Orbit,
+}
+
 /// `--spherical-velocities` of `ic disk-galaxy`.
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum SphericalVelocitiesArg {
@@ -281,6 +290,12 @@ pub struct DiskGalaxyArgs {
     /// minimum the target (scaled), or Q the same at every radius (q-profile).
     #[arg(long, value_enum, default_value_t = RadialDispersionArg::Scaled)]
     pub radial_dispersion: RadialDispersionArg,
+    /// Where a disk star is put on its radial orbit: at the drawn radius with the local
+    /// Gaussian velocities (local, as MakeNewDisk), or moved along its planar orbit, keeping
+    /// its energy and angular momentum, to a point drawn uniformly in time, which is
+    /// stationary (orbit).
+    #[arg(long, value_enum, default_value_t = DiskPhasesArg::Orbit)]
+    pub disk_phases: DiskPhasesArg,
     /// How the halo's and the bulge's velocities are drawn: from their distribution functions
     /// f(E) in the spherically averaged total potential (df), or from Gaussians with the
     /// isotropic Jeans moments in the flattened potential (jeans, as MakeNewDisk).

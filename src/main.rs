@@ -228,6 +228,10 @@ fn disk_galaxy_ic(a: &galforge::cli::DiskGalaxyArgs) -> Result<()> {
             galforge::cli::RadialDispersionArg::QProfile => galforge::ic::disk_galaxy::RadialDispersion::QProfile,
             galforge::cli::RadialDispersionArg::Scaled => galforge::ic::disk_galaxy::RadialDispersion::Scaled,
         },
+        disk_phases: match a.disk_phases {
+            galforge::cli::DiskPhasesArg::Local => galforge::ic::disk_galaxy::DiskPhases::Local,
+            galforge::cli::DiskPhasesArg::Orbit => galforge::ic::disk_galaxy::DiskPhases::Orbit,
+        },
         spherical_velocities: match a.spherical_velocities {
             galforge::cli::SphericalVelocitiesArg::Df => galforge::ic::disk_galaxy::SphericalVelocities::Df,
             galforge::cli::SphericalVelocitiesArg::Jeans => galforge::ic::disk_galaxy::SphericalVelocities::Jeans,

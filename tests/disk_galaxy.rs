@@ -280,18 +280,21 @@ fn bad_requests_exit_2_naming_the_option() {
     }
 }
 
-/// A small galaxy evolved for 25 Myr (a third of a vertical oscillation at 2 R_d) without
-/// cooling: energy conserved, the stellar surface density within 3 sigma of Poisson noise in
-/// every bin from 1 to 4 R_d, no bar (A2 < 0.1) and the median-based scale height within 15%.
-/// The 1 Gyr figures of the full-size default are in the README.
+/// A small galaxy in its fixed halo (`--n-halo 0`, configs/disk_static.toml) evolved for 25
+/// Myr (a third of a vertical oscillation at 2 R_d) without cooling: energy conserved, the
+/// stellar surface density within 3 sigma of Poisson noise in every bin from 1 to 4 R_d, no bar
+/// (A2 < 0.1) and the median-based scale height within 15%. The halo is fixed because 20,000
+/// halo particles (5e7 Msun each) heat the disk five times faster than the default's 1e5
+/// (the README's heating experiment): that is the halo's resolution, not the disk's
+/// equilibrium. The 1 Gyr figures of the full-size default, live and fixed, are in the README.
 #[test]
 fn small_galaxy_stays_in_equilibrium_for_25_myr() {
     let tmp = scratch();
     let ics = tmp.path().join("ic.hdf5");
-    disk_galaxy_ic(&ics, [20000, 10000, 2000, 2000], &[]);
+    disk_galaxy_ic(&ics, [0, 20000, 2000, 2000], &[]);
     let out = tmp.path().join("out");
     run_with(
-        "configs/disk_equilibrium.toml",
+        "configs/disk_static.toml",
         &ics,
         &out,
         &["time.t_end=0.0256", "output.interval=0.0256", "output.diagnostics_every=1"],
@@ -318,7 +321,7 @@ fn small_galaxy_stays_in_equilibrium_for_25_myr() {
 
 /// `--radial-dispersion q-profile` gives the same Q at every radius (here measured from the
 /// sample with the analysis' spherical kappa, which reads a few per cent low), `scaled` its
-/// minimum near 2 R_d and a rise outwards.
+/// minimum near 2 R_d and a rise outwards: the local draws, before orbit phases spread them.
 #[test]
 fn q_profile_is_flat_and_scaled_rises_outwards() {
     let tmp = scratch();
@@ -339,6 +342,8 @@ fn q_profile_is_flat_and_scaled_rises_outwards() {
             "0",
             "--radial-dispersion",
             mode,
+            "--disk-phases",
+            "local",
         ]);
         let o = galforge_ok(&["analyze", "disk-equilibrium", s(&ics), s(&ics), "--json"]);
         let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -429,4 +434,53 @@ fn static_halo_circular_speed(dir: &Path, extra: &[&str]) -> (galforge::config::
     let cfg: galforge::config::ExternalConfig = doc["external"].clone().try_into().unwrap();
     let halo = galforge::physics::external::Profile::from_config(&cfg, G).unwrap();
     (cfg, reported(&report, "v_c(2.2 R_d) ="), ring_circular_speed(&p, |x| halo.acc_pot(x).0))
+}
+
+/// sigma_phi^2 of the stellar disk (PartType2) in six annuli over 1-4 R_d, about the disk's
+/// centre of mass and mean velocity.
+fn azimuthal_dispersions(path: &Path) -> Vec<f64> {
+    let p = read_particles(path).unwrap().particles;
+    let disk: Vec<usize> = p.type_range(2).collect();
+    let n = disk.len() as f64;
+    let centre = disk.iter().fold(Vec3::zeros(), |s, &i| s + p.all.pos[i]) / n;
+    let v_mean = disk.iter().fold(Vec3::zeros(), |s, &i| s + p.all.vel[i]) / n;
+    let mut acc = [(0.0, 0.0, 0.0); 6];
+    for &i in &disk {
+        let (x, v) = (p.all.pos[i] - centre, p.all.vel[i] - v_mean);
+        let r = x.xy().norm();
+        let k = ((r / RD - 1.0) / 0.5).floor();
+        if (0.0..6.0).contains(&k) {
+            let v_phi = (x.x * v.y - x.y * v.x) / r;
+            let b = &mut acc[k as usize];
+            (b.0, b.1, b.2) = (b.0 + 1.0, b.1 + v_phi, b.2 + v_phi * v_phi);
+        }
+    }
+    acc.iter().map(|(n, s, s2)| s2 / n - (s / n).powi(2)).collect()
+}
+
+/// Local Gaussian draws (`--disk-phases local`, MakeNewDisk's construction) are not stationary:
+/// stars on eccentric orbits from the warm inner disk reach the outer annuli within a quarter
+/// epicycle, and sigma_phi^2 there jumps. With orbit phases (the default) the disk starts in
+/// that mixed state. A 44,000-star galaxy (no gas) in its fixed halo for 51 Myr: the largest change of
+/// sigma_phi^2 over 1-4 R_d exceeds 30% with local draws and stays below 15% with orbit phases
+/// (noise about 2-4% per annulus; measured 1.66 and 0.10).
+#[test]
+fn orbit_phases_keep_the_velocity_ellipsoid_that_local_draws_lose() {
+    let tmp = scratch();
+    let change = |mode: &str| -> f64 {
+        let ics = tmp.path().join(format!("{mode}.hdf5"));
+        let out = tmp.path().join(mode);
+        disk_galaxy_ic(&ics, [0, 40000, 4000, 0], &["--gas-fraction", "0", "--disk-phases", mode]);
+        run_with("configs/disk_static.toml", &ics, &out, &["time.t_end=0.05227", "output.interval=0.05227"]);
+        let (a, b) = (
+            azimuthal_dispersions(&out.join("snapshot_0000.hdf5")),
+            azimuthal_dispersions(&out.join("snapshot_0001.hdf5")),
+        );
+        println!("{mode}: sigma_phi^2 by annulus {a:.0?} -> {b:.0?}");
+        a.iter().zip(&b).map(|(x, y)| (y / x - 1.0).abs()).fold(0.0, f64::max)
+    };
+    let (local, orbit) = (change("local"), change("orbit"));
+    println!("largest change of sigma_phi^2: local {local:.3}, orbit {orbit:.3}");
+    assert!(local > 0.3, "local draws should relax: {local}");
+    assert!(orbit < 0.15, "orbit phases should start relaxed: {orbit}");
 }

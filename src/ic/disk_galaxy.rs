@@ -43,6 +43,7 @@
 //! Every component is centred on the origin and the system's centre of mass is put at rest.
 
 use crate::error::{Result, SimError};
+use crate::ic::disk_orbits::{MidplanePotential, PlanarState, VerticalOrbits};
 use crate::ic::disk_potential::{bilinear, stretched_nodes, AxiGrid, AxiPotential};
 use crate::ic::galaxy_halo::r200_of;
 use crate::ic::spherical::{Halo, Profile};
@@ -57,6 +58,9 @@ use std::f64::consts::PI;
 const HYDROGEN_FRACTION: f64 = 0.76;
 /// Toomre's constant for a stellar disk (Toomre 1964): Q = sigma_R kappa / (3.36 G Sigma).
 const TOOMRE_STARS: f64 = 3.36;
+/// Outer radius of the midplane potential table for the stars' orbits, in R_d (orbits that
+/// reach beyond keep their local draw).
+const ORBIT_TABLE_R_MAX: f64 = 100.0;
 /// Largest number of potential solves of the hydrostatic iteration.
 const HSE_ITERATIONS: usize = 8;
 /// Relative change of the gas's midplane density that ends the iteration.
@@ -80,6 +84,19 @@ pub enum RadialDispersion {
     /// sigma_R = Q 3.36 G Sigma / kappa at every R: Q equals the target everywhere, and the
     /// centre, where kappa is large, stays cool.
     QProfile,
+}
+
+/// Where on its radial orbit a disk star is put.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DiskPhases {
+    /// At the radius its position was drawn at, with the local Gaussian velocities (SDH05,
+    /// MakeNewDisk): not stationary where the disk is warm.
+    Local,
+    /// Moved along its planar orbit (the integrals of the local draw kept) to a point drawn
+    /// uniformly in time, its vertical motion drawn at its guiding radius and carried there at
+    /// fixed vertical action: stationary in the plane, and vertically to the adiabatic
+    /// approximation (`disk_orbits`).
+    Orbit,
 }
 
 /// How the halo's and the bulge's velocities are drawn.
@@ -124,6 +141,8 @@ pub struct DiskGalaxyParams {
     pub toomre_q: f64,
     /// How sigma_R follows from Q.
     pub radial_dispersion: RadialDispersion,
+    /// Where on its radial orbit a disk star is put.
+    pub disk_phases: DiskPhases,
     /// How the halo's and the bulge's velocities are drawn.
     pub spherical_velocities: SphericalVelocities,
     /// Gas temperature [K].
@@ -155,6 +174,7 @@ impl Default for DiskGalaxyParams {
             bulge_scale: 0.2,
             toomre_q: 1.5,
             radial_dispersion: RadialDispersion::Scaled,
+            disk_phases: DiskPhases::Orbit,
             spherical_velocities: SphericalVelocities::Df,
             gas_temperature: 1e4,
             n_halo: 100_000,
@@ -312,7 +332,7 @@ pub fn make(p: &DiskGalaxyParams) -> Result<(Particles, DiskGalaxyStats)> {
         stats.m_halo = halo.all.mass.iter().sum();
         parts.push(halo);
     }
-    parts.push(model.disk_particles(p, &disk_jeans, &mut r, &mut stats));
+    parts.push(model.stellar_disk(p, &disk_jeans, &mut stats)?);
     if model.m_bulge > 0.0 {
         let bulge = model.bulge.as_ref().ok_or_else(|| SimError::Usage("bulge model missing".into()))?;
         let bulge_others = |x: f64| model.halo.density(x) + disks.density(x);
@@ -593,43 +613,152 @@ impl Model {
         }
     }
 
-    /// Stellar disk particles (type 2): exponential radii, sech^2 heights, Jeans velocities.
+    /// The stellar disk. With `DiskPhases::Orbit` the orbits spread the warm inner disk's
+    /// dispersion outwards, so the smallest Q of the particles (`measured_q_min`) exceeds the
+    /// target: sigma_R^2 of the draw is scaled once by (target / measured)^2 and the disk drawn
+    /// again from the same seed; `stats` gets the Q measured on the particles.
+    fn stellar_disk(&self, p: &DiskGalaxyParams, jeans: &JeansTable, stats: &mut DiskGalaxyStats) -> Result<Particles> {
+        let mut disk = self.disk_particles(p, jeans, 1.0, &mut rng(p.seed + 2)?, stats);
+        if p.disk_phases == DiskPhases::Orbit {
+            let (q, _) = self.measured_q_min(&disk);
+            let scale = (p.toomre_q / q).powi(2);
+            stats.negative_streaming = 0;
+            stats.f_radial *= scale;
+            disk = self.disk_particles(p, jeans, scale, &mut rng(p.seed + 2)?, stats);
+            (stats.q_min, stats.r_q_min) = self.measured_q_min(&disk);
+        }
+        Ok(disk)
+    }
+
+    /// Smallest Toomre Q of disk particles in annuli 0.25 R_d wide over 0.5-6 R_d: sigma_R
+    /// the rms radial velocity, Sigma the annulus's mass over its area, kappa the model's.
+    /// Returns (Q, R of that annulus's centre).
+    fn measured_q_min(&self, disk: &Particles) -> (f64, f64) {
+        const WIDTH: f64 = 0.25;
+        const FIRST: f64 = 0.5;
+        const BINS: usize = 22;
+        let mut acc = [(0.0, 0.0, 0.0); BINS];
+        for ((x, v), m) in disk.all.pos.iter().zip(&disk.all.vel).zip(&disk.all.mass) {
+            let rr = (x.x * x.x + x.y * x.y).sqrt();
+            let k = ((rr / self.rd - FIRST) / WIDTH).floor();
+            if k >= 0.0 && (k as usize) < BINS {
+                let v_r = (x.x * v.x + x.y * v.y) / rr;
+                let b = &mut acc[k as usize];
+                (b.0, b.1, b.2) = (b.0 + m, b.1 + m * v_r, b.2 + m * v_r * v_r);
+            }
+        }
+        let mut best = (f64::INFINITY, 0.0);
+        for (k, &(m, mv, mv2)) in acc.iter().enumerate() {
+            let (lo, hi) = ((FIRST + WIDTH * k as f64) * self.rd, (FIRST + WIDTH * (k + 1) as f64) * self.rd);
+            let sigma_r = (mv2 / m - (mv / m).powi(2)).max(0.0).sqrt();
+            let surface = m / (PI * (hi * hi - lo * lo));
+            let rc = 0.5 * (lo + hi);
+            let q = sigma_r * self.kappa2(rc).max(0.0).sqrt() / (TOOMRE_STARS * self.g * surface);
+            if m > 0.0 && q < best.0 {
+                best = (q, rc);
+            }
+        }
+        best
+    }
+
+    /// Stellar disk particles (type 2): exponential radii, sech^2 heights, Jeans velocities
+    /// with sigma_R^2 times `radial_scale`, then (`DiskPhases::Orbit`) each star moved along its
+    /// planar orbit and v_z drawn there.
     fn disk_particles(
         &self,
         p: &DiskGalaxyParams,
         jeans: &JeansTable,
+        radial_scale: f64,
         r: &mut rgsl::Rng,
         stats: &mut DiskGalaxyStats,
     ) -> Particles {
         let n = p.n_disk;
         let mut all = Common::with_len(n);
         let m = self.m_stars / n as f64;
+        let planar = MidplanePotential::new(|x| self.potential(x, 0.0), 1e-4 * self.rd, ORBIT_TABLE_R_MAX * self.rd);
+        let vertical = VerticalOrbits::new(
+            |x, z| self.potential(x, z) - self.potential(x, 0.0),
+            stretched_nodes(0.05 * self.rd, 50.0 * self.rd, 160),
+            stretched_nodes(0.05 * self.z0, 40.0 * self.z0, 160),
+        );
         for k in 0..n {
             let rr = exponential_disk_radius(r.uniform(), self.rd);
             let z = self.z0 * (2.0 * r.uniform() - 1.0).clamp(-1.0 + 1e-15, 1.0 - 1e-15).atanh();
             let phi = 2.0 * PI * r.uniform();
             let x = Vec3::new(rr * phi.cos(), rr * phi.sin(), z);
-            let sz2 = jeans.sigma2(rr, z) / jeans.scale;
-            let (sr2, drift) = match p.radial_dispersion {
-                RadialDispersion::Scaled => (jeans.sigma2(rr, z), jeans.drift(rr, z)),
-                RadialDispersion::QProfile => self.q_profile_sigma2(p.toomre_q, rr),
+            let v = self.local_star_velocity(p, jeans, radial_scale, &x, r, stats);
+            (all.pos[k], all.vel[k], all.mass[k]) = match p.disk_phases {
+                DiskPhases::Local => (x, v, m),
+                DiskPhases::Orbit => {
+                    let (x, v) = self.orbit_phase(&planar, &vertical, jeans, &x, &v, r);
+                    (x, v, m)
+                }
             };
-            let kappa2 = self.kappa2(rr).max(0.0);
-            let omega2 = self.gradient(rr, z.abs()).0 / rr;
-            let sphi2 = sr2 * kappa2 / (4.0 * omega2);
-            let mean2 = self.v_c2(rr) + sr2 - sphi2 + drift;
-            if mean2 < 0.0 {
-                stats.negative_streaming += 1;
-            }
-            let v_max = ESCAPE_FRACTION * (-2.0 * self.potential(rr, z)).sqrt();
-            let mean = mean2.max(0.0).sqrt();
-            let v =
-                bound_draw(v_max, || (gauss(r, sr2.sqrt()), mean + gauss(r, sphi2.sqrt()), gauss(r, sz2.sqrt())), &x);
-            (all.pos[k], all.vel[k], all.mass[k]) = (x, v, m);
         }
         let mut per_type = [0; N_TYPES];
         per_type[TYPE_DISK] = n;
         Particles::with_types(per_type, all, Gas::with_len(0))
+    }
+
+    /// A disk star's velocity at `x` from the local Gaussians: sigma_z^2 from the vertical Jeans
+    /// table, sigma_R^2 as `--radial-dispersion` says times `radial_scale`, sigma_phi^2 from the
+    /// epicyclic ratio and the mean streaming from the asymmetric drift; below 0.95 of the
+    /// escape speed.
+    fn local_star_velocity(
+        &self,
+        p: &DiskGalaxyParams,
+        jeans: &JeansTable,
+        radial_scale: f64,
+        x: &Vec3,
+        r: &mut rgsl::Rng,
+        stats: &mut DiskGalaxyStats,
+    ) -> Vec3 {
+        let (rr, z) = ((x.x * x.x + x.y * x.y).sqrt(), x.z);
+        let sz2 = jeans.sigma2(rr, z) / jeans.scale;
+        let (sr2, drift) = match p.radial_dispersion {
+            RadialDispersion::Scaled => (jeans.sigma2(rr, z), jeans.drift(rr, z)),
+            RadialDispersion::QProfile => self.q_profile_sigma2(p.toomre_q, rr),
+        };
+        let (sr2, drift) = (radial_scale * sr2, radial_scale * drift);
+        let kappa2 = self.kappa2(rr).max(0.0);
+        let omega2 = self.gradient(rr, z.abs()).0 / rr;
+        let sphi2 = sr2 * kappa2 / (4.0 * omega2);
+        let mean2 = self.v_c2(rr) + sr2 - sphi2 + drift;
+        if mean2 < 0.0 {
+            stats.negative_streaming += 1;
+        }
+        let v_max = ESCAPE_FRACTION * (-2.0 * self.potential(rr, z)).sqrt();
+        let mean = mean2.max(0.0).sqrt();
+        bound_draw(v_max, || (gauss(r, sr2.sqrt()), mean + gauss(r, sphi2.sqrt()), gauss(r, sz2.sqrt())), x)
+    }
+
+    /// The star at (`x`, `v`) moved along its planar orbit in the midplane potential to a
+    /// point drawn uniformly in time (same azimuth), and its vertical motion drawn at its
+    /// guiding radius R_g (height `x.z` of the sech^2 layer, v_z from the vertical Jeans
+    /// dispersion there) and carried to the new radius at fixed vertical action: a star on an
+    /// eccentric orbit from the hot inner disk is thicker where it visits the outer disk, as it
+    /// would be after phase mixing (`disk_orbits`).
+    fn orbit_phase(
+        &self,
+        planar: &MidplanePotential,
+        vertical: &VerticalOrbits,
+        jeans: &JeansTable,
+        x: &Vec3,
+        v: &Vec3,
+        r: &mut rgsl::Rng,
+    ) -> (Vec3, Vec3) {
+        let rr = (x.x * x.x + x.y * x.y).sqrt();
+        let (c, s) = (x.x / rr, x.y / rr);
+        let drawn = PlanarState { r: rr, v_r: v.x * c + v.y * s, v_phi: v.y * c - v.x * s };
+        let moved = planar.phase(drawn, r.uniform(), r.uniform() < 0.5);
+        let r_g = planar.guiding_radius(drawn.r * drawn.v_phi);
+        let v_z_guiding = gauss(r, (jeans.sigma2(r_g, x.z) / jeans.scale).sqrt());
+        let (u, upward) = (r.uniform(), r.uniform() < 0.5);
+        let (z, v_z) = vertical
+            .transport(r_g, x.z, v_z_guiding, moved.r, u, upward)
+            .unwrap_or_else(|| (x.z, gauss(r, (jeans.sigma2(moved.r, x.z) / jeans.scale).sqrt())));
+        let x = Vec3::new(moved.r * c, moved.r * s, z);
+        (x, cylindrical_to_cartesian(&x, moved.v_r, moved.v_phi, v_z))
     }
 
     /// Gas particles (type 0): exponential radii, heights from the hydrostatic profile, circular

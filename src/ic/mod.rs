@@ -4,6 +4,7 @@
 pub mod boss_bodenheimer;
 pub mod cooling_halo;
 pub mod disk_galaxy;
+pub mod disk_orbits;
 pub mod disk_potential;
 pub mod galaxy_halo;
 pub mod glass;
