@@ -7,6 +7,7 @@
 
 pub mod cubic_spline;
 pub mod softening;
+pub mod tensor;
 pub mod wendland;
 
 pub use cubic_spline::CubicSpline;

@@ -1,0 +1,228 @@
+//! The smoothing tensor of anisotropic SPH (ASPH; Shapiro et al. 1996, ApJS 103, 269; Owen et
+//! al. 1998, ApJS 116, 155): a symmetric positive-definite H (units 1 / length) per particle
+//! whose kernel support is the ellipsoid |H r| < 1. Isotropic SPH is H = I / h, h the support
+//! radius of `Kernel`.
+//!
+//! - Kernel: eta = H r, W = det(H) w(|eta|), grad W = det(H) w'(|eta|) H eta / |eta| (the chain
+//!   rule of W(r) = det(H) w(|H r|) for symmetric H; `value`, `gradient`).
+//! - Evolution (`rate`): the kernel ellipsoid deforms as a material volume. A line element obeys
+//!   dr/dt = G r with G_ab = dv_a/dx_b, so the ellipsoid {r: r^T M r = 1}, M = H^2, keeps its
+//!   particles when dM/dt = -(G^T M + M G), which is symmetric. H = M^(1/2) then changes by the
+//!   solution of H dH + dH H = dM, i.e. dH'_ab = dM'_ab / (lambda_a + lambda_b) in the eigenbasis
+//!   of H (eigenvalues lambda). This is -H G made symmetric: the antisymmetric part that -H G
+//!   would add is the rigid rotation of the ellipsoid, which a symmetric H absorbs into its
+//!   eigenvectors.
+//! - Ideal H (`ideal_shape`): for points spread uniformly in an ellipsoid {r: |H r| < 1} the
+//!   second moment sum r r^T / N is H^-2 / 5, so H^-2 follows from the neighbours' second
+//!   moment up to a scale (the scale comes from the mass constraint, as isotropic h does).
+//! - Limits (`limited`): principal lengths 1 / lambda clamped to [l_min, l_max] and the largest
+//!   over the smallest to `max_aspect`.
+
+use crate::kernel::Kernel;
+use crate::math::{SymTensor3, Vec3};
+use nalgebra::SymmetricEigen;
+
+/// W of a kernel with smoothing tensor `h` at separation `r` = x_i - x_j.
+pub fn value<K: Kernel>(h: &SymTensor3, r: &Vec3) -> f64 {
+    h.determinant() * K::w((h * r).norm())
+}
+
+/// grad_i W = det(H) w'(|eta|) H eta / |eta| at separation `r` = x_i - x_j (zero at r = 0).
+pub fn gradient<K: Kernel>(h: &SymTensor3, r: &Vec3) -> Vec3 {
+    let eta = h * r;
+    let q = eta.norm();
+    if q == 0.0 {
+        return Vec3::zeros();
+    }
+    h * eta * (h.determinant() * K::dw_dq(q) / q)
+}
+
+/// dH/dt of a symmetric positive-definite H in the velocity gradient G_ab = dv_a/dx_b.
+pub fn rate(h: &SymTensor3, g: &SymTensor3) -> SymTensor3 {
+    let m = h * h;
+    let dm = -(g.transpose() * m + m * g);
+    let eig = SymmetricEigen::new(*h);
+    let q = eig.eigenvectors;
+    let dm_eigen = q.transpose() * dm * q;
+    let mut dh_eigen = SymTensor3::zeros();
+    for a in 0..3 {
+        for b in 0..3 {
+            dh_eigen[(a, b)] = dm_eigen[(a, b)] / (eig.eigenvalues[a] + eig.eigenvalues[b]);
+        }
+    }
+    let dh = q * dh_eigen * q.transpose();
+    0.5 * (dh + dh.transpose())
+}
+
+/// The shape of the ideal H from the second moment `moment` = sum_j r_j r_j^T / N of the
+/// neighbours' separations: H proportional to moment^(-1/2), scaled to det(H) = 1.
+pub fn ideal_shape(moment: &SymTensor3) -> Option<SymTensor3> {
+    let eig = SymmetricEigen::new(*moment);
+    if eig.eigenvalues.iter().any(|&l| !(l > 0.0)) {
+        return None;
+    }
+    let inv_sqrt = eig.eigenvalues.map(|l| l.powf(-0.5));
+    let scale = (inv_sqrt[0] * inv_sqrt[1] * inv_sqrt[2]).cbrt();
+    Some(recompose(&eig.eigenvectors, &(inv_sqrt / scale)))
+}
+
+/// H with its principal lengths 1 / lambda clamped to [l_min, l_max] and then the longest to at
+/// most `max_aspect` times the shortest (the longest axes shortened).
+pub fn limited(h: &SymTensor3, l_min: f64, l_max: f64, max_aspect: f64) -> SymTensor3 {
+    let eig = SymmetricEigen::new(*h);
+    let lengths = eig.eigenvalues.map(|l| (1.0 / l).clamp(l_min, l_max));
+    let shortest = lengths.min();
+    let lengths = lengths.map(|l| l.min(max_aspect * shortest));
+    recompose(&eig.eigenvectors, &lengths.map(|l| 1.0 / l))
+}
+
+/// Principal lengths 1 / lambda of H, ascending.
+pub fn principal_lengths(h: &SymTensor3) -> Vec3 {
+    let mut l: Vec<f64> = SymmetricEigen::new(*h).eigenvalues.iter().map(|&x| 1.0 / x).collect();
+    l.sort_by(f64::total_cmp);
+    Vec3::new(l[0], l[1], l[2])
+}
+
+/// Q diag(lambda) Q^T.
+fn recompose(q: &SymTensor3, lambda: &Vec3) -> SymTensor3 {
+    let m = q * SymTensor3::from_diagonal(lambda) * q.transpose();
+    0.5 * (m + m.transpose())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::CubicSpline;
+
+    fn sym(xx: f64, yy: f64, zz: f64, xy: f64, xz: f64, yz: f64) -> SymTensor3 {
+        SymTensor3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)
+    }
+
+    /// H = I / h gives the isotropic kernel and its gradient exactly (to round-off).
+    #[test]
+    fn isotropic_tensor_is_sph() {
+        let h = 0.37;
+        let ht = SymTensor3::identity() / h;
+        for r in [Vec3::new(0.1, -0.05, 0.2), Vec3::new(0.3, 0.1, 0.0), Vec3::new(0.01, 0.0, 0.0)] {
+            let w = CubicSpline::value(r.norm(), h);
+            assert!((value::<CubicSpline>(&ht, &r) - w).abs() <= 1e-14 * w.abs().max(1.0));
+            let g = r / r.norm() * CubicSpline::dw_dr(r.norm(), h);
+            assert!((gradient::<CubicSpline>(&ht, &r) - g).norm() <= 1e-13 * g.norm().max(1.0));
+        }
+    }
+
+    /// The tensor kernel integrates to one over its ellipsoid and its gradient is the
+    /// derivative of its value (a centred difference).
+    #[test]
+    fn tensor_kernel_is_normalised_and_its_gradient_is_the_derivative() {
+        let h = sym(3.0, 1.5, 5.0, 0.4, -0.3, 0.2);
+        // midpoint sum over a box that holds the ellipsoid (principal lengths < 1)
+        let n = 120;
+        let d = 2.0 / n as f64;
+        let mut sum = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    let r = Vec3::new(
+                        -1.0 + (i as f64 + 0.5) * d,
+                        -1.0 + (j as f64 + 0.5) * d,
+                        -1.0 + (k as f64 + 0.5) * d,
+                    );
+                    sum += value::<CubicSpline>(&h, &r) * d * d * d;
+                }
+            }
+        }
+        assert!((sum - 1.0).abs() < 2e-3, "integral {sum}");
+        let r = Vec3::new(0.05, -0.08, 0.03);
+        let e = 1e-6;
+        for a in 0..3 {
+            let mut dr = Vec3::zeros();
+            dr[a] = e;
+            let fd = (value::<CubicSpline>(&h, &(r + dr)) - value::<CubicSpline>(&h, &(r - dr))) / (2.0 * e);
+            let g = gradient::<CubicSpline>(&h, &r)[a];
+            assert!((fd - g).abs() < 1e-6 * g.abs().max(1.0), "axis {a}: {fd} vs {g}");
+        }
+    }
+
+    /// Fourth-order Runge-Kutta of dH/dt = rate(H, G) for a constant G.
+    fn integrate(h0: &SymTensor3, g: &SymTensor3, t: f64, steps: usize) -> SymTensor3 {
+        let dt = t / steps as f64;
+        let mut h = *h0;
+        for _ in 0..steps {
+            let k1 = rate(&h, g);
+            let k2 = rate(&(h + k1 * (0.5 * dt)), g);
+            let k3 = rate(&(h + k2 * (0.5 * dt)), g);
+            let k4 = rate(&(h + k3 * dt), g);
+            h += (k1 + 2.0 * k2 + 2.0 * k3 + k4) * (dt / 6.0);
+        }
+        h
+    }
+
+    /// The analytic solution for a uniform velocity gradient: material points move as r(t) =
+    /// exp(G t) r(0), so the ellipsoid's M = H^2 is exp(-G^T t) M(0) exp(-G t). A shear flow
+    /// (v_x = s y) stretches and rotates H; the integrated H matches within 1e-8, stays
+    /// symmetric, and a point on the ellipsoid's surface moved with the flow stays on it.
+    #[test]
+    fn shear_flow_deforms_h_as_the_material_ellipsoid() {
+        let s = 0.7;
+        let g = SymTensor3::new(0.0, s, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let h0 = sym(2.0, 3.0, 1.5, 0.2, 0.0, -0.1);
+        let t = 1.3;
+        let h = integrate(&h0, &g, t, 2000);
+        let flow = (g * t).exp();
+        let m = (-g.transpose() * t).exp() * h0 * h0 * (-g * t).exp();
+        assert!((h * h - m).norm() < 1e-8 * m.norm(), "H^2 {:?} vs {:?}", h * h, m);
+        assert!((h - h.transpose()).norm() < 1e-12 * h.norm());
+        // a surface point |H0 r0| = 1 carried by the flow
+        let r0 = h0.try_inverse().unwrap() * Vec3::new(0.6, 0.0, 0.8);
+        assert!(((h * (flow * r0)).norm() - 1.0).abs() < 1e-8);
+    }
+
+    /// Isotropic compression (G = -c I) keeps H proportional to I: H(t) = e^(c t) H(0).
+    #[test]
+    fn isotropic_compression_keeps_h_isotropic() {
+        let c = 0.4;
+        let h0 = SymTensor3::identity() * 2.5;
+        let h = integrate(&h0, &(SymTensor3::identity() * -c), 1.0, 200);
+        let want = h0 * c.exp();
+        assert!((h - want).norm() < 1e-10 * want.norm(), "{h:?} vs {want:?}");
+    }
+
+    /// Points on a lattice of spacings (1, 2, 0.5) rotated about z: the ideal shape's principal
+    /// lengths are in the ratio of the spacings along the rotated axes.
+    #[test]
+    fn ideal_shape_follows_a_stretched_lattice() {
+        let (c, s) = (0.6f64, 0.8f64);
+        let rot = SymTensor3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+        let mut moment = SymTensor3::zeros();
+        let mut n = 0.0;
+        for i in -6i32..=6 {
+            for j in -6i32..=6 {
+                for k in -6i32..=6 {
+                    let r0 = Vec3::new(i as f64, 2.0 * j as f64, 0.5 * k as f64);
+                    // points inside the ellipsoid of semi-axes 6, 12, 3 only
+                    if (r0.x / 6.0).powi(2) + (r0.y / 12.0).powi(2) + (r0.z / 3.0).powi(2) <= 1.0 {
+                        let r = rot * r0;
+                        moment += r * r.transpose();
+                        n += 1.0;
+                    }
+                }
+            }
+        }
+        let shape = ideal_shape(&(moment / n)).unwrap();
+        assert!((shape.determinant() - 1.0).abs() < 1e-12);
+        let l = principal_lengths(&shape);
+        assert!((l[1] / l[0] - 2.0).abs() < 0.03 && (l[2] / l[0] - 4.0).abs() < 0.06, "lengths {l:?}");
+        // the longest axis lies along the rotated y axis
+        let long = rot * Vec3::y();
+        assert!(((shape * long).norm() - 1.0 / l[2]).abs() < 0.02 / l[2]);
+    }
+
+    /// Limits clamp principal lengths and the aspect ratio, keeping the axes.
+    #[test]
+    fn limits_clamp_lengths_and_aspect() {
+        let h = sym(1.0 / 0.01, 1.0 / 2.0, 1.0 / 50.0, 0.0, 0.0, 0.0);
+        let l = principal_lengths(&limited(&h, 0.1, 10.0, 20.0));
+        assert!((l[0] - 0.1).abs() < 1e-12 && (l[1] - 2.0).abs() < 1e-12 && (l[2] - 2.0).abs() < 1e-12, "{l:?}");
+    }
+}
