@@ -4,7 +4,8 @@
 //! nearest image. `brute_force_ball` is the exact twin the tests compare with.
 
 use super::Tree;
-use crate::math::Vec3;
+use crate::kernel::tensor::principal_lengths;
+use crate::math::{SymTensor3, Vec3};
 
 /// Nearest-image separation a - b in a periodic box of sides `period` (None: no wrapping), for
 /// points inside the box (so that one shift by a side suffices).
@@ -97,6 +98,47 @@ impl Tree {
     }
 }
 
+impl Tree {
+    /// `found(j, eta)` for every particle j < `n_keep` inside the ellipsoid |eta| < 1, eta =
+    /// H (x - x_j) (nearest image if periodic), from the ball of H's largest principal length.
+    pub fn visit_ellipsoid(
+        &self,
+        x: Vec3,
+        h: &SymTensor3,
+        n_keep: usize,
+        period: Option<Vec3>,
+        mut found: impl FnMut(u32, Vec3),
+    ) {
+        let reach = principal_lengths(h)[2];
+        let nodes = &self.search;
+        let mut i = 0;
+        while i < nodes.len() {
+            let n = &nodes[i];
+            if Self::distance2_to_node(n, x, period) >= reach * reach {
+                i += n.skip as usize;
+                continue;
+            }
+            if n.leaf != 0 {
+                for k in n.start as usize..(n.start + n.count) as usize {
+                    let j = self.order[k];
+                    if (j as usize) < n_keep {
+                        let eta = h * separation(x, self.pos[k], period);
+                        if eta.norm_squared() < 1.0 {
+                            found(j, eta);
+                        }
+                    }
+                }
+            }
+            i += 1;
+        }
+    }
+}
+
+/// The exact twin of `Tree::visit_ellipsoid`: test every particle (indices increasing).
+pub fn brute_force_ellipsoid(pos: &[Vec3], x: Vec3, h: &SymTensor3, n_keep: usize, period: Option<Vec3>) -> Vec<u32> {
+    (0..n_keep.min(pos.len()) as u32).filter(|&j| (h * separation(x, pos[j as usize], period)).norm() < 1.0).collect()
+}
+
 /// The exact twin of `Tree::ball`: test every particle (indices increasing).
 pub fn brute_force_ball(
     pos: &[Vec3],
@@ -154,5 +196,39 @@ mod tests {
             }
         }
         assert!(total > 10_000, "the test should find many neighbours, found {total}");
+    }
+
+    /// Every ellipsoidal neighbour list equals the brute-force one, for tensors from spheres to
+    /// needles and pancakes of aspect 10 in several orientations, isolated and periodic.
+    #[test]
+    fn ellipsoid_lists_match_brute_force() {
+        let pos = cloud(3000);
+        let n_gas = 2000;
+        let zeros = vec![0.0; pos.len()];
+        let tree = Tree::build(&pos, &vec![1.0; pos.len()], &vec![0.01; pos.len()], &zeros, 8);
+        let mut total = 0;
+        for period in [None, Some(Vec3::repeat(1.0)), Some(Vec3::new(1.0, 1.3, 1.7))] {
+            for (i, x) in pos.iter().enumerate().step_by(11) {
+                let lengths = match i % 3 {
+                    0 => Vec3::new(0.05, 0.05, 0.05),
+                    1 => Vec3::new(0.02, 0.02, 0.2),
+                    _ => Vec3::new(0.01, 0.1, 0.1),
+                };
+                let axis = Vec3::new(1.0, (i % 7) as f64, (i % 5) as f64 - 2.0).normalize();
+                let rot = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), 0.1 * i as f64);
+                let r = rot.matrix();
+                let h = r * SymTensor3::from_diagonal(&lengths.map(|l| 1.0 / l)) * r.transpose();
+                let mut found = Vec::new();
+                tree.visit_ellipsoid(*x, &h, n_gas, period, |j, eta| {
+                    assert!(eta.norm() < 1.0);
+                    found.push(j);
+                });
+                found.sort_unstable();
+                let exact = brute_force_ellipsoid(&pos, *x, &h, n_gas, period);
+                assert_eq!(found, exact, "particle {i}, period {period:?}");
+                total += exact.len();
+            }
+        }
+        assert!(total > 5_000, "the test should find many neighbours, found {total}");
     }
 }
