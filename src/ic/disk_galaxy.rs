@@ -61,6 +61,10 @@ const TOOMRE_STARS: f64 = 3.36;
 /// Outer radius of the midplane potential table for the stars' orbits, in R_d (orbits that
 /// reach beyond keep their local draw).
 const ORBIT_TABLE_R_MAX: f64 = 100.0;
+/// Largest number of redraws of the stellar disk that bring its measured smallest Q to the
+/// target, and the relative difference that ends them.
+const Q_PASSES: usize = 4;
+const Q_TOLERANCE: f64 = 0.01;
 /// Largest number of potential solves of the hydrostatic iteration.
 const HSE_ITERATIONS: usize = 8;
 /// Relative change of the gas's midplane density that ends the iteration.
@@ -615,34 +619,46 @@ impl Model {
 
     /// The stellar disk. With `DiskPhases::Orbit` the orbits spread the warm inner disk's
     /// dispersion outwards, so the smallest Q of the particles (`measured_q_min`) exceeds the
-    /// target: sigma_R^2 of the draw is scaled once by (target / measured)^2 and the disk drawn
-    /// again from the same seed; `stats` gets the Q measured on the particles.
+    /// target: sigma_R^2 of the draw is scaled by (target / measured)^2 and the disk drawn again
+    /// from the same seed, up to `Q_PASSES` times or until the two agree within `Q_TOLERANCE`;
+    /// `stats` gets the Q measured on the particles.
     fn stellar_disk(&self, p: &DiskGalaxyParams, jeans: &JeansTable, stats: &mut DiskGalaxyStats) -> Result<Particles> {
-        let mut disk = self.disk_particles(p, jeans, 1.0, &mut rng(p.seed + 2)?, stats);
+        let mut scale = 1.0;
+        let mut disk = self.disk_particles(p, jeans, scale, &mut rng(p.seed + 2)?, stats);
         if p.disk_phases == DiskPhases::Orbit {
-            let (q, _) = self.measured_q_min(&disk);
-            let scale = (p.toomre_q / q).powi(2);
-            stats.negative_streaming = 0;
+            for _ in 0..Q_PASSES {
+                let (q, _) = self.measured_q_min(&disk);
+                if !q.is_finite() || (q / p.toomre_q - 1.0).abs() < Q_TOLERANCE {
+                    break;
+                }
+                scale *= (p.toomre_q / q).powi(2);
+                stats.negative_streaming = 0;
+                disk = self.disk_particles(p, jeans, scale, &mut rng(p.seed + 2)?, stats);
+            }
             stats.f_radial *= scale;
-            disk = self.disk_particles(p, jeans, scale, &mut rng(p.seed + 2)?, stats);
             (stats.q_min, stats.r_q_min) = self.measured_q_min(&disk);
         }
         Ok(disk)
     }
 
-    /// Smallest Toomre Q of disk particles in annuli 0.25 R_d wide over 0.5-6 R_d: sigma_R
-    /// the rms radial velocity, Sigma the annulus's mass over its area, kappa the model's.
-    /// Returns (Q, R of that annulus's centre).
+    /// Smallest Toomre Q of disk particles in annuli 0.25 R_d wide over 0.5-6 R_d that hold
+    /// at least 1000 stars (Q to about 2%), or a thirtieth of the disk for a small one (at
+    /// least 100): sigma_R the rms radial velocity, Sigma the annulus's mass over its area, kappa
+    /// the model's. Returns (Q, R of that annulus's centre); Q is infinite when no annulus
+    /// qualifies.
     fn measured_q_min(&self, disk: &Particles) -> (f64, f64) {
         const WIDTH: f64 = 0.25;
         const FIRST: f64 = 0.5;
         const BINS: usize = 22;
+        let min_stars = (disk.len() / 30).clamp(100, 1000);
+        let mut count = [0usize; BINS];
         let mut acc = [(0.0, 0.0, 0.0); BINS];
         for ((x, v), m) in disk.all.pos.iter().zip(&disk.all.vel).zip(&disk.all.mass) {
             let rr = (x.x * x.x + x.y * x.y).sqrt();
             let k = ((rr / self.rd - FIRST) / WIDTH).floor();
             if k >= 0.0 && (k as usize) < BINS {
                 let v_r = (x.x * v.x + x.y * v.y) / rr;
+                count[k as usize] += 1;
                 let b = &mut acc[k as usize];
                 (b.0, b.1, b.2) = (b.0 + m, b.1 + m * v_r, b.2 + m * v_r * v_r);
             }
@@ -654,7 +670,7 @@ impl Model {
             let surface = m / (PI * (hi * hi - lo * lo));
             let rc = 0.5 * (lo + hi);
             let q = sigma_r * self.kappa2(rc).max(0.0).sqrt() / (TOOMRE_STARS * self.g * surface);
-            if m > 0.0 && q < best.0 {
+            if count[k] >= min_stars && q < best.0 {
                 best = (q, rc);
             }
         }
