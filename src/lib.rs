@@ -30,12 +30,14 @@
 //! - [`physics`]: stages (SPH density and forces, equation of state, gravity by tree or direct
 //!   summation with spline softening, external potentials, radiative cooling with its tables
 //!   and exact integration).
-//! - [`kernel`]: SPH kernels (cubic spline, Wendland C2 and C4).
+//! - [`kernel`]: SPH kernels (cubic spline, Wendland C2 and C4), softening kernels, and the
+//!   ASPH smoothing tensor's kernel, evolution and limits (not yet used by the SPH loops).
 //! - [`simd`]: run-time choice of AVX2 copies of the generic SPH neighbour loops.
 //! - [`integrate`]: integer timeline, kicks and drifts, timestep bins.
 //! - [`io`]: snapshot fields, HDF5 snapshots, initial-condition reading, checkpoints.
 //! - [`ic`]: initial-condition generators (halos, the disk-galaxy halo of live dark matter and
-//!   hydrostatic rotating gas, orbits, gas test problems, glass).
+//!   hydrostatic rotating gas, equilibrium disk galaxies with stars on stationary orbit phases,
+//!   orbits, gas test problems, glass).
 //! - [`analysis`]: snapshot summaries, analytic solutions (Riemann, Sedov-Taylor, KH linear
 //!   theory), `galforge analyze` (test problems, cooling, galaxies) and PNG figures (plotters).
 //! - [`study`]: studies made of many runs (`galforge study overcooling`).
