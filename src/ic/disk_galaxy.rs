@@ -764,6 +764,9 @@ impl Model {
         r: &mut rgsl::Rng,
     ) -> (Vec3, Vec3) {
         let rr = (x.x * x.x + x.y * x.y).sqrt();
+        if !(rr > 0.0) {
+            return (*x, *v); // on the axis (a draw of exactly 0): no azimuth to keep
+        }
         let (c, s) = (x.x / rr, x.y / rr);
         let drawn = PlanarState { r: rr, v_r: v.x * c + v.y * s, v_phi: v.y * c - v.x * s };
         let moved = planar.phase(drawn, r.uniform(), r.uniform() < 0.5);
