@@ -17,6 +17,8 @@
 //! R_m - A cos(theta) (R_m, A the mean and half-range of peri- and apocentre), whose integrand
 //! stays finite at the turning points.
 
+use crate::ic::disk_potential::bilinear;
+
 /// Nodes of the midplane potential table (log-spaced).
 const TABLE_NODES: usize = 4000;
 /// Quadrature points in theta over half a radial period.
@@ -183,16 +185,10 @@ impl VerticalOrbits {
         Self { r, z, phi, action }
     }
 
+    /// `v` on the nodes at (R, z), bilinear; points outside the tables are clamped onto them.
     fn bilinear(&self, v: &[f64], r: f64, z: f64) -> f64 {
-        let (nr, nz) = (self.r.len(), self.z.len());
-        let i = self.r.partition_point(|&x| x <= r).clamp(1, nr - 1);
-        let j = self.z.partition_point(|&x| x <= z).clamp(1, nz - 1);
-        let wr = ((r - self.r[i - 1]) / (self.r[i] - self.r[i - 1])).clamp(0.0, 1.0);
-        let wz = ((z - self.z[j - 1]) / (self.z[j] - self.z[j - 1])).clamp(0.0, 1.0);
-        let at = |a: usize, b: usize| v[a * nz + b];
-        let lo = at(i - 1, j - 1) + wz * (at(i - 1, j) - at(i - 1, j - 1));
-        let hi = at(i, j - 1) + wz * (at(i, j) - at(i, j - 1));
-        lo + wr * (hi - lo)
+        let clamp = |x: f64, nodes: &[f64]| x.clamp(nodes[0], nodes[nodes.len() - 1]);
+        bilinear(&self.r, &self.z, v, clamp(r, &self.r), clamp(z, &self.z)).unwrap_or(0.0)
     }
 
     /// Phi_z(R, |z|).
