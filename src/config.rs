@@ -494,6 +494,14 @@ pub struct HydroConfig {
     pub balsara: bool,
     /// Price (2008) artificial conduction coefficient alpha_u (0 = off). Default 0.
     pub conduction_alpha: f64,
+    /// "isotropic" (a smoothing length h per particle) or "asph" (a smoothing tensor H per
+    /// particle: its size from the same mass constraint as h, its shape evolved with the
+    /// velocity gradient; Shapiro et al. 1996, Owen et al. 1998; `kernel::tensor`). Default
+    /// "isotropic".
+    pub smoothing: Smoothing,
+    /// Largest ratio of the longest to the shortest principal length of an ASPH kernel
+    /// (dimensionless, at least 1). Default 10.
+    pub asph_max_aspect: f64,
 }
 
 impl Default for HydroConfig {
@@ -514,6 +522,8 @@ impl Default for HydroConfig {
             viscosity_decay: 0.05,
             balsara: true,
             conduction_alpha: 0.0,
+            smoothing: Smoothing::Isotropic,
+            asph_max_aspect: 10.0,
         }
     }
 }
@@ -590,6 +600,17 @@ pub enum KernelKind {
     WendlandC2,
     /// Wendland C4 (Dehnen & Aly 2012).
     WendlandC4,
+}
+
+/// Shape of the SPH kernels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Smoothing {
+    /// Spherical kernels of support h.
+    #[default]
+    Isotropic,
+    /// Ellipsoidal kernels of a smoothing tensor H (anisotropic SPH).
+    Asph,
 }
 
 /// Artificial-viscosity coefficient.
@@ -903,6 +924,12 @@ impl Config {
         }
         positive("hydro.viscosity_decay", h.viscosity_decay)?;
         non_negative("hydro.conduction_alpha", h.conduction_alpha)?;
+        if !(h.asph_max_aspect >= 1.0 && h.asph_max_aspect.is_finite()) {
+            return Err(format!(
+                "key `hydro.asph_max_aspect` = {}: must be a finite number of at least 1",
+                h.asph_max_aspect
+            ));
+        }
         let t = &self.timestep;
         positive("timestep.cfl", t.cfl)?;
         if t.cfl > 1.0 {

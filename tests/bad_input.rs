@@ -137,6 +137,11 @@ fn bad_configs_name_file_and_key() {
     expect_config_error("[units]\nsystem = \"custom\"\nlength_cm = -1\n", &["units.length_cm", "-1"]);
     expect_config_error("[hydro]\nformulation = \"magic\"\n", &["bad.toml", "hydro.formulation", "magic"]);
     expect_config_error("[hydro]\nneighbours = 3\n", &["bad.toml", "hydro.neighbours", "3"]);
+    expect_config_error(
+        "[hydro]\nasph_max_aspect = 0.5\n",
+        &["bad.toml", "hydro.asph_max_aspect", "0.5", "at least 1"],
+    );
+    expect_config_error("[hydro]\nsmoothing = \"ellipsoidal\"\n", &["bad.toml", "hydro.smoothing", "ellipsoidal"]);
     expect_config_error("[timestep]\ncfl = 3\n", &["bad.toml", "timestep.cfl", "3"]);
     expect_config_error(
         "[gravity]\ngas_softening = \"adaptive\"\n[hydro]\nsolver = \"none\"\n",

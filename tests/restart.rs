@@ -191,10 +191,24 @@ fn wall_clock_checkpoints_are_written() {
 /// variable and its rate, and the smoothing lengths all survive the checkpoint.
 #[test]
 fn sph_stop_and_restart_is_bit_identical() {
+    sedov_stopped_twice_matches(&[]);
+}
+
+/// The same with ASPH smoothing tensors: every particle's shape, its rate and the tick it was
+/// advanced to survive the checkpoint (and `SmoothingTensor` in the snapshots is compared).
+#[test]
+fn asph_stop_and_restart_is_bit_identical() {
+    sedov_stopped_twice_matches(&["hydro.smoothing=\"asph\""]);
+}
+
+/// `stopped_twice_matches` on a 16^3 Sedov blast to t = 0.03, stopped after 20 and 25 steps,
+/// with `extra` settings; at least five files must be identical.
+fn sedov_stopped_twice_matches(extra: &[&str]) {
     let tmp = scratch();
     let ics = tmp.path().join("ics.hdf5");
     galforge_ok(&["ic", "sedov", "--n-side", "16", "--out", s(&ics)]);
-    let sets = ["time.t_end=0.03", "output.times=[0.0, 0.01, 0.02, 0.03]", "run.reorder_every=8"];
+    let mut sets = vec!["time.t_end=0.03", "output.times=[0.0, 0.01, 0.02, 0.03]", "run.reorder_every=8"];
+    sets.extend_from_slice(extra);
     let n = stopped_twice_matches(tmp.path(), "configs/sedov.toml", &ics, &sets, (20, 25), "snapshot_0003.hdf5");
     assert!(n >= 5, "compared {n} files");
 }

@@ -88,6 +88,7 @@ pub fn make_glass(params: &GlassParams) -> Result<(Tile, GlassStats)> {
             conduction_alpha: 0.0,
             form: PressureForm::GradH,
             period,
+            shapes: None,
         };
         let rates = hydro_rates::<CubicSpline>(&s, &tree, &all);
         for i in 0..n {

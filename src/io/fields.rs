@@ -22,6 +22,9 @@ pub enum Values<'a> {
     Computed(Computed<'a>),
     /// One unsigned integer per particle.
     U64(Cow<'a, [u64]>),
+    /// A symmetric tensor per particle, components (xx, yy, zz, xy, xz, yz) (written as an
+    /// (N, 6) dataset).
+    Tensor(Cow<'a, [[f64; 6]]>),
 }
 
 impl Values<'_> {
@@ -32,6 +35,7 @@ impl Values<'_> {
             Values::Vec3(v) | Values::Shifted(v, _) => v.len(),
             Values::Computed(c) => c.len,
             Values::U64(v) => v.len(),
+            Values::Tensor(v) => v.len(),
         }
     }
 

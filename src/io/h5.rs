@@ -94,22 +94,34 @@ pub fn dataset_vec3_rows(
     double: bool,
     row: impl Fn(usize) -> Vec3,
 ) -> H5Result<hdf5::Dataset> {
+    dataset_rows(g, name, n, double, |i| {
+        let y = row(i);
+        [y.x, y.y, y.z]
+    })
+}
+
+/// (n, K) dataset of rows computed one by one, written in pieces (`dataset_vec3_rows` for
+/// any row width: six for symmetric tensors).
+pub fn dataset_rows<const K: usize>(
+    g: &Group,
+    name: &str,
+    n: usize,
+    double: bool,
+    row: impl Fn(usize) -> [f64; K],
+) -> H5Result<hdf5::Dataset> {
     let shape_err = |e: ndarray::ShapeError| hdf5::Error::from(e.to_string());
     let builder = g.new_dataset_builder().obj_track_times(false);
-    let ds = if double { builder.empty::<f64>() } else { builder.empty::<f32>() }.shape((n, 3)).create(name)?;
+    let ds = if double { builder.empty::<f64>() } else { builder.empty::<f32>() }.shape((n, K)).create(name)?;
     for a in (0..n).step_by(PIECE_ROWS) {
         let b = (a + PIECE_ROWS).min(n);
         let sel = ndarray::s![a..b, ..];
-        let values = (a..b).flat_map(|i| {
-            let y = row(i);
-            [y.x, y.y, y.z]
-        });
+        let values = (a..b).flat_map(&row);
         if double {
             let buf: Vec<f64> = values.collect();
-            ds.write_slice(ndarray::ArrayView2::from_shape((b - a, 3), &buf).map_err(shape_err)?, sel)?;
+            ds.write_slice(ndarray::ArrayView2::from_shape((b - a, K), &buf).map_err(shape_err)?, sel)?;
         } else {
             let buf: Vec<f32> = values.map(|x| x as f32).collect();
-            ds.write_slice(ndarray::ArrayView2::from_shape((b - a, 3), &buf).map_err(shape_err)?, sel)?;
+            ds.write_slice(ndarray::ArrayView2::from_shape((b - a, K), &buf).map_err(shape_err)?, sel)?;
         }
     }
     Ok(ds)

@@ -238,6 +238,7 @@ fn write_field(g: &Group, f: &FieldData, u: &Units, double: bool) -> H5Result<()
         Values::Shifted(v, shift) => h5::dataset_vec3_shifted(g, &f.name, v, *shift, double)?,
         Values::Computed(c) => h5::dataset_vec3_rows(g, &f.name, c.len, double, |k| (c.f)(c.start + k))?,
         Values::U64(v) => h5::dataset_u64(g, &f.name, v)?,
+        Values::Tensor(v) => h5::dataset_rows(g, &f.name, v.len(), double, |k| v[k])?,
     };
     write_unit_attrs(&ds, f.dims, u)?;
     h5::attr_str(&ds, "Description", &f.description)

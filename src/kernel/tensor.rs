@@ -76,6 +76,98 @@ pub fn limited(h: &SymTensor3, l_min: f64, l_max: f64, max_aspect: f64) -> SymTe
     recompose(&eig.eigenvectors, &lengths.map(|l| 1.0 / l))
 }
 
+/// The six independent components (xx, yy, zz, xy, xz, yz) of a symmetric tensor.
+pub fn components(m: &SymTensor3) -> [f64; 6] {
+    [m[(0, 0)], m[(1, 1)], m[(2, 2)], m[(0, 1)], m[(0, 2)], m[(1, 2)]]
+}
+
+/// The symmetric tensor of components (xx, yy, zz, xy, xz, yz).
+pub fn from_components(c: [f64; 6]) -> SymTensor3 {
+    let [xx, yy, zz, xy, xz, yz] = c;
+    SymTensor3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)
+}
+
+/// An ASPH kernel's shape: H = shape / h with det(shape) = 1, so that the kernel ellipsoid
+/// |H r| < 1 has the volume (4 pi / 3) h^3 of the isotropic kernel of support h and the mass
+/// constraint fixes h as in SPH. `long` and `short` are the shape's longest and shortest
+/// principal lengths (long >= 1 >= short): the ellipsoid lies inside the ball of radius
+/// h long and its thinnest axis is h short.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shape {
+    pub m: SymTensor3,
+    pub long: f64,
+    pub short: f64,
+}
+
+impl Shape {
+    /// The sphere (shape = I).
+    pub fn sphere() -> Self {
+        Self { m: SymTensor3::identity(), long: 1.0, short: 1.0 }
+    }
+
+    /// The shape of a symmetric positive-definite `m`, scaled to unit determinant, its
+    /// aspect ratio limited to `max_aspect` (the longest axes shortened, then rescaled); None
+    /// when `m` is not positive definite.
+    pub fn normalised(m: &SymTensor3, max_aspect: f64) -> Option<Self> {
+        let eig = SymmetricEigen::new(0.5 * (m + m.transpose()));
+        if eig.eigenvalues.iter().any(|&l| !(l > 0.0 && l.is_finite())) {
+            return None;
+        }
+        let lengths = eig.eigenvalues.map(|l| 1.0 / l);
+        let shortest = lengths.min();
+        let lengths = lengths.map(|l| l.min(max_aspect * shortest));
+        // det(shape) = 1 / (l_1 l_2 l_3)
+        let scale = (lengths[0] * lengths[1] * lengths[2]).cbrt();
+        let lengths = lengths / scale;
+        Some(Self {
+            m: recompose(&eig.eigenvectors, &lengths.map(|l| 1.0 / l)),
+            long: lengths.max(),
+            short: lengths.min(),
+        })
+    }
+
+    /// The shape after `dt` of change at `rate` (`rate` of the shape), renormalised and
+    /// limited; unchanged where the step would leave it not positive definite.
+    pub fn advanced(&self, rate: &SymTensor3, dt: f64, max_aspect: f64) -> Self {
+        if dt == 0.0 || rate.iter().all(|&x| x == 0.0) {
+            return *self;
+        }
+        Self::normalised(&(self.m + rate * dt), max_aspect).unwrap_or(*self)
+    }
+
+    /// |shape d|: the separation `d` in the kernel's stretched coordinates (compared with h).
+    #[inline]
+    pub fn stretched_distance(&self, d: &Vec3) -> f64 {
+        (self.m * d).norm()
+    }
+
+    /// The direction of grad_i W for separation `d` at stretched distance `s` =
+    /// |shape d| > 0: grad_i W = dw_dr(s, h) shape^2 d / s (the chain rule of
+    /// W = h^-3 w(|shape d| / h)).
+    #[inline]
+    pub fn gradient_direction(&self, d: &Vec3, s: f64) -> Vec3 {
+        self.m * (self.m * d) / s
+    }
+}
+
+/// The gas's ASPH shapes as the SPH loops read them: the six components of each particle's
+/// shape and its principal lengths (`Gas::shape_*`).
+#[derive(Debug, Clone, Copy)]
+pub struct Shapes<'a> {
+    pub c: [&'a [f64]; 6],
+    pub long: &'a [f64],
+    pub short: &'a [f64],
+}
+
+impl Shapes<'_> {
+    /// Particle i's shape.
+    #[inline]
+    pub fn of(&self, i: usize) -> Shape {
+        let c = self.c.map(|v| v[i]);
+        Shape { m: from_components(c), long: self.long[i], short: self.short[i] }
+    }
+}
+
 /// Principal lengths 1 / lambda of H, ascending.
 pub fn principal_lengths(h: &SymTensor3) -> Vec3 {
     let mut l: Vec<f64> = SymmetricEigen::new(*h).eigenvalues.iter().map(|&x| 1.0 / x).collect();

@@ -50,10 +50,22 @@ pub struct Gas {
     /// with adaptive softening (Price & Monaghan 2007), 0 otherwise [internal velocity^2
     /// length^3 / mass].
     pub zeta: Vec<f64>,
+    /// ASPH kernel shape (`kernel::tensor::Shape`): components xx, yy, zz, xy, xz, yz of the
+    /// unit-determinant tensor with H = shape / h (`hydro.smoothing = "asph"`; empty
+    /// otherwise, like all the shape arrays) [dimensionless].
+    pub shape: [Vec<f64>; 6],
+    /// d shape / dt from the velocity gradient of the last density solve, components as
+    /// `shape` [1 / internal time].
+    pub shape_rate: [Vec<f64>; 6],
+    /// The shape's longest and shortest principal lengths (long >= 1 >= short) [dimensionless].
+    pub shape_long: Vec<f64>,
+    pub shape_short: Vec<f64>,
+    /// Tick the shape was last advanced to [ticks, exact in f64].
+    pub ti_shape: Vec<f64>,
 }
 
 /// Names of the SPH arrays, in the order of `Gas::sph_arrays`.
-pub const SPH_ARRAY_NAMES: [&str; 16] = [
+pub const SPH_ARRAY_NAMES: [&str; 31] = [
     "density",
     "h",
     "entropy",
@@ -70,6 +82,21 @@ pub const SPH_ARRAY_NAMES: [&str; 16] = [
     "ti_predicted",
     "soft_h",
     "zeta",
+    "shape_xx",
+    "shape_yy",
+    "shape_zz",
+    "shape_xy",
+    "shape_xz",
+    "shape_yz",
+    "shape_rate_xx",
+    "shape_rate_yy",
+    "shape_rate_zz",
+    "shape_rate_xy",
+    "shape_rate_xz",
+    "shape_rate_yz",
+    "shape_long",
+    "shape_short",
+    "ti_shape",
 ];
 
 impl Gas {
@@ -79,7 +106,9 @@ impl Gas {
     }
 
     /// The SPH arrays, named as in `SPH_ARRAY_NAMES`.
-    pub fn sph_arrays(&self) -> [&Vec<f64>; 16] {
+    pub fn sph_arrays(&self) -> [&Vec<f64>; 31] {
+        let [a, b, c, d, e, f] = &self.shape;
+        let [ra, rb, rc, rd, re, rf] = &self.shape_rate;
         [
             &self.density,
             &self.h,
@@ -97,11 +126,28 @@ impl Gas {
             &self.ti_predicted,
             &self.soft_h,
             &self.zeta,
+            a,
+            b,
+            c,
+            d,
+            e,
+            f,
+            ra,
+            rb,
+            rc,
+            rd,
+            re,
+            rf,
+            &self.shape_long,
+            &self.shape_short,
+            &self.ti_shape,
         ]
     }
 
     /// Mutable access to the SPH arrays, named as in `SPH_ARRAY_NAMES`.
-    pub fn sph_arrays_mut(&mut self) -> [&mut Vec<f64>; 16] {
+    pub fn sph_arrays_mut(&mut self) -> [&mut Vec<f64>; 31] {
+        let [a, b, c, d, e, f] = &mut self.shape;
+        let [ra, rb, rc, rd, re, rf] = &mut self.shape_rate;
         [
             &mut self.density,
             &mut self.h,
@@ -119,6 +165,21 @@ impl Gas {
             &mut self.ti_predicted,
             &mut self.soft_h,
             &mut self.zeta,
+            a,
+            b,
+            c,
+            d,
+            e,
+            f,
+            ra,
+            rb,
+            rc,
+            rd,
+            re,
+            rf,
+            &mut self.shape_long,
+            &mut self.shape_short,
+            &mut self.ti_shape,
         ]
     }
 
@@ -131,6 +192,49 @@ impl Gas {
     /// Record particle i's work acceleration.
     pub fn set_work_acc(&mut self, i: usize, acc: Vec3) {
         (self.work_acc_x[i], self.work_acc_y[i], self.work_acc_z[i]) = (acc.x, acc.y, acc.z);
+    }
+
+    /// True when the gas carries ASPH shapes.
+    pub fn has_shapes(&self) -> bool {
+        !self.shape_long.is_empty()
+    }
+
+    /// The ASPH shapes, when the gas carries them.
+    pub fn shapes(&self) -> Option<crate::kernel::tensor::Shapes<'_>> {
+        let [a, b, c, d, e, f] = &self.shape;
+        self.has_shapes().then(|| crate::kernel::tensor::Shapes {
+            c: [a, b, c, d, e, f],
+            long: &self.shape_long,
+            short: &self.shape_short,
+        })
+    }
+
+    /// Record particle i's shape.
+    pub fn set_shape(&mut self, i: usize, s: &crate::kernel::tensor::Shape) {
+        let c = crate::kernel::tensor::components(&s.m);
+        for (a, v) in self.shape.iter_mut().zip(c) {
+            a[i] = v;
+        }
+        (self.shape_long[i], self.shape_short[i]) = (s.long, s.short);
+    }
+
+    /// The radius of the ball that holds particle i's kernel at support `h`: h, or h times
+    /// its shape's longest principal length.
+    #[inline]
+    pub fn kernel_reach(&self, i: usize, h: f64) -> f64 {
+        match self.shape_long.get(i) {
+            Some(&long) => h * long,
+            None => h,
+        }
+    }
+
+    /// Particle i's thinnest kernel extent at support `h` (the Courant condition's length).
+    #[inline]
+    pub fn kernel_thinnest(&self, i: usize, h: f64) -> f64 {
+        match self.shape_short.get(i) {
+            Some(&short) => h * short,
+            None => h,
+        }
     }
 
     /// True once the SPH arrays are filled.

@@ -10,8 +10,9 @@
 
 use crate::error::{Result, SimError};
 use crate::integrate::timeline::Timeline;
+use crate::kernel::tensor::{Shape, Shapes};
 use crate::kernel::Kernel;
-use crate::math::Vec3;
+use crate::math::{SymTensor3, Vec3};
 use crate::particles::Particles;
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
 use crate::tree::neighbours::separation;
@@ -70,6 +71,12 @@ pub struct DensityInput<'a> {
     pub h_guess: &'a [f64],
     /// The neighbours' previous div v, for the Cullen-Dehnen R_i (None: not needed).
     pub div_prev: Option<&'a [f64]>,
+    /// ASPH kernel shapes of the gas (None: isotropic kernels). With a shape every distance
+    /// below is the stretched one, |shape (x_i - x_j)|, and h the support in those units.
+    pub shapes: Option<Shapes<'a>>,
+    /// Each target's shape before its last change (by position in the target list), for
+    /// `DensityAt::shape_density_ratio` (None: not wanted).
+    pub previous_shapes: Option<&'a [Shape]>,
 }
 
 /// Results for one gas particle.
@@ -95,6 +102,12 @@ pub struct DensityAt {
     pub r_sign: f64,
     /// Neighbours inside h (including the particle itself).
     pub n_ngb: u32,
+    /// The velocity gradient (grad v)_ab = d v_a / d x_b [velocity / length].
+    pub vel_grad: SymTensor3,
+    /// rho with the previous shape over rho with the current one, both at the solved h (1
+    /// without ASPH or without `previous_shapes`): how much of the density's change is the
+    /// kernel's re-shaping rather than compression.
+    pub shape_density_ratio: f64,
 }
 
 /// Candidate neighbours of one particle with their separations x_i - x_j, distances and
@@ -143,6 +156,25 @@ impl Candidates {
         tree.visit_ball(x, reach, None, n_gas, period, |j, r2| {
             self.push(j, separation(x, pos[j as usize], period), r2.sqrt(), mass[j as usize]);
         });
+    }
+
+    /// Keep the candidates within the stretched distance `reach` of `shape`, their distances
+    /// replaced by the stretched ones (they were gathered in the ball of radius reach long).
+    fn stretch(&mut self, shape: &Shape, reach: f64) {
+        let mut kept = 0;
+        for k in 0..self.idx.len() {
+            let s = shape.stretched_distance(&self.d[k]);
+            if s < reach {
+                (self.idx[kept], self.d[kept], self.r[kept], self.m[kept]) = (self.idx[k], self.d[k], s, self.m[k]);
+                kept += 1;
+            }
+        }
+        for v in [&mut self.r, &mut self.m] {
+            v.truncate(kept);
+        }
+        self.idx.truncate(kept);
+        self.d.truncate(kept);
+        self.reach = reach;
     }
 
     /// The particles within `reach` of `x` among a group's candidates (which must hold them all).
@@ -245,7 +277,16 @@ fn kernel_sums_exact<K: Kernel>(r: &[f64], m: &[f64], h: f64) -> KernelSums {
 /// (v_j - v_i)_a (grad_i W_ij)_b with div v (its trace), curl v and tr(S S^T) of its traceless
 /// symmetric part S; with `div_prev` also R_i = (1 / rho_i) sum_j sign(div v_j) m_j W(r_ij, h_i)
 /// (Cullen & Dehnen 2010, eq. 17).
-fn density_at<K: Kernel>(vel: &Velocities, div_prev: Option<&[f64]>, i: usize, h: f64, c: &Candidates) -> DensityAt {
+/// With a `shape` the distances in `c` are stretched ones and grad_i W_ij = dw/dr(s, h)
+/// shape^2 d / s (`Shape::gradient_direction`).
+fn density_at<K: Kernel>(
+    vel: &Velocities,
+    div_prev: Option<&[f64]>,
+    i: usize,
+    h: f64,
+    c: &Candidates,
+    shape: Option<&Shape>,
+) -> DensityAt {
     let KernelSums { rho, drho_dh, n_ngb } = kernel_sums::<K>(&c.r, &c.m, h);
     let mut sign_sum = 0.0;
     let mut g = nalgebra::Matrix3::<f64>::zeros();
@@ -259,7 +300,10 @@ fn density_at<K: Kernel>(vel: &Velocities, div_prev: Option<&[f64]>, i: usize, h
             sign_sum += dp[j].signum() * m * K::value(r, h);
         }
         if r > 0.0 {
-            let grad = d * (K::dw_dr(r, h) / r);
+            let grad = match shape {
+                None => d * (K::dw_dr(r, h) / r),
+                Some(s) => s.gradient_direction(d, r) * K::dw_dr(r, h),
+            };
             g += (vel.of(j) - v_i) * grad.transpose() * m;
         }
     }
@@ -269,7 +313,19 @@ fn density_at<K: Kernel>(vel: &Velocities, div_prev: Option<&[f64]>, i: usize, h
     let s = (g + g.transpose()) * 0.5 - nalgebra::Matrix3::identity() * (div_v / 3.0);
     let f_gradh = 1.0 / (1.0 + h / (3.0 * rho) * drho_dh);
     let r_sign = if div_prev.is_some() { sign_sum / rho } else { 0.0 };
-    DensityAt { rho, h, drho_dh, f_gradh, div_v, curl_v, shear2: s.norm_squared(), r_sign, n_ngb }
+    DensityAt {
+        rho,
+        h,
+        drho_dh,
+        f_gradh,
+        div_v,
+        curl_v,
+        shear2: s.norm_squared(),
+        r_sign,
+        n_ngb,
+        vel_grad: g,
+        shape_density_ratio: 1.0,
+    }
 }
 
 /// Solve h and compute the density quantities of gas particles `targets` (indices below
@@ -285,7 +341,16 @@ pub fn solve_density<K: Kernel>(
     targets: &[usize],
     params: &DensityParams,
 ) -> Result<Vec<DensityAt>> {
-    let input = DensityInput { pos, vel: Velocities::All(vel), mass, n_gas, h_guess, div_prev: None };
+    let input = DensityInput {
+        pos,
+        vel: Velocities::All(vel),
+        mass,
+        n_gas,
+        h_guess,
+        div_prev: None,
+        shapes: None,
+        previous_shapes: None,
+    };
     density_of::<K>(&input, tree, targets, params)
 }
 
@@ -295,35 +360,54 @@ const GATHER_MARGIN: f64 = 1.1;
 
 /// `solve_density` with every input, including the Cullen-Dehnen R_i when `div_prev` is given.
 /// Targets that lie close together share one tree walk (`tree::groups`); a member whose h
-/// grows beyond the group's reach walks the tree on its own.
+/// grows beyond the group's reach walks the tree on its own. With ASPH shapes the search
+/// balls are h times each shape's longest principal length, and the candidates are then
+/// kept and measured in the shape's stretched coordinates.
 pub fn density_of<K: Kernel>(
     input: &DensityInput,
     tree: &Tree,
     targets: &[usize],
     params: &DensityParams,
 ) -> Result<Vec<DensityAt>> {
-    let DensityInput { pos, vel, mass, n_gas, h_guess, div_prev } = *input;
+    let DensityInput { pos, vel, mass, n_gas, h_guess, div_prev, shapes, previous_shapes } = *input;
     let m_mean = mass[..n_gas].iter().sum::<f64>() / n_gas.max(1) as f64;
     let m_sph = params.neighbours * m_mean;
     let period = params.period;
-    let groups = Groups::new(tree, pos, targets, |i| GROUP_EXTENT * h_guess[i]);
+    let long = |i: usize| shapes.map_or(1.0, |s| s.long[i]);
+    let groups = Groups::new(tree, pos, targets, |i| GROUP_EXTENT * h_guess[i] * long(i));
     let init = || (GroupCandidates::default(), Candidates::default());
     let (results, _) = groups.map(init, |(gc, c), g, out: &mut [DensityAt]| {
-        let reach = groups.largest(g, |i| GATHER_MARGIN * h_guess[i]);
+        let reach = groups.largest(g, |i| GATHER_MARGIN * h_guess[i] * long(i));
         tree.gather_box(groups.bounding_box(g), reach, false, n_gas, period, gc);
-        for (i, o) in groups.particles(g).zip(out) {
-            let gather = |radius: f64, c: &mut Candidates| {
-                if radius <= reach {
-                    c.filter(gc, mass, pos[i], radius);
+        for ((i, o), &k) in groups.particles(g).zip(out).zip(groups.members(g)) {
+            let shape = shapes.map(|s| s.of(i));
+            let gather_with = |radius: f64, c: &mut Candidates, shape: Option<&Shape>| {
+                let ball = radius * shape.map_or(1.0, |s| s.long);
+                if ball <= reach {
+                    c.filter(gc, mass, pos[i], ball);
                 } else {
-                    c.gather(tree, pos, mass, i, radius, n_gas, period);
+                    c.gather(tree, pos, mass, i, ball, n_gas, period);
+                }
+                if let Some(s) = shape {
+                    c.stretch(s, radius);
                 }
             };
+            let gather = |radius: f64, c: &mut Candidates| gather_with(radius, c, shape.as_ref());
             let h = solve_h::<K>(i, h_guess[i], m_sph, params, c, &gather)?;
             if h > c.reach {
                 gather(h, c);
             }
-            *o = density_at::<K>(&vel, div_prev, i, h, c);
+            *o = density_at::<K>(&vel, div_prev, i, h, c, shape.as_ref());
+            let old = previous_shapes.map(|p| p[k as usize]);
+            if let Some(old) = old.filter(|old| Some(old) != shape.as_ref()) {
+                // the old shape's density at the same h, and the constraint's answer to the
+                // re-shaping (h moving with rho h^3 fixed), which scales the change by the
+                // grad-h factor f: rho_old / rho = 1 + f (rho_old(h) / rho(h) - 1) to first
+                // order (a second solve to the tolerance of h would add its own error)
+                gather_with(h, c, Some(&old));
+                let at_fixed_h = kernel_sums::<K>(&c.r, &c.m, h).rho / o.rho;
+                o.shape_density_ratio = 1.0 + o.f_gradh * (at_fixed_h - 1.0);
+            }
         }
         Ok(())
     })?;
@@ -397,6 +481,23 @@ pub fn density_brute_force<K: Kernel>(
     (s.rho, s.drho_dh)
 }
 
+/// Exact twin of the ASPH density: `density_brute_force` with every distance stretched by
+/// `shape` (W = h^-3 w(|shape r| / h)).
+pub fn density_brute_force_shaped<K: Kernel>(
+    pos: &[Vec3],
+    mass: &[f64],
+    n_gas: usize,
+    i: usize,
+    h: f64,
+    shape: &Shape,
+    period: Option<Vec3>,
+) -> (f64, f64) {
+    let (r, m): (Vec<f64>, Vec<f64>) =
+        (0..n_gas).map(|j| (shape.stretched_distance(&separation(pos[i], pos[j], period)), mass[j])).unzip();
+    let s = kernel_sums_exact::<K>(&r, &m, h);
+    (s.rho, s.drho_dh)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -460,6 +561,56 @@ mod tests {
                 );
                 assert!(x.f_gradh > 0.5 && x.f_gradh < 2.0);
             }
+        }
+    }
+
+    /// ASPH: with anisotropic shapes (aspect up to 4, random orientations) the grouped tree
+    /// solve equals the brute-force stretched sum, h meets the same mass constraint, and the
+    /// uniform lattice still has unit density to the kernel's discretisation error.
+    #[test]
+    fn shaped_density_equals_the_brute_force_sum() {
+        let pos = lattice(16, 0.2);
+        let n = pos.len();
+        let mass = vec![1.0 / n as f64; n];
+        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract() - 0.5;
+        let shapes: Vec<Shape> = (0..n)
+            .map(|k| {
+                let a = SymTensor3::new(1.5, f(k, 0.3), f(k, 0.7), 0.0, 1.0 + f(k, 0.9), f(k, 0.1), 0.0, 0.0, 0.6);
+                Shape::normalised(&(a.transpose() * a), 4.0).unwrap()
+            })
+            .collect();
+        let comps: Vec<[f64; 6]> = shapes.iter().map(|s| crate::kernel::tensor::components(&s.m)).collect();
+        let c: [Vec<f64>; 6] = std::array::from_fn(|a| comps.iter().map(|x| x[a]).collect());
+        let long: Vec<f64> = shapes.iter().map(|s| s.long).collect();
+        let short: Vec<f64> = shapes.iter().map(|s| s.short).collect();
+        let [c0, c1, c2, c3, c4, c5] = &c;
+        let view = Shapes { c: [c0, c1, c2, c3, c4, c5], long: &long, short: &short };
+        assert!(long.iter().any(|&l| l > 1.8), "the shapes must be anisotropic");
+        let tree = Tree::build(&pos, &mass, &vec![0.0; n], &[], 16);
+        let period = Some(Vec3::repeat(1.0));
+        let params = DensityParams { neighbours: 64.0, tolerance: 1e-10, max_iterations: 100, period };
+        let vel = vec![Vec3::zeros(); n];
+        let input = DensityInput {
+            pos: &pos,
+            vel: Velocities::All(&vel),
+            mass: &mass,
+            n_gas: n,
+            h_guess: &vec![0.05; n],
+            div_prev: None,
+            shapes: Some(view),
+            previous_shapes: None,
+        };
+        let targets: Vec<usize> = (0..n).collect();
+        let d = density_of::<CubicSpline>(&input, &tree, &targets, &params).unwrap();
+        let worst = d.iter().map(|x| (x.rho - 1.0).abs()).fold(0.0, f64::max);
+        // kernels whose thinnest axis spans about one lattice spacing sample it coarsely
+        println!("shaped density of the uniform lattice: worst particle off by {worst:.4}");
+        assert!(worst < 0.2, "shaped density of a uniform lattice off by {worst}");
+        for i in (0..n).step_by(53) {
+            let (rho, drho) = density_brute_force_shaped::<CubicSpline>(&pos, &mass, n, i, d[i].h, &shapes[i], period);
+            assert!((rho - d[i].rho).abs() < 1e-12 && (drho - d[i].drho_dh).abs() < 1e-9, "tree vs brute force at {i}");
+            let m_sph = 4.0 * PI / 3.0 * d[i].h.powi(3) * d[i].rho;
+            assert!((m_sph * n as f64 / 64.0 - 1.0).abs() < 1e-8, "constraint at {i}");
         }
     }
 
@@ -541,7 +692,16 @@ mod tests {
         let targets: Vec<usize> = (0..n).step_by(5).collect();
         let h0 = vec![0.1; n];
         let run = |vel: Velocities| {
-            let input = DensityInput { pos: &pos, vel, mass: &p.all.mass, n_gas: n, h_guess: &h0, div_prev: None };
+            let input = DensityInput {
+                pos: &pos,
+                vel,
+                mass: &p.all.mass,
+                n_gas: n,
+                h_guess: &h0,
+                div_prev: None,
+                shapes: None,
+                previous_shapes: None,
+            };
             density_of::<CubicSpline>(&input, &tree, &targets, &params).unwrap()
         };
         let a = run(Velocities::All(&exact));

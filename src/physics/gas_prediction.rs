@@ -60,8 +60,9 @@ impl GasPredictor {
         if !p.gas.has_sph() {
             return;
         }
-        let bounds = TreeBounds::new(tree, p.n_gas);
+        let n_gas = p.n_gas;
         let (all, g) = (&p.all, &mut p.gas);
+        let bounds = TreeBounds::new(tree, n_gas, &g.shape_long);
         for i in list {
             let slot = Slot {
                 rho: &mut g.density[i],
@@ -80,8 +81,9 @@ impl GasPredictor {
         if !p.gas.has_sph() {
             return;
         }
-        let bounds = TreeBounds::new(tree, p.n_gas);
+        let n_gas = p.n_gas;
         let (all, g) = (&p.all, &mut p.gas);
+        let bounds = TreeBounds::new(tree, n_gas, &g.shape_long);
         let (thermal, rate, div) = (&g.thermal, &g.thermal_rate, &g.div_v);
         g.density
             .par_iter_mut()
@@ -160,7 +162,9 @@ pub fn predicted_u_and_a(
 
 /// Gas particle i's kernel-radius bound: the largest h a prediction may give it before its
 /// current step ends, h exp(x / 3) with x = min(max(div v, 0) (t_end - t_predicted), 1).
-/// Within a step the predicted h stays at or below it (`GasPredictor` caps h there).
+/// Within a step the predicted h stays at or below it (`GasPredictor` caps h there). With
+/// ASPH shapes the bound is on the ball that holds the kernel ellipsoid, h long (the shape
+/// stays fixed within a step).
 pub fn kernel_radius_bound(p: &Particles, i: usize, tl: &Timeline) -> f64 {
     let g = &p.gas;
     if !g.has_sph() {
@@ -169,7 +173,7 @@ pub fn kernel_radius_bound(p: &Particles, i: usize, tl: &Timeline) -> f64 {
     let end = p.all.ti_begin[i] + Timeline::ticks_of_bin(p.all.time_bin[i]);
     let span = (end as f64 - g.ti_predicted[i]).max(0.0) * tl.tick;
     let x = (g.div_v[i].max(0.0) * span).min(MAX_GROWTH_EXPONENT);
-    g.h[i] * (x / 3.0).exp()
+    g.kernel_reach(i, g.h[i] * (x / 3.0).exp())
 }
 
 /// Every gas particle's `kernel_radius_bound` (for a tree build).
@@ -180,20 +184,23 @@ pub fn kernel_radius_bounds(p: &Particles, tl: &Timeline) -> Vec<f64> {
     (0..p.n_gas).into_par_iter().with_min_len(crate::math::PAR_MIN_LEN).map(|i| kernel_radius_bound(p, i, tl)).collect()
 }
 
-/// The tree's bound on each gas particle's kernel radius (infinite where the tree has none).
+/// The tree's bound on each gas particle's kernel radius h (infinite where the tree has
+/// none): its ball radius, over the shape's longest principal length with ASPH.
 struct TreeBounds<'a> {
     tree: Option<&'a Tree>,
+    long: &'a [f64],
 }
 
 impl<'a> TreeBounds<'a> {
-    fn new(tree: &'a Tree, n_gas: usize) -> Self {
+    fn new(tree: &'a Tree, n_gas: usize, long: &'a [f64]) -> Self {
         let usable = tree.h_gas.len() == tree.len() && tree.slot.len() >= n_gas;
-        Self { tree: usable.then_some(tree) }
+        Self { tree: usable.then_some(tree), long }
     }
 
     #[inline]
     fn of(&self, i: usize) -> f64 {
-        self.tree.map_or(f64::INFINITY, |t| t.h_gas[t.slot[i] as usize])
+        let ball = self.tree.map_or(f64::INFINITY, |t| t.h_gas[t.slot[i] as usize]);
+        self.long.get(i).map_or(ball, |&l| ball / l)
     }
 }
 

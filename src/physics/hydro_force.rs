@@ -28,6 +28,7 @@
 //! du_i/dt = sum_j (m_j / rho_ij) alpha_u v_sig^u (u_i - u_j) e_ij . grad_i Wbar_ij with
 //! v_sig^u = sqrt(|P_i - P_j| / rho_ij); antisymmetric in i and j, so it conserves energy.
 
+use crate::kernel::tensor::Shapes;
 use crate::kernel::Kernel;
 use crate::math::Vec3;
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
@@ -78,6 +79,10 @@ pub struct GasState<'a> {
     /// Pressure-force form.
     pub form: PressureForm,
     pub period: Option<Vec3>,
+    /// ASPH kernel shapes (None: isotropic). With shapes a pair interacts where
+    /// |shape_i d| < h_i or |shape_j d| < h_j, and each kernel's gradient is the tensor one
+    /// (`kernel::tensor::Shape::gradient_direction`), applied pairwise antisymmetrically.
+    pub shapes: Option<Shapes<'a>>,
 }
 
 /// Balsara (1995) shear limiter F = |div v| / (|div v| + |curl v| + 1e-4 c / h); 0 for cold gas
@@ -118,6 +123,12 @@ pub struct HydroRates {
 }
 
 impl GasState<'_> {
+    /// The radius of the ball that holds gas particle i's kernel.
+    #[inline]
+    fn reach(&self, i: usize) -> f64 {
+        self.shapes.map_or(self.h[i], |s| self.h[i] * s.long[i])
+    }
+
     /// The time bin of gas particle j when bins are given and j is inactive.
     #[inline]
     fn inactive_bin(&self, j: usize) -> Option<u8> {
@@ -144,10 +155,10 @@ pub fn hydro_rates_and_wake<K: Kernel>(
     let n_gas = s.h.len();
     // members share one walk over their group's box with the largest member h as the gather
     // radius, then keep the candidates within max(h_i, h_j) of themselves
-    let groups = Groups::new(tree, s.pos, targets, |i| GROUP_EXTENT * s.h[i]);
+    let groups = Groups::new(tree, s.pos, targets, |i| GROUP_EXTENT * s.reach(i));
     let init = || (GroupCandidates::default(), Vec::new());
     let found = groups.map(init, |(gc, ngb), g, out: &mut [HydroRates]| {
-        let reach = groups.largest(g, |i| s.h[i]);
+        let reach = groups.largest(g, |i| s.reach(i));
         tree.gather_box(groups.bounding_box(g), reach, true, n_gas, s.period, gc);
         let mut wake = Vec::new();
         for (i, o) in groups.particles(g).zip(out) {
@@ -164,17 +175,18 @@ pub fn hydro_rates_and_wake<K: Kernel>(
 /// same group walks (the same groups, boxes and reach), increasing, without repeats. A step
 /// with few active particles needs the per-particle pair inputs (pressure, sound speed,
 /// viscosity) of these alone.
+/// `reach(i)` is the radius of the ball that holds target i's kernel (`GasState::reach`).
 pub fn force_loop_candidates(
     tree: &Tree,
     pos: &[Vec3],
-    h: &[f64],
+    n_gas: usize,
+    reach: impl Fn(usize) -> f64 + Sync,
     targets: &[usize],
     period: Option<Vec3>,
 ) -> Vec<u32> {
-    let n_gas = h.len();
-    let groups = Groups::new(tree, pos, targets, |i| GROUP_EXTENT * h[i]);
+    let groups = Groups::new(tree, pos, targets, |i| GROUP_EXTENT * reach(i));
     let found = groups.map(GroupCandidates::default, |gc, g, _: &mut [()]| {
-        let reach = groups.largest(g, |i| h[i]);
+        let reach = groups.largest(g, &reach);
         tree.gather_box(groups.bounding_box(g), reach, true, n_gas, period, gc);
         Ok::<_, std::convert::Infallible>(gc.indices().to_vec())
     });
@@ -198,7 +210,7 @@ struct Pair {
 /// computed, into `out`.
 fn pairs_within_kernels(s: &GasState, i: usize, group: &GroupCandidates, out: &mut Vec<Pair>) {
     out.clear();
-    let h2 = s.h[i] * s.h[i];
+    let h2 = s.reach(i) * s.reach(i);
     group.within(
         group.relative(s.pos[i]),
         |m| h2.max(group.h2(m)),
@@ -229,7 +241,25 @@ fn pair_sums_and_wake<K: Kernel>(
     cfl: f64,
     wake: &mut Vec<(u32, f64)>,
 ) -> HydroRates {
+    match s.shapes {
+        None => pair_sums_of::<K, false>(s, i, ngb, cfl, wake),
+        Some(_) => pair_sums_of::<K, true>(s, i, ngb, cfl, wake),
+    }
+}
+
+/// `pair_sums_and_wake` with isotropic kernels (`ASPH` false: the scalar gradients
+/// dW/dr e_ij) or tensor ones (`ASPH` true: the distances stretched by each particle's own
+/// shape and the gradients dW/ds shape^2 d / s; the same sums with vectors in place of
+/// e_ij times scalars, and the Courant lengths h short).
+fn pair_sums_of<K: Kernel, const ASPH: bool>(
+    s: &GasState,
+    i: usize,
+    ngb: &[Pair],
+    cfl: f64,
+    wake: &mut Vec<(u32, f64)>,
+) -> HydroRates {
     let hi = s.h[i];
+    let shape_i = s.shapes.map(|sh| sh.of(i));
     let pi_rho2 = s.pressure[i] / (s.rho[i] * s.rho[i]);
     let floored = !std::ptr::eq(s.pressure, s.gas_pressure);
     let mut out = HydroRates { v_sig: 2.0 * s.sound_speed[i], min_ngb_bin: u8::MAX, ..HydroRates::default() };
@@ -239,7 +269,12 @@ fn pair_sums_and_wake<K: Kernel>(
             continue;
         }
         let r = r2.sqrt();
-        if r == 0.0 || (r >= hi && r >= s.h[j]) {
+        let shape_j = if ASPH { s.shapes.map(|sh| sh.of(j)) } else { None };
+        let (r_i, r_j) = match (&shape_i, &shape_j) {
+            (Some(a), Some(b)) if ASPH => (a.stretched_distance(&d), b.stretched_distance(&d)),
+            _ => (r, r),
+        };
+        if r == 0.0 || (r_i >= hi && r_j >= s.h[j]) {
             continue;
         }
         let inactive_bin = s.inactive_bin(j);
@@ -248,12 +283,20 @@ fn pair_sums_and_wake<K: Kernel>(
             out.max_ngb_bin = out.max_ngb_bin.max(b);
         }
         let e = d / r;
-        let (dw_i, dw_j) = (K::dw_dr(r, hi), K::dw_dr(r, s.h[j]));
-        let grad_bar = e * (0.5 * (dw_i + dw_j));
+        let (dw_i, dw_j) = (K::dw_dr(r_i, hi), K::dw_dr(r_j, s.h[j]));
+        // the two kernels' gradients (tensor kernels only)
+        let (g_i, g_j) = match (&shape_i, &shape_j) {
+            (Some(a), Some(b)) if ASPH => (a.gradient_direction(&d, r_i) * dw_i, b.gradient_direction(&d, r_j) * dw_j),
+            _ => (Vec3::zeros(), Vec3::zeros()),
+        };
+        let grad_bar = if ASPH { (g_i + g_j) * 0.5 } else { e * (0.5 * (dw_i + dw_j)) };
         let v_ij = s.vel[i] - s.vel[j];
         let pj_rho2 = s.pressure[j] / (s.rho[j] * s.rho[j]);
         let m = s.mass[j];
         match s.form {
+            PressureForm::GradH if ASPH => {
+                out.acc -= (g_i * (s.f_gradh[i] * pi_rho2) + g_j * (s.f_gradh[j] * pj_rho2)) * m;
+            }
             PressureForm::GradH => {
                 out.acc -= e * (m * (s.f_gradh[i] * pi_rho2 * dw_i + s.f_gradh[j] * pj_rho2 * dw_j));
             }
@@ -273,12 +316,13 @@ fn pair_sums_and_wake<K: Kernel>(
                 out.du_floor += 0.5 * m * (b - b_gas) * v_ij.dot(&grad_bar);
             }
         }
-        out.drho_dt += m * v_ij.dot(&e) * dw_i;
+        out.drho_dt += if ASPH { m * v_ij.dot(&g_i) } else { m * v_ij.dot(&e) * dw_i };
         let w = v_ij.dot(&e);
         let v_sig = s.sound_speed[i] + s.sound_speed[j] - 3.0 * w.min(0.0);
         out.v_sig = out.v_sig.max(v_sig);
         if let Some(b) = inactive_bin.filter(|_| cfl > 0.0) {
-            let dt = cfl * s.h[j] / v_sig;
+            let thinnest = if ASPH { s.h[j] * shape_j.map_or(1.0, |sh| sh.short) } else { s.h[j] };
+            let dt = cfl * thinnest / v_sig;
             // a request for no less than j's current step changes nothing: drop it here
             if s.bin_dt.get(b as usize).is_none_or(|&step| dt < step) {
                 wake.push((j as u32, dt));
@@ -288,12 +332,18 @@ fn pair_sums_and_wake<K: Kernel>(
         if w < 0.0 {
             let alpha = 0.5 * (s.visc_alpha[i] + s.visc_alpha[j]);
             let pi_ij = -0.5 * alpha * v_sig * w / rho_ij;
-            out.acc_visc -= grad_bar * (m * pi_ij);
-            out.du_visc += 0.5 * m * pi_ij * v_ij.dot(&grad_bar);
+            // with tensor kernels the viscosity acts along e_ij with the radial part of the
+            // mean gradient, e_ij . grad Wbar < 0 (as shape^2 is positive definite): the force
+            // stays central and the heating m Pi w (e . grad Wbar) / 2 >= 0 for approaching
+            // pairs, which the full non-radial gradient would not guarantee
+            let visc_grad = if ASPH { e * e.dot(&grad_bar) } else { grad_bar };
+            out.acc_visc -= visc_grad * (m * pi_ij);
+            out.du_visc += 0.5 * m * pi_ij * v_ij.dot(&visc_grad);
         }
         if s.conduction_alpha > 0.0 {
             let v_sig_u = ((s.gas_pressure[i] - s.gas_pressure[j]).abs() / rho_ij).sqrt();
-            out.du_cond += m / rho_ij * s.conduction_alpha * v_sig_u * (s.u[i] - s.u[j]) * 0.5 * (dw_i + dw_j);
+            let e_grad = if ASPH { e.dot(&grad_bar) } else { 0.5 * (dw_i + dw_j) };
+            out.du_cond += m / rho_ij * s.conduction_alpha * v_sig_u * (s.u[i] - s.u[j]) * e_grad;
         }
     }
     out.drho_dt *= s.f_gradh[i];
@@ -382,6 +432,7 @@ mod tests {
                     conduction_alpha: 0.5,
                     form,
                     period: None,
+                    shapes: None,
                 };
                 hydro_rates::<CubicSpline>(&s, &tree, &all)
             };
@@ -411,12 +462,77 @@ mod tests {
     /// dU/dt = sum m (P / rho^2 d rho/dt + du_visc + du_cond) for `GradH` (A constant in
     /// adiabatic flow), sum m (du_adiabatic + du_visc + du_cond) for the energy forms.
     fn check_conservation<K: Kernel>(neighbours: f64, alpha: f64, form: PressureForm, conduction: f64) {
+        check_conservation_shaped::<K>(neighbours, alpha, form, conduction, false);
+    }
+
+    /// Random ASPH shapes of aspect up to about 6, unit determinant, for n particles: the six
+    /// component arrays and the principal lengths.
+    fn random_shapes(n: usize) -> ([Vec<f64>; 6], Vec<f64>, Vec<f64>) {
+        use crate::kernel::tensor::{components, Shape};
+        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract();
+        let (mut c, mut long, mut short) = (std::array::from_fn(|_| Vec::with_capacity(n)), vec![], vec![]);
+        for k in 0..n {
+            let a = crate::math::SymTensor3::new(
+                1.0 + 2.0 * f(k, 0.37),
+                0.6 * f(k, 0.53) - 0.3,
+                0.6 * f(k, 0.71) - 0.3,
+                0.0,
+                0.4 + 1.5 * f(k, 0.29),
+                0.6 * f(k, 0.17) - 0.3,
+                0.0,
+                0.0,
+                0.5 + f(k, 0.83),
+            );
+            let sh = Shape::normalised(&(a.transpose() * a), 50.0).unwrap();
+            for (v, x) in c.iter_mut().zip(components(&sh.m)) {
+                v.push(x);
+            }
+            long.push(sh.long);
+            short.push(sh.short);
+        }
+        (c, long, short)
+    }
+
+    /// `check_conservation`, with `shaped` on random ASPH shapes (the densities, smoothing
+    /// lengths and grad-h factors solved with them); angular momentum is then not exact and is
+    /// only reported.
+    fn check_conservation_shaped<K: Kernel>(
+        neighbours: f64,
+        alpha: f64,
+        form: PressureForm,
+        conduction: f64,
+        shaped: bool,
+    ) {
+        use crate::kernel::tensor::Shapes;
+        use crate::physics::density::{density_of, DensityInput, Velocities};
         let n = 3000;
-        let SolvedCloud { pos, vel, mass, entropy, d, rho, h, f, all, params } = solved_cloud::<K>(n, neighbours);
+        let SolvedCloud { pos, vel, mass, entropy, mut d, mut rho, mut h, mut f, all, params } =
+            solved_cloud::<K>(n, neighbours);
+        let (comps, long, short) = random_shapes(n);
+        let [c0, c1, c2, c3, c4, c5] = &comps;
+        let shapes = shaped.then(|| Shapes { c: [c0, c1, c2, c3, c4, c5], long: &long, short: &short });
+        if shaped {
+            let tree0 = Tree::build(&pos, &mass, &vec![0.0; n], &[], 16);
+            let input = DensityInput {
+                pos: &pos,
+                vel: Velocities::All(&vel),
+                mass: &mass,
+                n_gas: n,
+                h_guess: &h,
+                div_prev: None,
+                shapes,
+                previous_shapes: None,
+            };
+            d = density_of::<K>(&input, &tree0, &all, &params).unwrap();
+            rho = d.iter().map(|x| x.rho).collect();
+            h = d.iter().map(|x| x.h).collect();
+            f = d.iter().map(|x| x.f_gradh).collect();
+        }
         let gamma: f64 = 5.0 / 3.0;
         let pressure: Vec<f64> = (0..n).map(|i| entropy[i] * rho[i].powf(gamma)).collect();
         let u: Vec<f64> = (0..n).map(|i| pressure[i] / ((gamma - 1.0) * rho[i])).collect();
-        let tree = Tree::build(&pos, &mass, &vec![0.0; n], &h, 16);
+        let reach: Vec<f64> = (0..n).map(|i| h[i] * shapes.map_or(1.0, |s| s.long[i])).collect();
+        let tree = Tree::build(&pos, &mass, &vec![0.0; n], &reach, 16);
         let c: Vec<f64> = (0..n).map(|i| (gamma * pressure[i] / rho[i]).sqrt()).collect();
         let visc: Vec<f64> = (0..n).map(|i| alpha * balsara(d[i].div_v, d[i].curl_v.norm(), c[i], h[i])).collect();
         let s = GasState {
@@ -437,9 +553,10 @@ mod tests {
             conduction_alpha: conduction,
             form,
             period: None,
+            shapes,
         };
         let rates = hydro_rates::<K>(&s, &tree, &all);
-        let label = format!("{} {form:?} alpha {alpha} alpha_u {conduction}", K::NAME);
+        let label = format!("{} {form:?} alpha {alpha} alpha_u {conduction} shaped {shaped}", K::NAME);
         // the exact twin: the same pair sums over every particle instead of the tree's list
         let everyone: Vec<u32> = (0..n as u32).collect();
         for i in (0..n).step_by(37) {
@@ -461,7 +578,11 @@ mod tests {
         let p_scale: f64 = (0..n).map(|i| rates[i].acc.norm() * mass[i]).sum();
         assert!(p_total.norm() < 1e-12 * p_scale, "{label}: momentum rate {:.3e} of {p_scale:.3e}", p_total.norm());
         let l_total: Vec3 = (0..n).map(|i| pos[i].cross(&rates[i].acc) * mass[i]).sum();
-        assert!(l_total.norm() < 1e-12 * p_scale, "{label}: torque {:.3e}", l_total.norm());
+        let l_scale: f64 = (0..n).map(|i| pos[i].cross(&rates[i].acc).norm() * mass[i]).sum();
+        println!("{label}: torque {:.3e} of {l_scale:.3e}", l_total.norm());
+        if !shaped {
+            assert!(l_total.norm() < 1e-12 * p_scale, "{label}: torque {:.3e}", l_total.norm());
+        }
         let dk: f64 = (0..n).map(|i| mass[i] * vel[i].dot(&rates[i].acc)).sum();
         let du: f64 = (0..n)
             .map(|i| {
@@ -493,7 +614,18 @@ mod tests {
         let rho_at = |t: f64| {
             let moved: Vec<Vec3> = (0..n).map(|i| pos[i] + vel[i] * t).collect();
             let tree1 = Tree::build(&moved, &mass, &vec![0.0; n], &[], 16);
-            solve_density::<K>(&moved, &vel, &mass, n, &h, &tree1, &all, &params).unwrap()
+            let vel = Velocities::All(&vel);
+            let input = DensityInput {
+                pos: &moved,
+                vel,
+                mass: &mass,
+                n_gas: n,
+                h_guess: &h,
+                div_prev: None,
+                shapes,
+                previous_shapes: None,
+            };
+            density_of::<K>(&input, &tree1, &all, &params).unwrap()
         };
         let (ahead, behind) = (rho_at(dt), rho_at(-dt));
         for i in (0..n).step_by(101) {
@@ -516,6 +648,18 @@ mod tests {
     fn wendland_conserves_momentum_and_energy() {
         check_conservation::<WendlandC2>(100.0, 0.0, PressureForm::GradH, 0.0);
         check_conservation::<WendlandC2>(100.0, 1.0, PressureForm::GradH, 0.0);
+    }
+
+    /// ASPH: with random anisotropic shapes the tree's pair sums equal the all-pairs twin,
+    /// momentum is conserved to round-off and the continuous-time energy too, in all forms,
+    /// and d rho / dt is the rate of the shaped density.
+    #[test]
+    fn asph_conserves_momentum_and_energy() {
+        check_conservation_shaped::<CubicSpline>(64.0, 1.0, PressureForm::GradH, 1.0, true);
+        check_conservation_shaped::<WendlandC2>(100.0, 1.0, PressureForm::GradH, 0.0, true);
+        for form in [PressureForm::Arithmetic, PressureForm::Geometric] {
+            check_conservation_shaped::<CubicSpline>(64.0, 1.0, form, 1.0, true);
+        }
     }
 
     #[test]
@@ -580,6 +724,7 @@ mod accuracy {
                 conduction_alpha: 0.0,
                 form,
                 period,
+                shapes: None,
             };
             let rates = hydro_rates::<CubicSpline>(&s, &tree, &all);
             let mut worst: f64 = 0.0;

@@ -8,10 +8,13 @@
 //! velocity from their last kick and rate, so active particles see every neighbour at the same
 //! time.
 
-use crate::config::{Config, EosKind, Formulation, GasSoftening, HydroConfig, Symmetrization, ViscosityKind};
+use crate::config::{
+    Config, EosKind, Formulation, GasSoftening, HydroConfig, Smoothing, Symmetrization, ViscosityKind,
+};
 use crate::error::{Result, SimError};
 use crate::integrate::timeline::Timeline;
 use crate::io::fields::{FieldData, Values};
+use crate::kernel::tensor::{components, from_components, rate as tensor_rate, Shape};
 use crate::kernel::with_kernel;
 use crate::math::Vec3;
 use crate::particles::Particles;
@@ -131,8 +134,8 @@ impl Density {
     }
 
     /// First call: give every SPH array its length and h a starting value (the ICs' own, else
-    /// a local estimate from the tree).
-    fn initialise(&self, p: &mut Particles, tree: &Tree) {
+    /// a local estimate from the tree); with ASPH every kernel starts as a sphere at tick `ti`.
+    fn initialise(&self, p: &mut Particles, tree: &Tree, ti: u64) {
         let n = p.n_gas;
         let from_ics = p.gas.h.len() == n && p.gas.h.iter().all(|&h| h > 0.0 && h.is_finite());
         let guess = (!from_ics).then(|| {
@@ -152,8 +155,42 @@ impl Density {
         if let Some(h) = guess {
             p.gas.h = h;
         }
+        let g = &mut p.gas;
+        if self.hydro.smoothing == Smoothing::Asph {
+            for k in 0..3 {
+                g.shape[k].iter_mut().for_each(|x| *x = 1.0);
+            }
+            g.shape_long.iter_mut().chain(g.shape_short.iter_mut()).for_each(|x| *x = 1.0);
+            g.ti_shape.iter_mut().for_each(|t| *t = ti as f64);
+        } else {
+            for v in g.shape.iter_mut().chain(g.shape_rate.iter_mut()) {
+                *v = vec![];
+            }
+            (g.shape_long, g.shape_short, g.ti_shape) = (vec![], vec![], vec![]);
+        }
         let alpha0 = self.hydro.viscosity_alpha;
         p.gas.alpha.iter_mut().for_each(|a| *a = alpha0);
+    }
+
+    /// ASPH: bring the shapes of `targets` from their last tick to `ti` at the rates of their
+    /// last density solve (explicit Euler over the step just ended), renormalised to unit
+    /// determinant and limited to `hydro.asph_max_aspect`. Returns the shapes before (by
+    /// position in `targets`), None without ASPH.
+    fn advance_shapes(
+        &self,
+        g: &mut crate::particles::gas::Gas,
+        targets: &[usize],
+        ti: u64,
+        tl: &Timeline,
+    ) -> Option<Vec<Shape>> {
+        let before: Vec<Shape> = targets.iter().map(|&i| g.shapes().map(|s| s.of(i))).collect::<Option<_>>()?;
+        for (&i, shape) in targets.iter().zip(&before) {
+            let dt = (ti as f64 - g.ti_shape[i]) * tl.tick;
+            let rate = from_components(g.shape_rate.each_ref().map(|v| v[i]));
+            g.set_shape(i, &shape.advanced(&rate, dt, self.hydro.asph_max_aspect));
+            g.ti_shape[i] = ti as f64;
+        }
+        Some(before)
     }
 
     /// Cullen & Dehnen (2010) update of alpha for particle i, from its new density results,
@@ -204,7 +241,7 @@ impl Stage for Density {
                     (2.0 * self.params.neighbours).ceil()
                 )));
             }
-            self.initialise(&mut state.particles, &state.tree);
+            self.initialise(&mut state.particles, &state.tree, ctx.ti_current);
         }
         let targets = active_gas(ctx, n_gas);
         if !first {
@@ -212,6 +249,11 @@ impl Stage for Density {
             let list = targets.iter().copied();
             self.predictor.predict_list(&mut state.particles, &state.tree, list, ctx.ti_current, ctx.timeline);
         }
+        let previous_shapes = if first {
+            None
+        } else {
+            self.advance_shapes(&mut state.particles.gas, targets, ctx.ti_current, ctx.timeline)
+        };
         let mut params = self.params;
         params.period = state.periodic();
         let predicted = gas_velocities(&state.vel_pred, state.particles.n_gas)?;
@@ -230,6 +272,8 @@ impl Stage for Density {
             n_gas,
             h_guess: &p.gas.h,
             div_prev: cd.then_some(&p.gas.div_v[..]),
+            shapes: p.gas.shapes(),
+            previous_shapes: previous_shapes.as_deref(),
         };
         let results = with_kernel!(self.hydro.kernel, K => density_of::<K>(&input, &state.tree, targets, &params))?;
         let tl = ctx.timeline;
@@ -251,6 +295,12 @@ impl Stage for Density {
             g.f_gradh[i] = d.f_gradh;
             g.div_v[i] = d.div_v;
             g.curl_v[i] = d.curl_v.norm();
+            if let Some(shape) = g.shapes().map(|s| s.of(i)) {
+                let rate = components(&tensor_rate(&shape.m, &d.vel_grad));
+                for (a, r) in g.shape_rate.iter_mut().zip(rate) {
+                    a[i] = r;
+                }
+            }
             stats = (stats.0.min(d.n_ngb), stats.1.max(d.n_ngb), stats.2 + d.n_ngb as f64);
         }
         self.last_neighbours = (stats.0, stats.1, stats.2 / results.len().max(1) as f64);
@@ -258,6 +308,20 @@ impl Stage for Density {
             // the thermal variable from the initial u and the first density
             for i in 0..n_gas {
                 g.thermal[i] = self.predictor.eos.thermal_of_u(g.u[i], g.density[i]);
+            }
+        }
+        // ASPH: the part of the density's change that is the kernel's re-shaping is no
+        // compression; A is rescaled so that u does not change with it (u = A rho^(gamma-1) /
+        // (gamma - 1)), which keeps the total energy of the entropy formulations unchanged by
+        // the shapes' evolution
+        if self.predictor.eos.integrates_entropy && self.predictor.eos.kind == EosKind::Ideal && !first {
+            let gm1 = self.predictor.eos.gamma - 1.0;
+            for (&i, d) in targets.iter().zip(&results) {
+                if d.shape_density_ratio != 1.0 {
+                    let factor = d.shape_density_ratio.powf(gm1);
+                    g.entropy[i] *= factor;
+                    g.thermal[i] *= factor;
+                }
             }
         }
         // the thermal state of the active particles at their new density, at this tick
@@ -272,8 +336,8 @@ impl Stage for Density {
             }
         }
         // exact at this tick; raised to the step's bound at the opening kick (`HydroForce`)
-        let h = &state.particles.gas.h;
-        state.tree.update_h_gas_of(targets, |i| h[i]);
+        let g = &state.particles.gas;
+        state.tree.update_h_gas_of(targets, |i| g.kernel_reach(i, g.h[i]));
         Ok(())
     }
 
@@ -291,14 +355,26 @@ impl Stage for Density {
         };
         let pressure: Vec<f64> = (0..g.u.len()).map(|i| self.predictor.eos.pressure(g.density[i], g.u[i])).collect();
         let inv_time = Dims::new(-1, 0, 1);
-        vec![
+        let mut out = vec![
             f("Pressure", Dims::PRESSURE, "Gas pressure P = (gamma - 1) rho u", &pressure),
             // A has fractional dimensions (pressure / density^gamma): no cgs factor applies
             f("Entropy", Dims::NONE, "Entropic function A = P / rho^gamma in internal units", &g.entropy),
             f("VelocityDivergence", inv_time, "SPH velocity divergence", &g.div_v),
             f("ViscosityParameter", Dims::NONE, "Artificial viscosity alpha (before the Balsara factor)", &g.alpha),
             f("GradHFactor", Dims::NONE, "Grad-h factor f = [1 + h/(3 rho) d rho/dh]^-1", &g.f_gradh),
-        ]
+        ];
+        if let Some(shapes) = g.shapes() {
+            let tensor: Vec<[f64; 6]> = (0..g.h.len()).map(|i| components(&(shapes.of(i).m / g.h[i]))).collect();
+            out.push(FieldData {
+                name: "SmoothingTensor".into(),
+                ptype: 0,
+                dims: Dims::new(-1, 0, 0),
+                description: "ASPH smoothing tensor H (kernel support |H r| < 1), components xx, yy, zz, xy, xz, yz"
+                    .into(),
+                values: Values::Tensor(tensor.into()),
+            });
+        }
+        out
     }
 }
 
@@ -525,15 +601,17 @@ impl HydroForce {
                 cap < b_active_max || self.max_ngb_bin.get(i).is_some_and(|&b| b > cap)
             })
             .collect();
-        let (tree, period, h) = (&state.tree, state.periodic(), &p.gas.h);
+        let (tree, period) = (&state.tree, state.periodic());
+        // the ball around each kernel (with ASPH a superset of the ellipsoid: more caps, never fewer)
+        let h = |i: usize| p.gas.kernel_reach(i, p.gas.h[i]);
         // every (neighbour within h_i, largest bin it may have) pair of the searching particles,
         // from one walk per group of them
-        let groups = Groups::new(tree, &p.all.pos, &targets, |i| GROUP_EXTENT * h[i]);
+        let groups = Groups::new(tree, &p.all.pos, &targets, |i| GROUP_EXTENT * h(i));
         let found = groups.map(GroupCandidates::default, |gc, g, _: &mut [()]| {
-            tree.gather_box(groups.bounding_box(g), groups.largest(g, |i| h[i]), false, n_gas, period, gc);
+            tree.gather_box(groups.bounding_box(g), groups.largest(g, h), false, n_gas, period, gc);
             let mut pairs = Vec::new();
             for i in groups.particles(g) {
-                let (cap, h2) = (p.all.time_bin[i].saturating_add(limit), h[i] * h[i]);
+                let (cap, h2) = (p.all.time_bin[i].saturating_add(limit), h(i) * h(i));
                 gc.within(
                     gc.relative(p.all.pos[i]),
                     |_| h2,
@@ -571,7 +649,8 @@ impl Stage for HydroForce {
         let period = state.periodic();
         let (ti, tl) = (ctx.ti_current, ctx.timeline);
         let p = &state.particles;
-        let candidates = sparse.then(|| force_loop_candidates(&state.tree, &p.all.pos, &p.gas.h, targets, period));
+        let reach = |i: usize| p.gas.kernel_reach(i, p.gas.h[i]);
+        let candidates = sparse.then(|| force_loop_candidates(&state.tree, &p.all.pos, n_gas, reach, targets, period));
         match &candidates {
             Some(list) => {
                 let list = list.iter().map(|&j| j as usize);
@@ -614,6 +693,7 @@ impl Stage for HydroForce {
             conduction_alpha: self.hydro.conduction_alpha,
             form: self.form(),
             period: state.periodic(),
+            shapes: g.shapes(),
         };
         let (rates, wake) =
             with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&s, &state.tree, targets, cfl));
@@ -646,13 +726,15 @@ impl Stage for HydroForce {
         }
         let active = &ctx.active.list;
         let cfl = self.cfl;
-        votes.vote_each(active, "cfl", |i| if i < n_gas { cfl * g.h[i] / g.v_sig[i] } else { f64::INFINITY });
+        // the Courant length: h, or with ASPH the kernel's thinnest extent
+        let courant = |i: usize| cfl * g.kernel_thinnest(i, g.h[i]) / g.v_sig[i];
+        votes.vote_each(active, "cfl", |i| if i < n_gas { courant(i) } else { f64::INFINITY });
         // a falling thermal variable may not lose more than a fraction eta_thermal per step;
         // the vote never goes below a tenth of the Courant step, where the kick's floor (half
         // the value) takes over (cold gas next to hot gas in the symmetrised energy equation)
         let eta = self.eta_thermal;
         let thermal = |i: usize| match (g.thermal.get(i), g.thermal_rate.get(i)) {
-            (Some(&x), Some(&r)) if r < 0.0 => (eta * x / -r).max(0.1 * cfl * g.h[i] / g.v_sig[i]),
+            (Some(&x), Some(&r)) if r < 0.0 => (eta * x / -r).max(0.1 * courant(i)),
             _ => f64::INFINITY,
         };
         votes.vote_each(active, "thermal", thermal);
@@ -923,6 +1005,7 @@ mod tests {
             conduction_alpha: cfg.hydro.conduction_alpha,
             form: force.form(),
             period: state.periodic(),
+            shapes: None,
         };
         let (reference, _) = hydro_rates_and_wake::<CubicSpline>(&s, &state.tree, &few.list, force.cfl);
         // the stage's own sparse path, with every input poisoned first

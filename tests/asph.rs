@@ -1,0 +1,117 @@
+//! Anisotropic SPH (`hydro.smoothing = "asph"`) against analytic answers and against
+//! isotropic SPH: the smoothing tensors of the plane-wave pancake follow the material
+//! deformation of Zel'dovich's ballistic flow, its sheet is resolved thinner than with SPH at
+//! the same N, and with spherical kernels (aspect limit 1) ASPH is SPH.
+
+mod common;
+
+use common::*;
+use serde_json::Value;
+use std::path::Path;
+
+fn analyze_pancake(snap: &Path) -> Value {
+    let out = galforge_ok(&["analyze", "pancake", s(snap), "--json"]);
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
+
+fn read(snap: &Path, name: &str) -> Vec<f64> {
+    let f = hdf5::File::open(snap).expect("snapshot");
+    f.dataset(&format!("PartType0/{name}")).and_then(|d| d.read_raw::<f64>()).expect(name)
+}
+
+/// The pancake (64 particles per unit length, 4,096 in all) with ASPH and with SPH. Before the
+/// caustic every fluid element moves ballistically, x = q - A t sin(k (q - x_c)), so a material
+/// ellipsoid is stretched along x by dx/dq = 1 - A k t cos(k (q - x_c)) and unchanged across:
+/// H_xx / H_yy = 1 / (dx/dq) for a kernel that deforms with the flow (Shapiro et al. 1996,
+/// sec. 2.3). At t_c / 4 every particle's tensor meets it within 6% (measured 0.952-1.003)
+/// with no shear component. At 3 t_c / 4, after the caustic, the sheet's density FWHM is at
+/// most half the SPH one and its peak density at least twice (measured 0.0162 against 0.0727
+/// and 23.1 against 8.4). Momentum stays zero.
+#[test]
+fn pancake_tensors_follow_the_ballistic_flow_and_resolve_the_sheet_thinner() {
+    let tmp = scratch();
+    let ics = tmp.path().join("pancake.hdf5");
+    galforge_ok(&["ic", "pancake", "--n-side", "64", "--out", s(&ics)]);
+    let run = |smoothing: &str| {
+        let out = tmp.path().join(smoothing);
+        run_with("configs/pancake.toml", &ics, &out, &[&format!("hydro.smoothing=\"{smoothing}\"")]);
+        out
+    };
+    let (asph, sph) = (run("asph"), run("isotropic"));
+    let snap = |dir: &Path, k: usize| dir.join(format!("snapshot_{k:04}.hdf5"));
+    let early = snap(&asph, 1);
+    let info = analyze_pancake(&early);
+    let (t, t_c) = (info["time"].as_f64().unwrap(), info["t_caustic"].as_f64().unwrap());
+    let k = 2.0 * std::f64::consts::PI;
+    let a = 1.0 / (k * t_c);
+    let (x, v, tensor) = (read(&early, "Coordinates"), read(&early, "Velocities"), read(&early, "SmoothingTensor"));
+    let n = x.len() / 3;
+    assert_eq!(tensor.len(), 6 * n, "SmoothingTensor has six components per particle");
+    let (mut lo, mut hi, mut shear) = (f64::INFINITY, 0.0f64, 0.0f64);
+    for i in 0..n {
+        // the initial position from the ballistic velocity, then the stretch of its element
+        let q = x[3 * i] - v[3 * i] * t;
+        let stretch = 1.0 - a * k * t * (k * (q - 0.5)).cos();
+        let h = &tensor[6 * i..6 * i + 6];
+        let r = h[0] / h[1] * stretch;
+        (lo, hi) = (lo.min(r), hi.max(r));
+        shear = shear.max(h[3].abs().max(h[4].abs()).max(h[5].abs()) / h[1]);
+        assert!((h[1] - h[2]).abs() < 1e-6 * h[1], "no deformation across the wave at {i}: {h:?}");
+    }
+    println!("t = {t:.4} (t_c = {t_c:.4}): H_xx / H_yy against the ballistic stretch {lo:.4}..{hi:.4}, shear terms < {shear:.1e}");
+    assert!(lo > 0.94 && hi < 1.01 && shear < 1e-6, "tensors against the ballistic flow: {lo}..{hi}, shear {shear}");
+    let (a3, s3) = (analyze_pancake(&snap(&asph, 3)), analyze_pancake(&snap(&sph, 3)));
+    let f = |v: &Value, key: &str| v[key].as_f64().unwrap();
+    println!(
+        "t = 3 t_c / 4: FWHM {:.4} (ASPH) against {:.4} (SPH), peak {:.2} against {:.2}",
+        f(&a3, "fwhm"),
+        f(&s3, "fwhm"),
+        f(&a3, "peak_density"),
+        f(&s3, "peak_density")
+    );
+    assert!(f(&a3, "fwhm") < 0.5 * f(&s3, "fwhm"), "the sheet must be at least 2x thinner with ASPH");
+    assert!(f(&a3, "peak_density") > 2.0 * f(&s3, "peak_density"), "and at least 2x denser");
+    // the pair forces are antisymmetric (unit test `asph_conserves_momentum_and_energy`), but
+    // the thinnest-axis Courant steps spread the particles over many time bins, where a pair's
+    // forces are evaluated at different times; momentum then drifts from zero (measured
+    // 2.8e-7 of a total |p| of 0.64 by t_c, against 1e-19 before it and in the one-bin SPH run)
+    let (h, rows) = read_diagnostics(&asph.join("diagnostics.csv"));
+    let (t_rows, px) = (column(&h, &rows, "time"), column(&h, &rows, "px"));
+    let before_caustic = t_rows.iter().zip(&px).filter(|(&t, _)| t < 0.9 * t_c);
+    assert!(before_caustic.clone().all(|(_, p)| p.abs() < 1e-15), "momentum before the caustic");
+    assert!(px.iter().all(|p| p.abs() < 1e-6), "momentum drifted to {:?}", px.last());
+}
+
+/// With the aspect limit at 1 every ASPH kernel stays a sphere, and the ASPH code path (the
+/// shape's stretched distances, tensor gradients, shape updates and their entropy correction,
+/// the thinnest-axis Courant step) gives the SPH run to round-off: a 16^3 Sedov blast to
+/// t = 0.01 ends with every position within 1e-10 of the isotropic run's and the same number of
+/// steps.
+#[test]
+fn asph_with_spherical_kernels_is_sph() {
+    let tmp = scratch();
+    let ics = tmp.path().join("sedov.hdf5");
+    galforge_ok(&["ic", "sedov", "--n-side", "16", "--out", s(&ics)]);
+    let sets = ["time.t_end=0.01", "output.times=[0.01]"];
+    let run = |name: &str, extra: &[&str]| {
+        let out = tmp.path().join(name);
+        let all: Vec<&str> = sets.iter().copied().chain(extra.iter().copied()).collect();
+        run_with("configs/sedov.toml", &ics, &out, &all);
+        out
+    };
+    let sph = run("sph", &[]);
+    let asph = run("asph", &["hydro.smoothing=\"asph\"", "hydro.asph_max_aspect=1"]);
+    let (a, b) =
+        (read(&sph.join("snapshot_0000.hdf5"), "Coordinates"), read(&asph.join("snapshot_0000.hdf5"), "Coordinates"));
+    let worst = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let steps = |d: &Path| read_diagnostics(&d.join("diagnostics.csv")).1.last().map(|r| r[0]);
+    println!("largest position difference {worst:.2e}; steps {:?} and {:?}", steps(&sph), steps(&asph));
+    assert_eq!(steps(&sph), steps(&asph));
+    assert!(worst < 1e-10, "ASPH with spherical kernels differs from SPH by {worst:.2e}");
+    let tensor = read(&asph.join("snapshot_0000.hdf5"), "SmoothingTensor");
+    let h = read(&asph.join("snapshot_0000.hdf5"), "SmoothingLength");
+    for (i, t) in tensor.chunks_exact(6).enumerate() {
+        let want = 1.0 / h[i];
+        assert!((t[0] - want).abs() < 1e-12 * want && t[3].abs() < 1e-12 * want, "H = I / h at {i}: {t:?}");
+    }
+}
