@@ -603,7 +603,7 @@ pub enum KernelKind {
 }
 
 /// Shape of the SPH kernels.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Smoothing {
     /// Spherical kernels of support h.

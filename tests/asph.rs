@@ -22,11 +22,11 @@ fn read(snap: &Path, name: &str) -> Vec<f64> {
 /// The pancake (64 particles per unit length, 4,096 in all) with ASPH and with SPH. Before the
 /// caustic every fluid element moves ballistically, x = q - A t sin(k (q - x_c)), so a material
 /// ellipsoid is stretched along x by dx/dq = 1 - A k t cos(k (q - x_c)) and unchanged across:
-/// H_xx / H_yy = 1 / (dx/dq) for a kernel that deforms with the flow (Shapiro et al. 1996,
-/// sec. 2.3). At t_c / 4 every particle's tensor meets it within 6% (measured 0.952-1.003)
-/// with no shear component. At 3 t_c / 4, after the caustic, the sheet's density FWHM is at
+/// H_xx / H_yy = 1 / (dx/dq) for a kernel that deforms with the flow (Shapiro et al. 1996).
+/// At t_c / 2 every particle's tensor meets it within 6% (measured 0.952-1.003)
+/// with no shear component. At 1.5 t_c, after the caustic, the sheet's density FWHM is at
 /// most half the SPH one and its peak density at least twice (measured 0.0162 against 0.0727
-/// and 23.1 against 8.4). Momentum stays zero.
+/// and 23.1 against 8.4). Momentum stays zero until the caustic.
 #[test]
 fn pancake_tensors_follow_the_ballistic_flow_and_resolve_the_sheet_thinner() {
     let tmp = scratch();
@@ -63,7 +63,7 @@ fn pancake_tensors_follow_the_ballistic_flow_and_resolve_the_sheet_thinner() {
     let (a3, s3) = (analyze_pancake(&snap(&asph, 3)), analyze_pancake(&snap(&sph, 3)));
     let f = |v: &Value, key: &str| v[key].as_f64().unwrap();
     println!(
-        "t = 3 t_c / 4: FWHM {:.4} (ASPH) against {:.4} (SPH), peak {:.2} against {:.2}",
+        "t = 1.5 t_c: FWHM {:.4} (ASPH) against {:.4} (SPH), peak {:.2} against {:.2}",
         f(&a3, "fwhm"),
         f(&s3, "fwhm"),
         f(&a3, "peak_density"),

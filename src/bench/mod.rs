@@ -289,6 +289,9 @@ pub struct HydroBenchParams {
     /// Seed of the glass.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Kernels: isotropic SPH, or ASPH smoothing tensors (hydro.smoothing).
+    #[arg(long, value_enum, default_value_t = crate::config::Smoothing::Isotropic)]
+    pub smoothing: crate::config::Smoothing,
 }
 
 /// What `galforge bench hydro` measures: one density and one force computation for every
@@ -298,6 +301,8 @@ pub struct HydroBench {
     pub n: usize,
     pub threads: usize,
     pub kernel: String,
+    /// "Isotropic" or "Asph".
+    pub smoothing: String,
     pub neighbours_target: f64,
     /// Mean neighbours inside h_i found by the density loop.
     pub neighbours_mean: f64,
@@ -319,10 +324,11 @@ impl HydroBench {
     /// Text report.
     pub fn text(&self) -> String {
         format!(
-            "bench hydro: N = {} on a glass, {} threads, {} kernel, {:.0} neighbours (found {:.1}, {}..{})\n  tree {:.3} s, density loop {:.3} s ({:.3e} updates/s), force loop {:.3} s ({:.3e} updates/s)\n  density + force: {:.3e} particle updates/s ({:.3e} per thread); peak memory {:.1} MiB = {:.0} bytes/particle",
+            "bench hydro: N = {} on a glass, {} threads, {} kernel, {} smoothing, {:.0} neighbours (found {:.1}, {}..{})\n  tree {:.3} s, density loop {:.3} s ({:.3e} updates/s), force loop {:.3} s ({:.3e} updates/s)\n  density + force: {:.3e} particle updates/s ({:.3e} per thread); peak memory {:.1} MiB = {:.0} bytes/particle",
             self.n,
             self.threads,
             self.kernel,
+            self.smoothing,
             self.neighbours_target,
             self.neighbours_mean,
             self.neighbours_min,
@@ -362,6 +368,7 @@ pub fn hydro(params: &HydroBenchParams) -> Result<HydroBench> {
     let mut cfg = Config::default();
     cfg.run.boundary = Boundary::Periodic;
     cfg.gravity.solver = crate::config::GravitySolver::None;
+    cfg.hydro.smoothing = params.smoothing;
     let mut state = State::new(ic.particles, Boundary::Periodic, ic.box_size);
     let units = cfg.units.units();
     let timeline = Timeline::new(0.0, 1.0, 0.1)?;
@@ -376,10 +383,13 @@ pub fn hydro(params: &HydroBenchParams) -> Result<HydroBench> {
     let tree_seconds = t0.elapsed().as_secs_f64();
     density.run(&ctx, &mut state)?; // first solve from the global guess of h
     let (mut t_density, mut t_force) = (f64::INFINITY, f64::INFINITY);
-    for _ in 0..params.repeat {
+    for k in 0..params.repeat {
         for a in state.particles.all.acc.iter_mut() {
             *a = Vec3::zeros();
         }
+        // one tick later each time, so that ASPH shapes advance (by their round-off rates in
+        // the glass at rest) and the re-shaping sum of a real step is timed too
+        let ctx = StepCtx { ti_current: k as u64 + 1, ..ctx };
         let t0 = Instant::now();
         density.run(&ctx, &mut state)?;
         t_density = t_density.min(t0.elapsed().as_secs_f64());
@@ -393,6 +403,7 @@ pub fn hydro(params: &HydroBenchParams) -> Result<HydroBench> {
         n,
         threads: rayon::current_num_threads(),
         kernel: format!("{:?}", cfg.hydro.kernel),
+        smoothing: format!("{:?}", cfg.hydro.smoothing),
         neighbours_target: cfg.hydro.neighbours_in_use(),
         neighbours_mean: mean,
         neighbours_min: lo,

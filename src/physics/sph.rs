@@ -318,9 +318,11 @@ impl Stage for Density {
             let gm1 = self.predictor.eos.gamma - 1.0;
             for (&i, d) in targets.iter().zip(&results) {
                 if d.shape_density_ratio != 1.0 {
-                    let factor = d.shape_density_ratio.powf(gm1);
-                    g.entropy[i] *= factor;
-                    g.thermal[i] *= factor;
+                    // A at this tick scales; the half-kicked value moves by the same amount,
+                    // so that the closing kick (its rate unchanged) lands on the scaled A
+                    let change = (d.shape_density_ratio.powf(gm1) - 1.0) * g.entropy[i];
+                    g.entropy[i] += change;
+                    g.thermal[i] += change;
                 }
             }
         }
