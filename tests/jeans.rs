@@ -241,18 +241,27 @@ const SPHERE_C: f64 = 1.0;
 const SPHERE_VC2: f64 = 6.0;
 const SPHERE_RC: f64 = 1.0;
 const SPHERE_RHO_C: f64 = 1.0;
+/// rho / rho_c where the sphere is cut: a cut sphere lacks the pressure rho_t c^2 of the gas
+/// outside, and settles into the uncut profile of its mass; at 1e-6 that moves its 10-90%
+/// Lagrangian radii by 0.12-0.58% (at 1e-4, the cut of earlier versions of this test, by
+/// 1.2-5.9%, which was most of their drift).
+const SPHERE_CUT: f64 = 1e-6;
+/// The sphere's radius for its sound crossings: where rho / rho_c = 1e-4 (98.4% of the mass
+/// lies inside).
+const SPHERE_RADIUS_DENSITY: f64 = 1e-4;
 
 /// Hydrostatic equilibrium of isothermal gas in its own gravity and the external potential:
 /// d ln rho / dr = -[v_c^2 r / (r^2 + r_c^2) + M(r) / r^2] / c^2, dM/dr = 4 pi r^2 rho,
-/// integrated by RK4 on a fine grid out to where rho / rho_c = 1e-4. Returns (r, M(r)).
-fn isothermal_sphere_profile() -> Vec<(f64, f64)> {
+/// integrated by RK4 on a fine grid out to where rho / rho_c = `SPHERE_CUT`. Returns
+/// (r, rho / rho_c, M(r)).
+fn isothermal_sphere_profile() -> Vec<(f64, f64, f64)> {
     let rhs = |r: f64, y: [f64; 2]| {
         let g = SPHERE_VC2 * r / (r * r + SPHERE_RC * SPHERE_RC) + if r > 0.0 { y[1] / (r * r) } else { 0.0 };
         [-g / (SPHERE_C * SPHERE_C), 4.0 * std::f64::consts::PI * r * r * SPHERE_RHO_C * y[0].exp()]
     };
     let (dr, mut r, mut y) = (1e-4, 0.0, [0.0f64, 0.0f64]);
-    let mut out = vec![(0.0, 0.0)];
-    while y[0] > (1e-4f64).ln() {
+    let mut out = vec![(0.0, 1.0, 0.0)];
+    while y[0] > SPHERE_CUT.ln() {
         let add = |y: [f64; 2], k: [f64; 2], s: f64| [y[0] + s * k[0], y[1] + s * k[1]];
         let k1 = rhs(r, y);
         let k2 = rhs(r + 0.5 * dr, add(y, k1, 0.5 * dr));
@@ -260,109 +269,239 @@ fn isothermal_sphere_profile() -> Vec<(f64, f64)> {
         let k4 = rhs(r + dr, add(y, k3, dr));
         y = [0, 1].map(|k| y[k] + dr / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k]));
         r += dr;
-        out.push((r, y[1]));
+        out.push((r, y[0].exp(), y[1]));
     }
     out
 }
 
-/// A cubic lattice inside the unit ball stretched radially so that the enclosed mass follows
-/// the isothermal sphere's, equal masses, at rest, u = c^2 / (gamma - 1) for gamma = 5/3 (the
-/// isothermal equation of state keeps it). Returns the truncation radius and the particle count.
-fn isothermal_sphere_ics(path: &std::path::Path) -> (f64, usize) {
-    use galforge::math::Vec3;
-    let profile = isothermal_sphere_profile();
-    let (r_t, m_t) = *profile.last().unwrap();
-    let k = 9i32; // lattice points per unit radius
-    let mut pos = Vec::new();
-    for (a, b, c) in (-k..=k).flat_map(|a| (-k..=k).flat_map(move |b| (-k..=k).map(move |c| (a, b, c)))) {
-        let x = Vec3::new(a as f64 + 0.5, b as f64 + 0.5, c as f64 + 0.5) / k as f64;
-        let s = x.norm();
-        if s < 1.0 {
-            // M(r) / M_t = s^3, inverted on the profile's grid
-            let target = s * s * s * m_t;
-            let j = profile.partition_point(|p| p.1 < target).clamp(1, profile.len() - 1);
-            let ((r0, m0), (r1, m1)) = (profile[j - 1], profile[j]);
-            let r = r0 + (r1 - r0) * (target - m0) / (m1 - m0);
-            pos.push(x * (r / s));
-        }
-    }
-    let n = pos.len();
-    let vel = vec![Vec3::zeros(); n];
-    let mass = vec![m_t / n as f64; n];
-    let u = vec![1.5 * SPHERE_C * SPHERE_C; n];
-    let p = galforge::ic::hydro::gas_particles(pos, vel, mass, u);
-    galforge::ic::write_ics(path, &p, galforge::units::Units::dimensionless(), Vec3::zeros(), false).unwrap();
-    (r_t, n)
+/// Linear interpolation of column `to` at value `x` of the increasing column `from`.
+fn profile_at(
+    p: &[(f64, f64, f64)],
+    from: fn(&(f64, f64, f64)) -> f64,
+    to: fn(&(f64, f64, f64)) -> f64,
+    x: f64,
+) -> f64 {
+    let j = p.partition_point(|q| from(q) < x).clamp(1, p.len() - 1);
+    let (a, b) = (&p[j - 1], &p[j]);
+    let w = ((x - from(a)) / (from(b) - from(a))).clamp(0.0, 1.0);
+    to(a) + w * (to(b) - to(a))
 }
 
-/// Radii enclosing the mass fractions `FRACTIONS` of the (equal-mass) gas about its centre of
-/// mass (snapshots of isolated runs are shifted into a box).
-fn lagrangian_radii(snapshot: &std::path::Path) -> Vec<f64> {
+/// SplitMix64: uniform numbers in [0, 1) for the shells' orientations.
+struct Uniform(u64);
+
+impl Uniform {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// A uniformly random rotation (Shoemake's unit quaternion from three uniforms).
+    fn rotation(&mut self) -> nalgebra::Rotation3<f64> {
+        let (u1, u2, u3) = (self.next(), self.next(), self.next());
+        let tau = 2.0 * std::f64::consts::PI;
+        let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+        let q = nalgebra::Quaternion::new(
+            b * (tau * u3).cos(),
+            a * (tau * u2).sin(),
+            a * (tau * u2).cos(),
+            b * (tau * u3).sin(),
+        );
+        nalgebra::UnitQuaternion::from_quaternion(q).to_rotation_matrix()
+    }
+}
+
+/// `n` equal-mass particles of the isothermal sphere on concentric shells, each one local
+/// particle spacing (m / rho)^(1/3) thick, its share of the mass at its mass-median radius as a
+/// Fibonacci sphere of points turned by a random rotation: a locally isotropic arrangement (a
+/// radially stretched lattice is not: its radial spacing exceeds the tangential one by
+/// rho_mean(< r) / rho(r), 2.3 at the half-mass radius, an error of 1-4% of gravity that more
+/// particles do not remove). At rest, u = c^2 / (gamma - 1) for gamma = 5/3.
+fn isothermal_sphere_shells(n: usize) -> Vec<galforge::math::Vec3> {
+    use galforge::math::Vec3;
+    let p = isothermal_sphere_profile();
+    let m = p[p.len() - 1].2 / n as f64;
+    let (r_of_m, m_of_r, rho_of_r) = (
+        |x| profile_at(&p, |q| q.2, |q| q.0, x),
+        |x| profile_at(&p, |q| q.0, |q| q.2, x),
+        |x| profile_at(&p, |q| q.0, |q| q.1, x),
+    );
+    let mut rng = Uniform(7);
+    let (mut pos, mut inside) = (vec![Vec3::zeros()], m); // one particle at the centre
+    while pos.len() < n {
+        let left = n - pos.len();
+        let r_a = r_of_m(inside);
+        let d = (m / (SPHERE_RHO_C * rho_of_r(r_a))).cbrt();
+        let mut k = (((m_of_r(r_a + d) - inside) / m).round() as usize).clamp(1, left);
+        if ((left - k) as f64) < 0.3 * k as f64 {
+            k = left; // a thin last shell joins this one
+        }
+        let radius = r_of_m(inside + 0.5 * k as f64 * m);
+        let turn = rng.rotation();
+        for i in 0..k {
+            let z = 1.0 - 2.0 * (i as f64 + 0.5) / k as f64;
+            let phi = std::f64::consts::PI * (1.0 + 5f64.sqrt()) * (i as f64 + 0.5);
+            let s = (1.0 - z * z).sqrt();
+            pos.push(turn * Vec3::new(s * phi.cos(), s * phi.sin(), z) * radius);
+        }
+        inside += k as f64 * m;
+    }
+    pos
+}
+
+/// Write the gas at `pos` (equal masses summing to the sphere's) at rest with u = 1.5 c^2.
+fn write_sphere(path: &std::path::Path, pos: Vec<galforge::math::Vec3>) {
+    use galforge::math::Vec3;
+    let m_t = isothermal_sphere_profile().last().unwrap().2;
+    let n = pos.len();
+    let p = galforge::ic::hydro::gas_particles(
+        pos,
+        vec![Vec3::zeros(); n],
+        vec![m_t / n as f64; n],
+        vec![1.5 * SPHERE_C * SPHERE_C; n],
+    );
+    galforge::ic::write_ics(path, &p, galforge::units::Units::dimensionless(), Vec3::zeros(), false).unwrap();
+}
+
+/// The gas positions of a snapshot in the run's own frame (the output shift removed), in ID
+/// order, and their SPH densities.
+fn sphere_snapshot(snapshot: &std::path::Path) -> (Vec<galforge::math::Vec3>, Vec<f64>) {
     let f = hdf5::File::open(snapshot).unwrap();
-    let x: Vec<f64> = f.group("PartType0").unwrap().dataset("Coordinates").unwrap().read_raw().unwrap();
-    let n = (x.len() / 3) as f64;
-    let c: Vec<f64> = (0..3).map(|k| x.iter().skip(k).step_by(3).sum::<f64>() / n).collect();
-    let mut r: Vec<f64> = x
-        .chunks_exact(3)
-        .map(|p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt())
+    let shift: Vec<f64> = f.group("Header").unwrap().attr("Shift").unwrap().read_raw().unwrap();
+    let g = f.group("PartType0").unwrap();
+    let read = |name: &str| -> Vec<f64> { g.dataset(name).unwrap().read_raw().unwrap() };
+    let ids: Vec<u64> = g.dataset("ParticleIDs").unwrap().read_raw().unwrap();
+    let (x, rho) = (read("Coordinates"), read("Density"));
+    let mut order: Vec<usize> = (0..ids.len()).collect();
+    order.sort_by_key(|&i| ids[i]);
+    let pos = order
+        .iter()
+        .map(|&i| galforge::math::Vec3::new(x[3 * i] - shift[0], x[3 * i + 1] - shift[1], x[3 * i + 2] - shift[2]))
         .collect();
-    r.sort_by(f64::total_cmp);
-    FRACTIONS.iter().map(|&q| r[(q * r.len() as f64) as usize]).collect()
+    (pos, order.iter().map(|&i| rho[i]).collect())
+}
+
+/// Radii about the centre of mass enclosing the mass fractions `FRACTIONS` of the
+/// (equal-mass) gas, each particle's mass spread evenly over its spacing d = (m / rho)^(1/3) in
+/// radius so that the radii move smoothly as particles cross each other.
+fn lagrangian_radii(pos: &[galforge::math::Vec3], rho: &[f64], m: f64) -> Vec<f64> {
+    let n = pos.len() as f64;
+    let c = pos.iter().sum::<galforge::math::Vec3>() / n;
+    let spans: Vec<(f64, f64)> = pos
+        .iter()
+        .zip(rho)
+        .map(|(x, &r)| {
+            let (s, d) = ((x - c).norm(), (m / r).cbrt());
+            ((s - 0.5 * d).max(0.0), s + 0.5 * d)
+        })
+        .collect();
+    let enclosed = |r: f64| spans.iter().map(|&(lo, hi)| ((r - lo) / (hi - lo)).clamp(0.0, 1.0)).sum::<f64>() / n;
+    let outer = spans.iter().map(|s| s.1).fold(0.0, f64::max);
+    FRACTIONS
+        .iter()
+        .map(|&f| {
+            let (mut lo, mut hi) = (0.0, outer);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if enclosed(mid) < f {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            0.5 * (lo + hi)
+        })
+        .collect()
 }
 
 const FRACTIONS: [f64; 5] = [0.1, 0.25, 0.5, 0.75, 0.9];
 
 /// Issue 15, point 4: a Jeans-stable isothermal sphere (self-gravitating, held also by a fixed
-/// cored isothermal potential; its hydrostatic profile integrated independently here), run for
-/// five sound crossings of its radius with the pressure floor on, is not changed by the floor:
-/// no particle is ever floored, and the run is bit-identical to one without it. The profile
-/// itself is not held to the issue's 1%: at this N the SPH density of the ICs overestimates the
-/// steep outskirts (rho ~ r^-6, kernel supports above the density scale length) by 5-60% beyond
-/// r_c, so the sphere first rearranges and oscillates (its Lagrangian radii move by up to 5%,
-/// with or without the floor); the test bounds them at 10%, which a collapse or dispersal
-/// would break.
+/// cored isothermal potential; its hydrostatic profile integrated independently here, cut at
+/// rho / rho_c = 1e-6) run for five sound crossings of its radius (where rho / rho_c = 1e-4)
+/// with the pressure floor on is not changed by it: no particle is ever floored and the run is
+/// bit-identical to one without the floor. Its mass profile holds: 6,000 particles on
+/// isotropic shells, relaxed by ten runs of 0.5 time units each restarted at rest, keep their
+/// Lagrangian radii at 10, 25, 50 and 75% of the mass within 1% of t = 0 at every crossing
+/// (measured 0.48, 0.50, 0.56 and 0.72%); the 90% radius, in the outskirts where the kernel is
+/// wider than the density's scale length, moves by 2.15% (held to 4%). The relaxed radii lie
+/// 0.5-0.8% (90%: 1.9%) outside the analytic ones (held to 3%).
 #[test]
 fn a_jeans_stable_isothermal_sphere_is_unchanged_by_the_floor() {
     let tmp = scratch();
-    let ics = tmp.path().join("sphere.hdf5");
-    let (r_t, n) = isothermal_sphere_ics(&ics);
-    let t_end = 5.0 * r_t / SPHERE_C;
-    let (end, times) = (format!("time.t_end={t_end}"), format!("output.times=[0.0, {t_end}]"));
+    let n = 6000;
+    let p = isothermal_sphere_profile();
+    let r_sphere = profile_at(&p, |q| -q.1, |q| q.0, -SPHERE_RADIUS_DENSITY);
+    let m = p[p.len() - 1].2 / n as f64;
     let (vc, rc) = (format!("external.v_circ={}", SPHERE_VC2.sqrt()), format!("external.core_radius={SPHERE_RC}"));
-    let run = |action: &str| {
+    let common = [
+        "time.dt_max=0.05",
+        "timestep.eta_external=0.05",
+        "external.kind=\"isothermal\"",
+        vc.as_str(),
+        rc.as_str(),
+        "hydro.eos=\"isothermal\"",
+        "gravity.softening_gas=0.05",
+    ];
+    let run = |ics: &std::path::Path, out: &std::path::Path, extra: &[&str]| {
+        let sets: Vec<&str> = common.iter().chain(extra).copied().collect();
+        run_with("configs/evrard.toml", ics, out, &sets);
+    };
+    // relaxation: the shells' small departures from equilibrium damped by restarts at rest
+    let mut ics = tmp.path().join("relax_0.hdf5");
+    write_sphere(&ics, isothermal_sphere_shells(n));
+    for k in 1..=10 {
+        let out = tmp.path().join(format!("relax_run_{k}"));
+        run(&ics, &out, &["time.t_end=0.5", "output.times=[0.5]", "jeans.action=\"off\""]);
+        ics = tmp.path().join(format!("relax_{k}.hdf5"));
+        write_sphere(&ics, sphere_snapshot(&out.join("snapshot_0000.hdf5")).0);
+    }
+    let t_end = 5.0 * r_sphere / SPHERE_C;
+    let crossings: Vec<String> = (0..=5).map(|k| format!("{}", k as f64 * r_sphere / SPHERE_C)).collect();
+    let (end, times) = (format!("time.t_end={t_end}"), format!("output.times=[{}]", crossings.join(", ")));
+    let run_action = |action: &str| {
         let out = tmp.path().join(action);
-        let act = format!("jeans.action=\"{action}\"");
-        let sets = [
-            end.as_str(),
-            times.as_str(),
-            "time.dt_max=0.05",
-            "timestep.eta_external=0.025",
-            "external.kind=\"isothermal\"",
-            vc.as_str(),
-            rc.as_str(),
-            "hydro.eos=\"isothermal\"",
-            "gravity.softening_gas=0.05",
-            act.as_str(),
-        ];
-        run_with("configs/evrard.toml", &ics, &out, &sets);
+        run(&ics, &out, &[end.as_str(), times.as_str(), &format!("jeans.action=\"{action}\"")]);
         out
     };
-    let (floor, off) = (run("floor"), run("off"));
-    let (before, after) =
-        (lagrangian_radii(&floor.join("snapshot_0000.hdf5")), lagrangian_radii(&floor.join("snapshot_0001.hdf5")));
-    let change: Vec<f64> = before.iter().zip(&after).map(|(a, b)| b / a - 1.0).collect();
-    println!("{n} particles, radius {r_t:.3}, to t = {t_end:.2}: Lagrangian radii {before:.4?} -> {after:.4?}, changes {change:.4?}");
+    let (floor, off) = (run_action("floor"), run_action("off"));
+    let radii = |k: usize| {
+        let (pos, rho) = sphere_snapshot(&floor.join(format!("snapshot_{k:04}.hdf5")));
+        lagrangian_radii(&pos, &rho, m)
+    };
+    let start = radii(0);
+    let analytic: Vec<f64> =
+        FRACTIONS.iter().map(|&f| profile_at(&p, |q| q.2, |q| q.0, f * p[p.len() - 1].2)).collect();
+    let mut worst = [0.0f64; 5];
+    for k in 1..=5 {
+        let now = radii(k);
+        for (w, (a, b)) in worst.iter_mut().zip(start.iter().zip(&now)) {
+            *w = w.max((b / a - 1.0).abs());
+        }
+    }
+    println!(
+        "{n} particles, radius {r_sphere:.4}, to t = {t_end:.3}: Lagrangian radii {start:.4?} at t = 0 (analytic {analytic:.4?}); largest change over five crossings {:.4?}",
+        worst
+    );
     let (h, rows) = read_diagnostics(&floor.join("diagnostics.csv"));
     let floored = column(&h, &rows, "jeans_floored");
     assert!(floored.iter().all(|&k| k == 0.0), "the floor acted on a Jeans-resolved sphere: {floored:?}");
-    let read = |d: &std::path::Path| std::fs::read(d.join("snapshot_0001.hdf5")).unwrap().len();
-    assert_eq!(read(&floor), read(&off));
-    let coords = |d: &std::path::Path| -> Vec<f64> {
-        let f = hdf5::File::open(d.join("snapshot_0001.hdf5")).unwrap();
-        f.group("PartType0").unwrap().dataset("Coordinates").unwrap().read_raw().unwrap()
-    };
+    let last = format!("snapshot_{:04}.hdf5", 5);
+    let coords = |d: &std::path::Path| sphere_snapshot(&d.join(&last)).0;
     assert_eq!(coords(&floor), coords(&off), "the floor must change nothing here");
-    assert!(change.iter().all(|c| c.abs() < 0.1), "the sphere collapsed or dispersed: {change:?}");
+    for (k, a) in analytic.iter().enumerate() {
+        assert!(
+            (start[k] / a - 1.0).abs() < 0.03,
+            "the relaxed sphere's radius at {} of the mass: {} against {a}",
+            FRACTIONS[k],
+            start[k]
+        );
+    }
+    assert!(worst[..4].iter().all(|&w| w < 0.01), "the 10-75% Lagrangian radii moved by {worst:?}");
+    assert!(worst[4] < 0.04, "the 90% radius moved by {}", worst[4]);
 }
 
 /// Boss & Bodenheimer's isothermal collapse (`ic boss-bodenheimer`, the shipped config with
