@@ -293,6 +293,10 @@ pub struct TimestepConfig {
     /// radiative cooling), dt = eta_thermal X / |dX/dt| with X = u or A, but not below a tenth
     /// of the Courant step. Default 0.25.
     pub eta_thermal: f64,
+    /// ASPH: a kernel's shape may change by at most this fraction per step, dt = eta_shape /
+    /// |d shape / dt| (Frobenius norm; the shape has unit determinant) [dimensionless].
+    /// Default 0.1.
+    pub eta_shape: f64,
 }
 
 impl Default for TimestepConfig {
@@ -305,6 +309,7 @@ impl Default for TimestepConfig {
             limiter: true,
             limiter_bins: 2,
             eta_thermal: 0.25,
+            eta_shape: 0.1,
         }
     }
 }
@@ -936,6 +941,7 @@ impl Config {
             return Err(format!("key `timestep.cfl` = {}: must be at most 1", t.cfl));
         }
         positive("timestep.eta_thermal", t.eta_thermal)?;
+        positive("timestep.eta_shape", t.eta_shape)?;
         if t.limiter_bins == 0 {
             return Err("key `timestep.limiter_bins` = 0: must be at least 1".into());
         }

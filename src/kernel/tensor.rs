@@ -87,6 +87,11 @@ pub fn from_components(c: [f64; 6]) -> SymTensor3 {
     SymTensor3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)
 }
 
+/// A : B of two symmetric tensors given by their components (xx, yy, zz, xy, xz, yz).
+pub fn contract(a: &[f64; 6], b: &[f64; 6]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + 2.0 * (a[3] * b[3] + a[4] * b[4] + a[5] * b[5])
+}
+
 /// An ASPH kernel's shape: H = shape / h with det(shape) = 1, so that the kernel ellipsoid
 /// |H r| < 1 has the volume (4 pi / 3) h^3 of the isotropic kernel of support h and the mass
 /// constraint fixes h as in SPH. `long` and `short` are the shape's longest and shortest

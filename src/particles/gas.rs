@@ -62,10 +62,13 @@ pub struct Gas {
     pub shape_short: Vec<f64>,
     /// Tick the shape was last advanced to [ticks, exact in f64].
     pub ti_shape: Vec<f64>,
+    /// (f / rho) d rho / d shape at the positions of the last density solve
+    /// (`DensityAt::shape_density_gradient`), components as `shape` [dimensionless].
+    pub shape_density_gradient: [Vec<f64>; 6],
 }
 
 /// Names of the SPH arrays, in the order of `Gas::sph_arrays`.
-pub const SPH_ARRAY_NAMES: [&str; 31] = [
+pub const SPH_ARRAY_NAMES: [&str; 37] = [
     "density",
     "h",
     "entropy",
@@ -97,6 +100,12 @@ pub const SPH_ARRAY_NAMES: [&str; 31] = [
     "shape_long",
     "shape_short",
     "ti_shape",
+    "shape_drho_xx",
+    "shape_drho_yy",
+    "shape_drho_zz",
+    "shape_drho_xy",
+    "shape_drho_xz",
+    "shape_drho_yz",
 ];
 
 impl Gas {
@@ -106,9 +115,10 @@ impl Gas {
     }
 
     /// The SPH arrays, named as in `SPH_ARRAY_NAMES`.
-    pub fn sph_arrays(&self) -> [&Vec<f64>; 31] {
+    pub fn sph_arrays(&self) -> [&Vec<f64>; 37] {
         let [a, b, c, d, e, f] = &self.shape;
         let [ra, rb, rc, rd, re, rf] = &self.shape_rate;
+        let [ga, gb, gc, gd, ge, gf] = &self.shape_density_gradient;
         [
             &self.density,
             &self.h,
@@ -141,13 +151,20 @@ impl Gas {
             &self.shape_long,
             &self.shape_short,
             &self.ti_shape,
+            ga,
+            gb,
+            gc,
+            gd,
+            ge,
+            gf,
         ]
     }
 
     /// Mutable access to the SPH arrays, named as in `SPH_ARRAY_NAMES`.
-    pub fn sph_arrays_mut(&mut self) -> [&mut Vec<f64>; 31] {
+    pub fn sph_arrays_mut(&mut self) -> [&mut Vec<f64>; 37] {
         let [a, b, c, d, e, f] = &mut self.shape;
         let [ra, rb, rc, rd, re, rf] = &mut self.shape_rate;
+        let [ga, gb, gc, gd, ge, gf] = &mut self.shape_density_gradient;
         [
             &mut self.density,
             &mut self.h,
@@ -180,6 +197,12 @@ impl Gas {
             &mut self.shape_long,
             &mut self.shape_short,
             &mut self.ti_shape,
+            ga,
+            gb,
+            gc,
+            gd,
+            ge,
+            gf,
         ]
     }
 

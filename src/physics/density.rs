@@ -108,6 +108,13 @@ pub struct DensityAt {
     /// without ASPH or without `previous_shapes`): how much of the density's change is the
     /// kernel's re-shaping rather than compression.
     pub shape_density_ratio: f64,
+    /// ASPH: d shape / dt = `kernel::tensor::rate` of the shape in this velocity gradient
+    /// (components xx, yy, zz, xy, xz, yz; zero without a shape) [1 / time].
+    pub shape_rate: [f64; 6],
+    /// ASPH: the relative density change per unit change of the shape at these positions,
+    /// (f / rho) d rho / d shape (symmetric part, components as `shape_rate`; f the grad-h
+    /// factor, the constraint's answer to the re-shaping): (1 / rho) d rho = this : d shape.
+    pub shape_density_gradient: [f64; 6],
 }
 
 /// Candidate neighbours of one particle with their separations x_i - x_j, distances and
@@ -313,6 +320,10 @@ fn density_at<K: Kernel>(
     let s = (g + g.transpose()) * 0.5 - nalgebra::Matrix3::identity() * (div_v / 3.0);
     let f_gradh = 1.0 / (1.0 + h / (3.0 * rho) * drho_dh);
     let r_sign = if div_prev.is_some() { sign_sum / rho } else { 0.0 };
+    let (shape_rate, shape_density_gradient) = match shape {
+        Some(sh) => reshaping::<K>(sh, &g, h, c, f_gradh / rho),
+        None => ([0.0; 6], [0.0; 6]),
+    };
     DensityAt {
         rho,
         h,
@@ -325,7 +336,26 @@ fn density_at<K: Kernel>(
         n_ngb,
         vel_grad: g,
         shape_density_ratio: 1.0,
+        shape_rate,
+        shape_density_gradient,
     }
+}
+
+/// The shape's rate R in the velocity gradient `g` (`kernel::tensor::rate`), and `scale` d rho
+/// / d shape at these positions: the derivative of |shape d| in W(|shape d|, h) is
+/// (shape d) (x) d / |shape d|, so d rho / d shape = sum_j m_j dW/dr(s_j, h) (shape d_j) (x)
+/// d_j / s_j, of which a symmetric change of the shape sees the symmetric part; `scale` = f /
+/// rho.
+fn reshaping<K: Kernel>(shape: &Shape, g: &SymTensor3, h: f64, c: &Candidates, scale: f64) -> ([f64; 6], [f64; 6]) {
+    let rate = crate::kernel::tensor::rate(&shape.m, g);
+    let mut t = SymTensor3::zeros();
+    for ((d, &r), &m) in c.d.iter().zip(&c.r).zip(&c.m) {
+        if r < h && r > 0.0 {
+            t += (shape.m * d) * d.transpose() * (m * K::dw_dr(r, h) / r);
+        }
+    }
+    let sym = (t + t.transpose()) * (0.5 * scale);
+    (crate::kernel::tensor::components(&rate), crate::kernel::tensor::components(&sym))
 }
 
 /// Solve h and compute the density quantities of gas particles `targets` (indices below

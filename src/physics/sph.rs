@@ -14,7 +14,7 @@ use crate::config::{
 use crate::error::{Result, SimError};
 use crate::integrate::timeline::Timeline;
 use crate::io::fields::{FieldData, Values};
-use crate::kernel::tensor::{components, from_components, rate as tensor_rate, Shape};
+use crate::kernel::tensor::{components, contract, from_components, Shape};
 use crate::kernel::with_kernel;
 use crate::math::Vec3;
 use crate::particles::Particles;
@@ -167,6 +167,9 @@ impl Density {
                 *v = vec![];
             }
             (g.shape_long, g.shape_short, g.ti_shape) = (vec![], vec![], vec![]);
+            for v in g.shape_density_gradient.iter_mut() {
+                *v = vec![];
+            }
         }
         let alpha0 = self.hydro.viscosity_alpha;
         p.gas.alpha.iter_mut().for_each(|a| *a = alpha0);
@@ -175,22 +178,28 @@ impl Density {
     /// ASPH: bring the shapes of `targets` from their last tick to `ti` at the rates of their
     /// last density solve (explicit Euler over the step just ended), renormalised to unit
     /// determinant and limited to `hydro.asph_max_aspect`. Returns the shapes before (by
-    /// position in `targets`), None without ASPH.
+    /// position in `targets`) and the relative density change the re-shaping gives at the
+    /// positions of the step's start, the stored (f / rho) d rho / d shape : (new - old
+    /// shape); None without ASPH.
     fn advance_shapes(
         &self,
         g: &mut crate::particles::gas::Gas,
         targets: &[usize],
         ti: u64,
         tl: &Timeline,
-    ) -> Option<Vec<Shape>> {
+    ) -> Option<(Vec<Shape>, Vec<f64>)> {
         let before: Vec<Shape> = targets.iter().map(|&i| g.shapes().map(|s| s.of(i))).collect::<Option<_>>()?;
+        let mut at_start = Vec::with_capacity(targets.len());
         for (&i, shape) in targets.iter().zip(&before) {
             let dt = (ti as f64 - g.ti_shape[i]) * tl.tick;
             let rate = from_components(g.shape_rate.each_ref().map(|v| v[i]));
-            g.set_shape(i, &shape.advanced(&rate, dt, self.hydro.asph_max_aspect));
+            let next = shape.advanced(&rate, dt, self.hydro.asph_max_aspect);
+            let change = components(&(next.m - shape.m));
+            at_start.push(contract(&g.shape_density_gradient.each_ref().map(|v| v[i]), &change));
+            g.set_shape(i, &next);
             g.ti_shape[i] = ti as f64;
         }
-        Some(before)
+        Some((before, at_start))
     }
 
     /// Cullen & Dehnen (2010) update of alpha for particle i, from its new density results,
@@ -249,10 +258,10 @@ impl Stage for Density {
             let list = targets.iter().copied();
             self.predictor.predict_list(&mut state.particles, &state.tree, list, ctx.ti_current, ctx.timeline);
         }
-        let previous_shapes = if first {
-            None
+        let (previous_shapes, start_changes) = if first {
+            (None, None)
         } else {
-            self.advance_shapes(&mut state.particles.gas, targets, ctx.ti_current, ctx.timeline)
+            self.advance_shapes(&mut state.particles.gas, targets, ctx.ti_current, ctx.timeline).unzip()
         };
         let mut params = self.params;
         params.period = state.periodic();
@@ -295,10 +304,12 @@ impl Stage for Density {
             g.f_gradh[i] = d.f_gradh;
             g.div_v[i] = d.div_v;
             g.curl_v[i] = d.curl_v.norm();
-            if let Some(shape) = g.shapes().map(|s| s.of(i)) {
-                let rate = components(&tensor_rate(&shape.m, &d.vel_grad));
-                for (a, r) in g.shape_rate.iter_mut().zip(rate) {
+            if g.has_shapes() {
+                for (a, r) in g.shape_rate.iter_mut().zip(d.shape_rate) {
                     a[i] = r;
+                }
+                for (a, x) in g.shape_density_gradient.iter_mut().zip(d.shape_density_gradient) {
+                    a[i] = x;
                 }
             }
             stats = (stats.0.min(d.n_ngb), stats.1.max(d.n_ngb), stats.2 + d.n_ngb as f64);
@@ -313,14 +324,21 @@ impl Stage for Density {
         // ASPH: the part of the density's change that is the kernel's re-shaping is no
         // compression; A is rescaled so that u does not change with it (u = A rho^(gamma-1) /
         // (gamma - 1)), which keeps the total energy of the entropy formulations unchanged by
-        // the shapes' evolution
-        if self.predictor.eos.integrates_entropy && self.predictor.eos.kind == EosKind::Ideal && !first {
+        // the shapes' evolution. The re-shaping's density change is taken as the mean of its
+        // effect at the step's end positions (`shape_density_ratio`) and at its start ones
+        // (the stored rate): the kicks' work is the trapezoid of the forces of the old and the
+        // new shapes, and only the mean matches it to second order in the step.
+        if let (Some(start), true) =
+            (&start_changes, self.predictor.eos.integrates_entropy && self.predictor.eos.kind == EosKind::Ideal)
+        {
             let gm1 = self.predictor.eos.gamma - 1.0;
-            for (&i, d) in targets.iter().zip(&results) {
-                if d.shape_density_ratio != 1.0 {
+            for ((&i, d), &at_start) in targets.iter().zip(&results).zip(start) {
+                if d.shape_density_ratio != 1.0 || at_start != 0.0 {
+                    let at_end = 1.0 / d.shape_density_ratio - 1.0;
+                    let mean = 0.5 * (at_end + at_start);
                     // A at this tick scales; the half-kicked value moves by the same amount,
                     // so that the closing kick (its rate unchanged) lands on the scaled A
-                    let change = (d.shape_density_ratio.powf(gm1) - 1.0) * g.entropy[i];
+                    let change = ((1.0 + mean).powf(-gm1) - 1.0) * g.entropy[i];
                     g.entropy[i] += change;
                     g.thermal[i] += change;
                 }
@@ -400,6 +418,7 @@ pub struct HydroForce {
     predictor: GasPredictor,
     cfl: f64,
     eta_thermal: f64,
+    eta_shape: f64,
     limiter: Option<u8>,
     /// Smallest neighbour bin of each gas particle at its last force computation.
     min_ngb_bin: Vec<u8>,
@@ -432,6 +451,7 @@ impl HydroForce {
             predictor: GasPredictor::new(Eos::new(&cfg.hydro), 0.0),
             cfl: t.cfl,
             eta_thermal: t.eta_thermal,
+            eta_shape: t.eta_shape,
             limiter: t.limiter.then_some(t.limiter_bins),
             min_ngb_bin: vec![],
             max_ngb_bin: vec![],
@@ -740,6 +760,19 @@ impl Stage for HydroForce {
             _ => f64::INFINITY,
         };
         votes.vote_each(active, "thermal", thermal);
+        if g.has_shapes() {
+            // the re-shaping's energy correction is exact to first order in the shape's change
+            let shape = |i: usize| {
+                let rate = g.shape_rate.each_ref().map(|v| v.get(i).copied().unwrap_or(0.0));
+                let norm = from_components(rate).norm();
+                if norm > 0.0 {
+                    self.eta_shape / norm
+                } else {
+                    f64::INFINITY
+                }
+            };
+            votes.vote_each(active, "shape", |i| if i < n_gas { shape(i) } else { f64::INFINITY });
+        }
         if let Some(bins) = self.limiter {
             let tl = ctx.timeline;
             let limit = |i: usize| match self.min_ngb_bin.get(i) {
