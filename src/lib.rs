@@ -31,7 +31,8 @@
 //!   summation with spline softening, external potentials, radiative cooling with its tables
 //!   and exact integration).
 //! - [`kernel`]: SPH kernels (cubic spline, Wendland C2 and C4), softening kernels, and the
-//!   ASPH smoothing tensor's kernel, evolution and limits (not yet used by the SPH loops).
+//!   ASPH smoothing tensor's kernel, shape, evolution and limits (used by the density and
+//!   force loops with `hydro.smoothing = "asph"`).
 //! - [`simd`]: run-time choice of AVX2 copies of the generic SPH neighbour loops.
 //! - [`integrate`]: integer timeline, kicks and drifts, timestep bins.
 //! - [`io`]: snapshot fields, HDF5 snapshots, initial-condition reading, checkpoints.
