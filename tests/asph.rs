@@ -26,7 +26,7 @@ fn read(snap: &Path, name: &str) -> Vec<f64> {
 /// At t_c / 2 every particle's tensor meets it within 6% (measured 0.952-1.003)
 /// with no shear component. At 1.5 t_c, after the caustic, the sheet's density FWHM is at
 /// most half the SPH one and its peak density at least twice (measured 0.0162 against 0.0727
-/// and 23.1 against 8.4). Momentum stays zero until the caustic.
+/// and 23.3 against 8.4). Momentum stays zero to round-off.
 #[test]
 fn pancake_tensors_follow_the_ballistic_flow_and_resolve_the_sheet_thinner() {
     let tmp = scratch();
@@ -71,15 +71,15 @@ fn pancake_tensors_follow_the_ballistic_flow_and_resolve_the_sheet_thinner() {
     );
     assert!(f(&a3, "fwhm") < 0.5 * f(&s3, "fwhm"), "the sheet must be at least 2x thinner with ASPH");
     assert!(f(&a3, "peak_density") > 2.0 * f(&s3, "peak_density"), "and at least 2x denser");
-    // the pair forces are antisymmetric (unit test `asph_conserves_momentum_and_energy`), but
-    // the thinnest-axis Courant steps spread the particles over many time bins, where a pair's
-    // forces are evaluated at different times; momentum then drifts from zero (measured
-    // 2.8e-7 of a total |p| of 0.64 by t_c, against 1e-19 before it and in the one-bin SPH run)
+    // the pair forces are antisymmetric (unit test `asph_conserves_momentum_and_energy`); the
+    // thinnest-axis Courant steps spread the particles over many time bins, where a pair's
+    // forces are evaluated at different times, and the flow's mirror symmetry keeps the sum at
+    // zero only to round-off (measured 5.8e-14 at 2 t_c, 1e-19 before the caustic)
     let (h, rows) = read_diagnostics(&asph.join("diagnostics.csv"));
     let (t_rows, px) = (column(&h, &rows, "time"), column(&h, &rows, "px"));
     let before_caustic = t_rows.iter().zip(&px).filter(|(&t, _)| t < 0.9 * t_c);
     assert!(before_caustic.clone().all(|(_, p)| p.abs() < 1e-15), "momentum before the caustic");
-    assert!(px.iter().all(|p| p.abs() < 1e-6), "momentum drifted to {:?}", px.last());
+    assert!(px.iter().all(|p| p.abs() < 1e-10), "momentum drifted to {:?}", px.last());
 }
 
 /// With the aspect limit at 1 every ASPH kernel stays a sphere, and the ASPH code path (the
