@@ -109,6 +109,23 @@ pub fn cube_root(x: f64) -> f64 {
     y
 }
 
+/// x in [lo, hi] with f(x) = target for an increasing f, by bisection; None when f(hi) <
+/// target.
+pub fn bisect_increasing(f: impl Fn(f64) -> f64, target: f64, mut lo: f64, mut hi: f64) -> Option<f64> {
+    if f(hi) < target {
+        return None;
+    }
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid) < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

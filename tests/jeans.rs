@@ -287,31 +287,18 @@ fn profile_at(
     to(a) + w * (to(b) - to(a))
 }
 
-/// SplitMix64: uniform numbers in [0, 1) for the shells' orientations.
-struct Uniform(u64);
-
-impl Uniform {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// A uniformly random rotation (Shoemake's unit quaternion from three uniforms).
-    fn rotation(&mut self) -> nalgebra::Rotation3<f64> {
-        let (u1, u2, u3) = (self.next(), self.next(), self.next());
-        let tau = 2.0 * std::f64::consts::PI;
-        let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-        let q = nalgebra::Quaternion::new(
-            b * (tau * u3).cos(),
-            a * (tau * u2).sin(),
-            a * (tau * u2).cos(),
-            b * (tau * u3).sin(),
-        );
-        nalgebra::UnitQuaternion::from_quaternion(q).to_rotation_matrix()
-    }
+/// A uniformly random rotation (Shoemake's unit quaternion from three uniforms of `rng`).
+fn random_rotation(rng: &mut rgsl::Rng) -> nalgebra::Rotation3<f64> {
+    let (u1, u2, u3) = (rng.uniform(), rng.uniform(), rng.uniform());
+    let tau = 2.0 * std::f64::consts::PI;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    let q = nalgebra::Quaternion::new(
+        b * (tau * u3).cos(),
+        a * (tau * u2).sin(),
+        a * (tau * u2).cos(),
+        b * (tau * u3).sin(),
+    );
+    nalgebra::UnitQuaternion::from_quaternion(q).to_rotation_matrix()
 }
 
 /// `n` equal-mass particles of the isothermal sphere on concentric shells, each one local
@@ -329,7 +316,7 @@ fn isothermal_sphere_shells(n: usize) -> Vec<galforge::math::Vec3> {
         |x| profile_at(&p, |q| q.0, |q| q.2, x),
         |x| profile_at(&p, |q| q.0, |q| q.1, x),
     );
-    let mut rng = Uniform(7);
+    let mut rng = galforge::ic::rng(7).unwrap();
     let (mut pos, mut inside) = (vec![Vec3::zeros()], m); // one particle at the centre
     while pos.len() < n {
         let left = n - pos.len();
@@ -340,7 +327,7 @@ fn isothermal_sphere_shells(n: usize) -> Vec<galforge::math::Vec3> {
             k = left; // a thin last shell joins this one
         }
         let radius = r_of_m(inside + 0.5 * k as f64 * m);
-        let turn = rng.rotation();
+        let turn = random_rotation(&mut rng);
         for i in 0..k {
             let z = 1.0 - 2.0 * (i as f64 + 0.5) / k as f64;
             let phi = std::f64::consts::PI * (1.0 + 5f64.sqrt()) * (i as f64 + 0.5);
@@ -402,18 +389,7 @@ fn lagrangian_radii(pos: &[galforge::math::Vec3], rho: &[f64], m: f64) -> Vec<f6
     let outer = spans.iter().map(|s| s.1).fold(0.0, f64::max);
     FRACTIONS
         .iter()
-        .map(|&f| {
-            let (mut lo, mut hi) = (0.0, outer);
-            for _ in 0..60 {
-                let mid = 0.5 * (lo + hi);
-                if enclosed(mid) < f {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
-            }
-            0.5 * (lo + hi)
-        })
+        .map(|&f| galforge::math::bisect_increasing(enclosed, f, 0.0, outer).expect("all the mass lies inside"))
         .collect()
 }
 
@@ -426,9 +402,9 @@ const FRACTIONS: [f64; 5] = [0.1, 0.25, 0.5, 0.75, 0.9];
 /// bit-identical to one without the floor. Its mass profile holds: 6,000 particles on
 /// isotropic shells, relaxed by ten runs of 0.5 time units each restarted at rest, keep their
 /// Lagrangian radii at 10, 25, 50 and 75% of the mass within 1% of t = 0 at every crossing
-/// (measured 0.48, 0.50, 0.56 and 0.72%); the 90% radius, in the outskirts where the kernel is
-/// wider than the density's scale length, moves by 2.15% (held to 4%). The relaxed radii lie
-/// 0.5-0.8% (90%: 1.9%) outside the analytic ones (held to 3%).
+/// (measured 0.46, 0.48, 0.61 and 0.84%); the 90% radius, in the outskirts where the kernel is
+/// wider than the density's scale length, moves by 2.13% (held to 4%). The relaxed radii lie
+/// 0.5-0.9% (90%: 1.9%) outside the analytic ones (held to 3%).
 #[test]
 fn a_jeans_stable_isothermal_sphere_is_unchanged_by_the_floor() {
     let tmp = scratch();

@@ -208,12 +208,12 @@ impl VerticalOrbits {
 
     /// Turning point at R of the orbit of vertical energy `e` (bisection on Phi_z).
     fn turning_point(&self, r: f64, e: f64) -> Option<f64> {
-        bisect_increasing(|z| self.potential(r, z), e, 0.0, self.z_top())
+        crate::math::bisect_increasing(|z| self.potential(r, z), e, 0.0, self.z_top())
     }
 
     /// Turning point at R of the orbit of action `j` (bisection on J_z).
     fn turning_point_of_action(&self, r: f64, j: f64) -> Option<f64> {
-        bisect_increasing(|z| self.action(r, z), j, 0.0, self.z_top())
+        crate::math::bisect_increasing(|z| self.action(r, z), j, 0.0, self.z_top())
     }
 
     /// The vertical state (z, v_z) at `r_from` carried to `r_to` at fixed J_z, at the
@@ -228,23 +228,6 @@ impl VerticalOrbits {
         let speed = (2.0 * (e_to - self.potential(r_to, z_new))).max(0.0).sqrt();
         Some((z_new, if upward { speed } else { -speed }))
     }
-}
-
-/// x in [lo, hi] with f(x) = target for an increasing f, by bisection; None when f(hi) <
-/// target.
-fn bisect_increasing(f: impl Fn(f64) -> f64, target: f64, mut lo: f64, mut hi: f64) -> Option<f64> {
-    if f(hi) < target {
-        return None;
-    }
-    for _ in 0..60 {
-        let mid = 0.5 * (lo + hi);
-        if f(mid) < target {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    Some(0.5 * (lo + hi))
 }
 
 /// J = (1 / pi) int_{-z_max}^{z_max} sqrt(2 free(z)) dz of a symmetric oscillation, with z =

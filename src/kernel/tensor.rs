@@ -70,10 +70,16 @@ pub fn ideal_shape(moment: &SymTensor3) -> Option<SymTensor3> {
 /// most `max_aspect` times the shortest (the longest axes shortened).
 pub fn limited(h: &SymTensor3, l_min: f64, l_max: f64, max_aspect: f64) -> SymTensor3 {
     let eig = SymmetricEigen::new(*h);
-    let lengths = eig.eigenvalues.map(|l| (1.0 / l).clamp(l_min, l_max));
-    let shortest = lengths.min();
-    let lengths = lengths.map(|l| l.min(max_aspect * shortest));
+    let lengths = limit_lengths(eig.eigenvalues.map(|l| 1.0 / l), l_min, l_max, max_aspect);
     recompose(&eig.eigenvectors, &lengths.map(|l| 1.0 / l))
+}
+
+/// Principal lengths clamped to [l_min, l_max], then the longest shortened to at most
+/// `max_aspect` times the shortest.
+fn limit_lengths(lengths: Vec3, l_min: f64, l_max: f64, max_aspect: f64) -> Vec3 {
+    let lengths = lengths.map(|l| l.clamp(l_min, l_max));
+    let shortest = lengths.min();
+    lengths.map(|l| l.min(max_aspect * shortest))
 }
 
 /// The six independent components (xx, yy, zz, xy, xz, yz) of a symmetric tensor.
@@ -118,9 +124,7 @@ impl Shape {
         if eig.eigenvalues.iter().any(|&l| !(l > 0.0 && l.is_finite())) {
             return None;
         }
-        let lengths = eig.eigenvalues.map(|l| 1.0 / l);
-        let shortest = lengths.min();
-        let lengths = lengths.map(|l| l.min(max_aspect * shortest));
+        let lengths = limit_lengths(eig.eigenvalues.map(|l| 1.0 / l), 0.0, f64::INFINITY, max_aspect);
         // det(shape) = 1 / (l_1 l_2 l_3)
         let scale = (lengths[0] * lengths[1] * lengths[2]).cbrt();
         let lengths = lengths / scale;

@@ -108,6 +108,43 @@ pub const SPH_ARRAY_NAMES: [&str; 37] = [
     "shape_drho_yz",
 ];
 
+/// Index in `SPH_ARRAY_NAMES` of the first ASPH array (`shape_xx`); all after it are ASPH ones.
+const FIRST_SHAPE_ARRAY: usize = 16;
+
+/// The SPH arrays of gas `$g` in the order of `SPH_ARRAY_NAMES`, each borrowed with `$r` (`&`
+/// or `&mut`): one list for `Gas::sph_arrays` and `Gas::sph_arrays_mut`.
+macro_rules! sph_array_list {
+    ($g:ident, $($r:tt)+) => {{
+        let [a, b, c, d, e, f] = $($r)+ $g.shape;
+        let [ra, rb, rc, rd, re, rf] = $($r)+ $g.shape_rate;
+        let [ga, gb, gc, gd, ge, gf] = $($r)+ $g.shape_density_gradient;
+        [
+            $($r)+ $g.density,
+            $($r)+ $g.h,
+            $($r)+ $g.entropy,
+            $($r)+ $g.thermal,
+            $($r)+ $g.thermal_rate,
+            $($r)+ $g.f_gradh,
+            $($r)+ $g.div_v,
+            $($r)+ $g.curl_v,
+            $($r)+ $g.v_sig,
+            $($r)+ $g.alpha,
+            $($r)+ $g.work_acc_x,
+            $($r)+ $g.work_acc_y,
+            $($r)+ $g.work_acc_z,
+            $($r)+ $g.ti_predicted,
+            $($r)+ $g.soft_h,
+            $($r)+ $g.zeta,
+            a, b, c, d, e, f,
+            ra, rb, rc, rd, re, rf,
+            $($r)+ $g.shape_long,
+            $($r)+ $g.shape_short,
+            $($r)+ $g.ti_shape,
+            ga, gb, gc, gd, ge, gf,
+        ]
+    }};
+}
+
 impl Gas {
     /// Gas arrays for `n` particles with zero internal energy and no SPH quantities yet.
     pub fn with_len(n: usize) -> Self {
@@ -116,94 +153,20 @@ impl Gas {
 
     /// The SPH arrays, named as in `SPH_ARRAY_NAMES`.
     pub fn sph_arrays(&self) -> [&Vec<f64>; 37] {
-        let [a, b, c, d, e, f] = &self.shape;
-        let [ra, rb, rc, rd, re, rf] = &self.shape_rate;
-        let [ga, gb, gc, gd, ge, gf] = &self.shape_density_gradient;
-        [
-            &self.density,
-            &self.h,
-            &self.entropy,
-            &self.thermal,
-            &self.thermal_rate,
-            &self.f_gradh,
-            &self.div_v,
-            &self.curl_v,
-            &self.v_sig,
-            &self.alpha,
-            &self.work_acc_x,
-            &self.work_acc_y,
-            &self.work_acc_z,
-            &self.ti_predicted,
-            &self.soft_h,
-            &self.zeta,
-            a,
-            b,
-            c,
-            d,
-            e,
-            f,
-            ra,
-            rb,
-            rc,
-            rd,
-            re,
-            rf,
-            &self.shape_long,
-            &self.shape_short,
-            &self.ti_shape,
-            ga,
-            gb,
-            gc,
-            gd,
-            ge,
-            gf,
-        ]
+        sph_array_list!(self, &)
     }
 
     /// Mutable access to the SPH arrays, named as in `SPH_ARRAY_NAMES`.
     pub fn sph_arrays_mut(&mut self) -> [&mut Vec<f64>; 37] {
-        let [a, b, c, d, e, f] = &mut self.shape;
-        let [ra, rb, rc, rd, re, rf] = &mut self.shape_rate;
-        let [ga, gb, gc, gd, ge, gf] = &mut self.shape_density_gradient;
-        [
-            &mut self.density,
-            &mut self.h,
-            &mut self.entropy,
-            &mut self.thermal,
-            &mut self.thermal_rate,
-            &mut self.f_gradh,
-            &mut self.div_v,
-            &mut self.curl_v,
-            &mut self.v_sig,
-            &mut self.alpha,
-            &mut self.work_acc_x,
-            &mut self.work_acc_y,
-            &mut self.work_acc_z,
-            &mut self.ti_predicted,
-            &mut self.soft_h,
-            &mut self.zeta,
-            a,
-            b,
-            c,
-            d,
-            e,
-            f,
-            ra,
-            rb,
-            rc,
-            rd,
-            re,
-            rf,
-            &mut self.shape_long,
-            &mut self.shape_short,
-            &mut self.ti_shape,
-            ga,
-            gb,
-            gc,
-            gd,
-            ge,
-            gf,
-        ]
+        sph_array_list!(self, &mut)
+    }
+
+    /// Empty every ASPH array (the entries of `SPH_ARRAY_NAMES` from `FIRST_SHAPE_ARRAY` on),
+    /// for isotropic kernels.
+    pub fn drop_shapes(&mut self) {
+        for a in self.sph_arrays_mut().into_iter().skip(FIRST_SHAPE_ARRAY) {
+            *a = vec![];
+        }
     }
 
     /// The acceleration whose work the thermal equation books (see `work_acc_x`).
@@ -309,5 +272,24 @@ impl Gas {
                 a.clear();
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `drop_shapes` empties exactly the ASPH arrays: they are the names from
+    /// `FIRST_SHAPE_ARRAY` on, and the lists of names and arrays have one order.
+    #[test]
+    fn drop_shapes_empties_the_asph_arrays_only() {
+        assert_eq!(SPH_ARRAY_NAMES[FIRST_SHAPE_ARRAY], "shape_xx");
+        assert!(SPH_ARRAY_NAMES[..FIRST_SHAPE_ARRAY].iter().all(|n| !n.contains("shape")));
+        let mut g = Gas::with_len(3);
+        g.allocate_sph(3);
+        g.drop_shapes();
+        assert!(g.sph_arrays().iter().take(FIRST_SHAPE_ARRAY).all(|a| a.len() == 3));
+        assert!(g.sph_arrays().iter().skip(FIRST_SHAPE_ARRAY).all(|a| a.is_empty()));
+        assert!(!g.has_shapes() && g.shape_density_gradient.iter().all(Vec::is_empty));
     }
 }

@@ -511,19 +511,24 @@ mod tests {
         let (comps, long, short) = random_shapes(n);
         let [c0, c1, c2, c3, c4, c5] = &comps;
         let shapes = shaped.then(|| Shapes { c: [c0, c1, c2, c3, c4, c5], long: &long, short: &short });
-        if shaped {
-            let tree0 = Tree::build(&pos, &mass, &vec![0.0; n], &[], 16);
+        // the shaped density solve at positions `at`, from the guesses `h0`
+        let shaped_density = |at: &[Vec3], h0: &[f64]| {
+            let tree = Tree::build(at, &mass, &vec![0.0; n], &[], 16);
+            let vel = Velocities::All(&vel);
             let input = DensityInput {
-                pos: &pos,
-                vel: Velocities::All(&vel),
+                pos: at,
+                vel,
                 mass: &mass,
                 n_gas: n,
-                h_guess: &h,
+                h_guess: h0,
                 div_prev: None,
                 shapes,
                 previous_shapes: None,
             };
-            d = density_of::<K>(&input, &tree0, &all, &params).unwrap();
+            density_of::<K>(&input, &tree, &all, &params).unwrap()
+        };
+        if shaped {
+            d = shaped_density(&pos, &h);
             rho = d.iter().map(|x| x.rho).collect();
             h = d.iter().map(|x| x.h).collect();
             f = d.iter().map(|x| x.f_gradh).collect();
@@ -613,19 +618,7 @@ mod tests {
         let dt = 1e-4;
         let rho_at = |t: f64| {
             let moved: Vec<Vec3> = (0..n).map(|i| pos[i] + vel[i] * t).collect();
-            let tree1 = Tree::build(&moved, &mass, &vec![0.0; n], &[], 16);
-            let vel = Velocities::All(&vel);
-            let input = DensityInput {
-                pos: &moved,
-                vel,
-                mass: &mass,
-                n_gas: n,
-                h_guess: &h,
-                div_prev: None,
-                shapes,
-                previous_shapes: None,
-            };
-            density_of::<K>(&input, &tree1, &all, &params).unwrap()
+            shaped_density(&moved, &h)
         };
         let (ahead, behind) = (rho_at(dt), rho_at(-dt));
         for i in (0..n).step_by(101) {

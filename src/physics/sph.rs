@@ -163,13 +163,7 @@ impl Density {
             g.shape_long.iter_mut().chain(g.shape_short.iter_mut()).for_each(|x| *x = 1.0);
             g.ti_shape.iter_mut().for_each(|t| *t = ti as f64);
         } else {
-            for v in g.shape.iter_mut().chain(g.shape_rate.iter_mut()) {
-                *v = vec![];
-            }
-            (g.shape_long, g.shape_short, g.ti_shape) = (vec![], vec![], vec![]);
-            for v in g.shape_density_gradient.iter_mut() {
-                *v = vec![];
-            }
+            g.drop_shapes();
         }
         let alpha0 = self.hydro.viscosity_alpha;
         p.gas.alpha.iter_mut().for_each(|a| *a = alpha0);
@@ -625,15 +619,15 @@ impl HydroForce {
             .collect();
         let (tree, period) = (&state.tree, state.periodic());
         // the ball around each kernel (with ASPH a superset of the ellipsoid: more caps, never fewer)
-        let h = |i: usize| p.gas.kernel_reach(i, p.gas.h[i]);
+        let reach = |i: usize| p.gas.kernel_reach(i, p.gas.h[i]);
         // every (neighbour within h_i, largest bin it may have) pair of the searching particles,
         // from one walk per group of them
-        let groups = Groups::new(tree, &p.all.pos, &targets, |i| GROUP_EXTENT * h(i));
+        let groups = Groups::new(tree, &p.all.pos, &targets, |i| GROUP_EXTENT * reach(i));
         let found = groups.map(GroupCandidates::default, |gc, g, _: &mut [()]| {
-            tree.gather_box(groups.bounding_box(g), groups.largest(g, h), false, n_gas, period, gc);
+            tree.gather_box(groups.bounding_box(g), groups.largest(g, reach), false, n_gas, period, gc);
             let mut pairs = Vec::new();
             for i in groups.particles(g) {
-                let (cap, h2) = (p.all.time_bin[i].saturating_add(limit), h(i) * h(i));
+                let (cap, h2) = (p.all.time_bin[i].saturating_add(limit), reach(i) * reach(i));
                 gc.within(
                     gc.relative(p.all.pos[i]),
                     |_| h2,
