@@ -487,8 +487,8 @@ pub struct HydroConfig {
     /// "constant" (alpha = viscosity_alpha) or "cullen-dehnen" (Cullen & Dehnen 2010, alpha
     /// between viscosity_alpha_min and viscosity_alpha). Default "constant".
     pub viscosity: ViscosityKind,
-    /// Viscosity alpha of Monaghan's signal-velocity form (the largest alpha for
-    /// "cullen-dehnen"). Default 1.0.
+    /// Viscosity alpha (the largest alpha for "cullen-dehnen"); the Monaghan & Gingold form
+    /// takes beta = 2 alpha. Default 1.0.
     pub viscosity_alpha: f64,
     /// Smallest alpha of the Cullen-Dehnen switch. Default 0.02.
     pub viscosity_alpha_min: f64,
@@ -499,6 +499,12 @@ pub struct HydroConfig {
     pub balsara: bool,
     /// Price (2008) artificial conduction coefficient alpha_u (0 = off). Default 0.
     pub conduction_alpha: f64,
+    /// "signal-velocity" (Monaghan 1997: Pi_ij from the approach speed w_ij along the pair, as
+    /// GADGET-2), "mu" (Monaghan & Gingold: Pi_i = (-alpha c_i mu_i + 2 alpha mu_i^2) / rho_i
+    /// with mu_i = v_ij . eta_i / (|eta_i|^2 + 0.01), eta_i = 2 H_i r_ij, per particle as in
+    /// Owen et al. 1998; with ASPH each particle's own tensor H_i) or "auto" ("mu" with
+    /// `smoothing = "asph"`, "signal-velocity" otherwise). Default "auto".
+    pub viscosity_form: ViscosityForm,
     /// "isotropic" (a smoothing length h per particle) or "asph" (a smoothing tensor H per
     /// particle: its size from the same mass constraint as h, its shape evolved with the
     /// velocity gradient; Shapiro et al. 1996, Owen et al. 1998; `kernel::tensor`). Default
@@ -527,6 +533,7 @@ impl Default for HydroConfig {
             viscosity_decay: 0.05,
             balsara: true,
             conduction_alpha: 0.0,
+            viscosity_form: ViscosityForm::Auto,
             smoothing: Smoothing::Isotropic,
             asph_max_aspect: 10.0,
         }
@@ -534,6 +541,15 @@ impl Default for HydroConfig {
 }
 
 impl HydroConfig {
+    /// The viscosity form in use: `viscosity_form`, with "auto" resolved by `smoothing`.
+    pub fn viscosity_form_in_use(&self) -> ViscosityForm {
+        match (self.viscosity_form, self.smoothing) {
+            (ViscosityForm::Auto, Smoothing::Asph) => ViscosityForm::Mu,
+            (ViscosityForm::Auto, Smoothing::Isotropic) => ViscosityForm::SignalVelocity,
+            (form, _) => form,
+        }
+    }
+
     /// The neighbour number in use: `neighbours`, or the kernel's default when 0.
     pub fn neighbours_in_use(&self) -> f64 {
         if self.neighbours > 0.0 {
@@ -616,6 +632,19 @@ pub enum Smoothing {
     Isotropic,
     /// Ellipsoidal kernels of a smoothing tensor H (anisotropic SPH).
     Asph,
+}
+
+/// The artificial viscosity's pair term.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ViscosityForm {
+    /// `Mu` with ASPH smoothing, `SignalVelocity` otherwise (`HydroConfig::viscosity_form_in_use`).
+    #[default]
+    Auto,
+    /// Monaghan (1997): from the approach speed along the pair and the signal velocity.
+    SignalVelocity,
+    /// Monaghan & Gingold (1983) with mu from each particle's own kernel (Owen et al. 1998).
+    Mu,
 }
 
 /// Artificial-viscosity coefficient.

@@ -99,19 +99,25 @@ fn asph_with_spherical_kernels_is_sph() {
         run_with("configs/sedov.toml", &ics, &out, &all);
         out
     };
-    let sph = run("sph", &[]);
-    let asph = run("asph", &["hydro.smoothing=\"asph\"", "hydro.asph_max_aspect=1"]);
-    let (a, b) =
-        (read(&sph.join("snapshot_0000.hdf5"), "Coordinates"), read(&asph.join("snapshot_0000.hdf5"), "Coordinates"));
-    let worst = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-    let steps = |d: &Path| read_diagnostics(&d.join("diagnostics.csv")).1.last().map(|r| r[0]);
-    println!("largest position difference {worst:.2e}; steps {:?} and {:?}", steps(&sph), steps(&asph));
-    assert_eq!(steps(&sph), steps(&asph));
-    assert!(worst < 1e-10, "ASPH with spherical kernels differs from SPH by {worst:.2e}");
-    let tensor = read(&asph.join("snapshot_0000.hdf5"), "SmoothingTensor");
-    let h = read(&asph.join("snapshot_0000.hdf5"), "SmoothingLength");
-    for (i, t) in tensor.chunks_exact(6).enumerate() {
-        let want = 1.0 / h[i];
-        assert!((t[0] - want).abs() < 1e-12 * want && t[3].abs() < 1e-12 * want, "H = I / h at {i}: {t:?}");
+    // both viscosity forms: "auto" would give ASPH the mu form and SPH the other
+    for form in ["signal-velocity", "mu"] {
+        let visc = format!("hydro.viscosity_form=\"{form}\"");
+        let sph = run(&format!("sph-{form}"), &[&visc]);
+        let asph = run(&format!("asph-{form}"), &["hydro.smoothing=\"asph\"", "hydro.asph_max_aspect=1", &visc]);
+        let (a, b) = (
+            read(&sph.join("snapshot_0000.hdf5"), "Coordinates"),
+            read(&asph.join("snapshot_0000.hdf5"), "Coordinates"),
+        );
+        let worst = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        let steps = |d: &Path| read_diagnostics(&d.join("diagnostics.csv")).1.last().map(|r| r[0]);
+        println!("{form}: largest position difference {worst:.2e}; steps {:?} and {:?}", steps(&sph), steps(&asph));
+        assert_eq!(steps(&sph), steps(&asph));
+        assert!(worst < 1e-10, "{form}: ASPH with spherical kernels differs from SPH by {worst:.2e}");
+        let tensor = read(&asph.join("snapshot_0000.hdf5"), "SmoothingTensor");
+        let h = read(&asph.join("snapshot_0000.hdf5"), "SmoothingLength");
+        for (i, t) in tensor.chunks_exact(6).enumerate() {
+            let want = 1.0 / h[i];
+            assert!((t[0] - want).abs() < 1e-12 * want && t[3].abs() < 1e-12 * want, "H = I / h at {i}: {t:?}");
+        }
     }
 }

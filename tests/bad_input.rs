@@ -142,6 +142,7 @@ fn bad_configs_name_file_and_key() {
         &["bad.toml", "hydro.asph_max_aspect", "0.5", "at least 1"],
     );
     expect_config_error("[hydro]\nsmoothing = \"ellipsoidal\"\n", &["bad.toml", "hydro.smoothing", "ellipsoidal"]);
+    expect_config_error("[hydro]\nviscosity_form = \"tensor\"\n", &["bad.toml", "hydro.viscosity_form", "tensor"]);
     expect_config_error("[timestep]\ncfl = 3\n", &["bad.toml", "timestep.cfl", "3"]);
     expect_config_error(
         "[gravity]\ngas_softening = \"adaptive\"\n[hydro]\nsolver = \"none\"\n",

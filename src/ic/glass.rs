@@ -12,7 +12,7 @@ use crate::error::Result;
 use crate::kernel::CubicSpline;
 use crate::math::Vec3;
 use crate::physics::density::{solve_density, DensityParams};
-use crate::physics::hydro_force::{hydro_rates, GasState, PressureForm};
+use crate::physics::hydro_force::{hydro_rates, GasState, PressureForm, ViscosityForm};
 use crate::tree::Tree;
 
 /// Settings of the relaxation.
@@ -87,6 +87,7 @@ pub fn make_glass(params: &GlassParams) -> Result<(Tile, GlassStats)> {
             bin_dt: &[],
             conduction_alpha: 0.0,
             form: PressureForm::GradH,
+            viscosity: ViscosityForm::SignalVelocity,
             period,
             shapes: None,
         };

@@ -24,11 +24,22 @@
 //! -sum_j m_j Pi_ij grad_i Wbar_ij and heating du_i/dt = 1/2 sum_j m_j Pi_ij v_ij . grad_i Wbar_ij
 //! conserve energy together.
 //!
+//! With `ViscosityForm::Mu` the pair term is Monaghan & Gingold's (Monaghan 1992, ARA&A 30,
+//! 543, eq. 4.2, alpha and beta = 2 alpha), taken per particle as in Owen et al. (1998, ApJS
+//! 116, 155) so that an ASPH kernel enters through its own tensor: for approaching pairs
+//! Pi_i = (-alpha c_i mu_i + 2 alpha mu_i^2) / rho_i with mu_i = min(0, v_ij . eta_i /
+//! (|eta_i|^2 + 0.01)), eta_i = 2 H_i r_ij (H_i = shape_i / h_i; the 2 makes eta the separation
+//! in units of half the support, Monaghan's h for the cubic spline), and the pair force
+//! -m_j (Pi_i grad_i W_ij(H_i) + Pi_j grad_i W_ij(H_j)) / 2 with heating
+//! du_i/dt = 1/2 m_j v_ij . (Pi_i grad W_i + Pi_j grad W_j) / 2. Isotropic, mu_i = h_i/2 w r /
+//! (r^2 + 0.01 h_i^2 / 4).
+//!
 //! Conduction of thermal energy (Price 2008, J. Comput. Phys. 227, 10040, eqs. 28 and 34):
 //! du_i/dt = sum_j (m_j / rho_ij) alpha_u v_sig^u (u_i - u_j) e_ij . grad_i Wbar_ij with
 //! v_sig^u = sqrt(|P_i - P_j| / rho_ij); antisymmetric in i and j, so it conserves energy.
 
-use crate::kernel::tensor::Shapes;
+pub use crate::config::ViscosityForm;
+use crate::kernel::tensor::{Shape, Shapes};
 use crate::kernel::Kernel;
 use crate::math::Vec3;
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
@@ -78,6 +89,9 @@ pub struct GasState<'a> {
     pub conduction_alpha: f64,
     /// Pressure-force form.
     pub form: PressureForm,
+    /// Viscosity pair term (`Auto` is read as `SignalVelocity`: resolve it with
+    /// `HydroConfig::viscosity_form_in_use`).
+    pub viscosity: ViscosityForm,
     pub period: Option<Vec3>,
     /// ASPH kernel shapes (None: isotropic). With shapes a pair interacts where
     /// |shape_i d| < h_i or |shape_j d| < h_j, and each kernel's gradient is the tensor one
@@ -331,14 +345,28 @@ fn pair_sums_of<K: Kernel, const ASPH: bool>(
         let rho_ij = 0.5 * (s.rho[i] + s.rho[j]);
         if w < 0.0 {
             let alpha = 0.5 * (s.visc_alpha[i] + s.visc_alpha[j]);
-            let pi_ij = -0.5 * alpha * v_sig * w / rho_ij;
-            // with tensor kernels the viscosity acts along e_ij with the radial part of the
-            // mean gradient, e_ij . grad Wbar < 0 (as shape^2 is positive definite): the force
-            // stays central and the heating m Pi w (e . grad Wbar) / 2 >= 0 for approaching
-            // pairs, which the full non-radial gradient would not guarantee
-            let visc_grad = if ASPH { e * e.dot(&grad_bar) } else { grad_bar };
-            out.acc_visc -= visc_grad * (m * pi_ij);
-            out.du_visc += 0.5 * m * pi_ij * v_ij.dot(&visc_grad);
+            // with tensor kernels the viscosity acts along e_ij with the radial part of each
+            // gradient, e_ij . grad W < 0 (as shape^2 is positive definite): the force stays
+            // central and the heating m Pi w (e . grad W) / 2 >= 0 for approaching pairs,
+            // which the full non-radial gradients would not guarantee
+            match s.viscosity {
+                ViscosityForm::SignalVelocity | ViscosityForm::Auto => {
+                    let pi_ij = -0.5 * alpha * v_sig * w / rho_ij;
+                    let visc_grad = if ASPH { e * e.dot(&grad_bar) } else { grad_bar };
+                    out.acc_visc -= visc_grad * (m * pi_ij);
+                    out.du_visc += 0.5 * m * pi_ij * v_ij.dot(&visc_grad);
+                }
+                ViscosityForm::Mu => {
+                    let radial = |g: Vec3, dw: f64| if ASPH { e * e.dot(&g) } else { e * dw };
+                    let stretched = |sh: &Option<Shape>| sh.as_ref().filter(|_| ASPH).map_or(d, |a| a.m * d);
+                    let pi_i = mu_viscosity(alpha, s.sound_speed[i], s.rho[i], &v_ij, &stretched(&shape_i), r_i, hi);
+                    let pi_j =
+                        mu_viscosity(alpha, s.sound_speed[j], s.rho[j], &v_ij, &stretched(&shape_j), r_j, s.h[j]);
+                    let pi_grad = (radial(g_i, dw_i) * pi_i + radial(g_j, dw_j) * pi_j) * 0.5;
+                    out.acc_visc -= pi_grad * m;
+                    out.du_visc += 0.5 * m * v_ij.dot(&pi_grad);
+                }
+            }
         }
         if s.conduction_alpha > 0.0 {
             let v_sig_u = ((s.gas_pressure[i] - s.gas_pressure[j]).abs() / rho_ij).sqrt();
@@ -352,6 +380,19 @@ fn pair_sums_of<K: Kernel, const ASPH: bool>(
     }
     out.acc += out.acc_visc;
     out
+}
+
+/// Monaghan & Gingold's viscous term Pi_i of particle i in a pair (Monaghan 1992, ARA&A 30,
+/// 543, eq. 4.2, beta = 2 alpha; per particle as in Owen et al. 1998): with the pair's
+/// velocity difference `v_ij`, its separation stretched by i's shape `sd` = shape_i r_ij
+/// (r_ij itself for isotropic kernels), `s` = |sd| and i's support `h`, eta_i = 2 sd / h and
+/// mu_i = min(0, v_ij . eta_i / (|eta_i|^2 + 0.01)); Pi_i = (-alpha c mu_i + 2 alpha mu_i^2) / rho.
+#[inline]
+fn mu_viscosity(alpha: f64, c: f64, rho: f64, v_ij: &Vec3, sd: &Vec3, s: f64, h: f64) -> f64 {
+    const EPS2: f64 = 0.01;
+    let eta2 = 4.0 * s * s / (h * h);
+    let mu = (2.0 * v_ij.dot(sd) / h / (eta2 + EPS2)).min(0.0);
+    alpha * mu * (2.0 * mu - c) / rho
 }
 
 #[cfg(test)]
@@ -431,6 +472,7 @@ mod tests {
                     bin_dt: &[],
                     conduction_alpha: 0.5,
                     form,
+                    viscosity: ViscosityForm::SignalVelocity,
                     period: None,
                     shapes: None,
                 };
@@ -462,7 +504,9 @@ mod tests {
     /// dU/dt = sum m (P / rho^2 d rho/dt + du_visc + du_cond) for `GradH` (A constant in
     /// adiabatic flow), sum m (du_adiabatic + du_visc + du_cond) for the energy forms.
     fn check_conservation<K: Kernel>(neighbours: f64, alpha: f64, form: PressureForm, conduction: f64) {
-        check_conservation_shaped::<K>(neighbours, alpha, form, conduction, false);
+        for viscosity in [ViscosityForm::SignalVelocity, ViscosityForm::Mu] {
+            check_conservation_shaped::<K>(neighbours, alpha, form, conduction, false, viscosity);
+        }
     }
 
     /// Random ASPH shapes of aspect up to about 6, unit determinant, for n particles: the six
@@ -502,6 +546,7 @@ mod tests {
         form: PressureForm,
         conduction: f64,
         shaped: bool,
+        viscosity: ViscosityForm,
     ) {
         use crate::kernel::tensor::Shapes;
         use crate::physics::density::{density_of, DensityInput, Velocities};
@@ -557,11 +602,12 @@ mod tests {
             bin_dt: &[],
             conduction_alpha: conduction,
             form,
+            viscosity,
             period: None,
             shapes,
         };
         let rates = hydro_rates::<K>(&s, &tree, &all);
-        let label = format!("{} {form:?} alpha {alpha} alpha_u {conduction} shaped {shaped}", K::NAME);
+        let label = format!("{} {form:?} {viscosity:?} alpha {alpha} alpha_u {conduction} shaped {shaped}", K::NAME);
         // the exact twin: the same pair sums over every particle instead of the tree's list
         let everyone: Vec<u32> = (0..n as u32).collect();
         for i in (0..n).step_by(37) {
@@ -631,6 +677,65 @@ mod tests {
         }
     }
 
+    /// The mu form against Monaghan's pair formula (1992, ARA&A 30, 543, eq. 4.2) written out:
+    /// two particles of equal support h, density and sound speed approaching along x feel
+    /// a_i = -m Pi_ij grad_i W with Pi_ij = (-alpha c mu + 2 alpha mu^2) / rho and
+    /// mu = h' v_ij . r_ij / (r^2 + 0.01 h'^2), h' = h / 2. With ASPH shapes diag(1/s, s^1/2,
+    /// s^1/2) the pair lies along the short axis, so h' = h s / 2 and grad W = -dW/dr(r / s) / s.
+    #[test]
+    fn mu_viscosity_is_monaghans_pair_formula() {
+        let (r, speed, h, m, rho, c, alpha) = (0.3, 2.0, 1.0, 0.7, 1.3, 0.9, 1.2);
+        let pos = [Vec3::zeros(), Vec3::new(r, 0.0, 0.0)];
+        let vel = [Vec3::zeros(), Vec3::new(-speed, 0.0, 0.0)];
+        let two = |x: f64| [x, x];
+        let (mass, dens, hs, zero, one, cs, al) = (two(m), two(rho), two(h), two(0.0), two(1.0), two(c), two(alpha));
+        for s_short in [1.0f64, 0.4] {
+            // principal lengths s, s^-1/2, s^-1/2: the shape's components are their inverses
+            let axis = s_short.sqrt();
+            let comps = [two(1.0 / s_short), two(axis), two(axis), two(0.0), two(0.0), two(0.0)];
+            let long = two(1.0 / axis);
+            let short = two(s_short);
+            let shapes = (s_short < 1.0).then(|| Shapes {
+                c: [&comps[0], &comps[1], &comps[2], &comps[3], &comps[4], &comps[5]],
+                long: &long,
+                short: &short,
+            });
+            let st = GasState {
+                pos: &pos,
+                vel: &vel,
+                mass: &mass,
+                rho: &dens,
+                h: &hs,
+                pressure: &zero,
+                gas_pressure: &zero,
+                f_gradh: &one,
+                u: &one,
+                sound_speed: &cs,
+                visc_alpha: &al,
+                time_bin: &[],
+                active: &[],
+                bin_dt: &[],
+                conduction_alpha: 0.0,
+                form: PressureForm::GradH,
+                viscosity: ViscosityForm::Mu,
+                period: None,
+                shapes,
+            };
+            let got = pair_sums::<CubicSpline>(&st, 0, &[0, 1]);
+            let h_m = 0.5 * h * s_short;
+            let v_dot_r = speed * -r; // v_ij = (speed, 0, 0), r_ij = (-r, 0, 0)
+            let mu = h_m * v_dot_r / (r * r + 0.01 * h_m * h_m);
+            let pi = (-alpha * c * mu + 2.0 * alpha * mu * mu) / rho;
+            let grad_x = -CubicSpline::dw_dr(r / s_short, h) / s_short;
+            let expected = -m * pi * grad_x;
+            assert!((got.acc.x - expected).abs() < 1e-12 * expected.abs(), "s {s_short}: {} vs {expected}", got.acc.x);
+            assert!(got.acc.y.abs() + got.acc.z.abs() < 1e-15 * expected.abs());
+            // the heating is half the pair's dissipation m Pi v_ij . grad W
+            let heat = 0.5 * m * pi * speed * grad_x;
+            assert!((got.du_visc - heat).abs() < 1e-12 * heat.abs() && heat > 0.0, "s {s_short}");
+        }
+    }
+
     #[test]
     fn cubic_spline_conserves_momentum_and_energy() {
         check_conservation::<CubicSpline>(64.0, 0.0, PressureForm::GradH, 0.0);
@@ -648,10 +753,12 @@ mod tests {
     /// and d rho / dt is the rate of the shaped density.
     #[test]
     fn asph_conserves_momentum_and_energy() {
-        check_conservation_shaped::<CubicSpline>(64.0, 1.0, PressureForm::GradH, 1.0, true);
-        check_conservation_shaped::<WendlandC2>(100.0, 1.0, PressureForm::GradH, 0.0, true);
-        for form in [PressureForm::Arithmetic, PressureForm::Geometric] {
-            check_conservation_shaped::<CubicSpline>(64.0, 1.0, form, 1.0, true);
+        for viscosity in [ViscosityForm::SignalVelocity, ViscosityForm::Mu] {
+            check_conservation_shaped::<CubicSpline>(64.0, 1.0, PressureForm::GradH, 1.0, true, viscosity);
+            check_conservation_shaped::<WendlandC2>(100.0, 1.0, PressureForm::GradH, 0.0, true, viscosity);
+            for form in [PressureForm::Arithmetic, PressureForm::Geometric] {
+                check_conservation_shaped::<CubicSpline>(64.0, 1.0, form, 1.0, true, viscosity);
+            }
         }
     }
 
@@ -716,6 +823,7 @@ mod accuracy {
                 bin_dt: &[],
                 conduction_alpha: 0.0,
                 form,
+                viscosity: ViscosityForm::SignalVelocity,
                 period,
                 shapes: None,
             };

@@ -708,6 +708,7 @@ impl Stage for HydroForce {
             bin_dt: &bin_dt,
             conduction_alpha: self.hydro.conduction_alpha,
             form: self.form(),
+            viscosity: self.hydro.viscosity_form_in_use(),
             period: state.periodic(),
             shapes: g.shapes(),
         };
@@ -1033,6 +1034,7 @@ mod tests {
             bin_dt: &bin_dt,
             conduction_alpha: cfg.hydro.conduction_alpha,
             form: force.form(),
+            viscosity: cfg.hydro.viscosity_form_in_use(),
             period: state.periodic(),
             shapes: None,
         };
