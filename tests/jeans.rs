@@ -20,19 +20,44 @@ fn gas_rich_disk(dir: &std::path::Path) -> std::path::PathBuf {
 fn jeans_fields_columns_and_warning_agree_with_an_independent_evaluation() {
     let tmp = scratch();
     let ics = gas_rich_disk(tmp.path());
-    let out = tmp.path().join("out");
-    run_with(
-        "configs/disk_equilibrium.toml",
-        &ics,
-        &out,
-        // hydro.neighbours left at 0, the kernel's default (64 for the cubic spline)
-        &["time.t_end=0.004", "output.times=[0.004]", "jeans.action=\"warn\""],
-    );
+    // with ASPH the length ratio is over the thinnest principal length 1 / (largest eigenvalue of H)
+    for smoothing in ["isotropic", "asph"] {
+        let out = tmp.path().join(format!("out_{smoothing}"));
+        let smooth = format!("hydro.smoothing=\"{smoothing}\"");
+        run_with(
+            "configs/disk_equilibrium.toml",
+            &ics,
+            &out,
+            // hydro.neighbours left at 0, the kernel's default (64 for the cubic spline)
+            &["time.t_end=0.004", "output.times=[0.004]", "jeans.action=\"warn\"", &smooth],
+        );
+        check_jeans_fields(&out, smoothing == "asph");
+    }
+}
+
+/// The Jeans fields, columns and log lines of run `out` against an independent evaluation.
+fn check_jeans_fields(out: &std::path::Path, asph: bool) {
     let snap = out.join("snapshot_0000.hdf5");
     let f = hdf5::File::open(&snap).unwrap();
     let g = f.group("PartType0").unwrap();
     let read = |name: &str| -> Vec<f64> { g.dataset(name).unwrap().read_raw().unwrap() };
     let (rho, u, m, h) = (read("Density"), read("InternalEnergy"), read("Masses"), read("SmoothingLength"));
+    let kernel_length: Vec<f64> = if asph {
+        let tensor = read("SmoothingTensor");
+        let thinnest: Vec<f64> = tensor
+            .chunks_exact(6)
+            .map(|c| {
+                let m = nalgebra::Matrix3::new(c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2]);
+                1.0 / m.symmetric_eigenvalues().max()
+            })
+            .collect();
+        let flattest = thinnest.iter().zip(&h).map(|(t, h)| t / h).fold(1.0, f64::min);
+        println!("ASPH: thinnest principal length down to {flattest:.4} h");
+        assert!(flattest < 0.999, "the disk's kernels have flattened: {flattest}");
+        thinnest
+    } else {
+        h.clone()
+    };
     let (mass_ratio, length_ratio) = (read("JeansMassRatio"), read("JeansLengthRatio"));
     let (gamma, g_newton, n_ngb) = (5.0f64 / 3.0, 43007.1f64, 64.0);
     let pi = std::f64::consts::PI;
@@ -42,7 +67,7 @@ fn jeans_fields_columns_and_warning_agree_with_an_independent_evaluation() {
         let lambda = (pi * c2 / (g_newton * rho[i])).sqrt();
         let m_j = pi.powf(2.5) / 6.0 * c2.powf(1.5) / (g_newton.powf(1.5) * rho[i].sqrt());
         assert!((mass_ratio[i] / (m_j / (n_ngb * m[i])) - 1.0).abs() < 1e-4, "particle {i}");
-        assert!((length_ratio[i] / (lambda / h[i]) - 1.0).abs() < 1e-4, "particle {i}");
+        assert!((length_ratio[i] / (lambda / kernel_length[i]) - 1.0).abs() < 1e-4, "particle {i}");
         unresolved += usize::from(m_j / (n_ngb * m[i]) < 1.5);
     }
     let lo = mass_ratio.iter().copied().fold(f64::INFINITY, f64::min);
@@ -176,7 +201,8 @@ fn pressure_floor_counts_agree_and_the_floor_stops_the_collapse() {
 /// conditions, and friends-of-friends on that gas (linking length half the median h of it,
 /// groups of at least 32 particles: `analysis::clumps::friends_of_friends`) finds clumps
 /// lighter than the resolution mass. With the floor no gas gets that dense, so no such clump
-/// forms.
+/// forms. The same holds with ASPH kernels, whose floor takes the thinnest principal length as
+/// the kernel length.
 #[test]
 fn without_the_floor_unresolved_gas_fragments_below_the_resolution_mass() {
     use galforge::analysis::clumps::{friends_of_friends, CLUMP_MIN_MEMBERS};
@@ -190,13 +216,15 @@ fn without_the_floor_unresolved_gas_fragments_below_the_resolution_mass() {
     let m_gas = read(&ics, "Masses")[0];
     let m_res = 1.5 * 48.0 * m_gas;
     // clump masses (descending) of the gas denser than ten times the initial maximum
-    let clumps = |action: &str| -> (Vec<f64>, f64) {
-        let out = tmp.path().join(format!("clumps_{action}"));
+    let clumps = |action: &str, smoothing: &str| -> (Vec<f64>, f64) {
+        let out = tmp.path().join(format!("clumps_{action}_{smoothing}"));
         let act = format!("jeans.action=\"{action}\"");
+        let smooth = format!("hydro.smoothing=\"{smoothing}\"");
         let sets = [
             "time.t_end=0.05",
             "output.times=[0.0, 0.05]",
             &act,
+            &smooth,
             "hydro.neighbours=48",
             "cooling.model=\"primordial-cie\"",
         ];
@@ -224,14 +252,19 @@ fn without_the_floor_unresolved_gas_fragments_below_the_resolution_mass() {
         masses.sort_by(|a, b| b.total_cmp(a));
         (masses, rho_max)
     };
-    let (off, rho_off) = clumps("off");
-    let (floor, rho_floor) = clumps("floor");
+    let (off, rho_off) = clumps("off", "isotropic");
+    let (floor, rho_floor) = clumps("floor", "isotropic");
+    let (asph_off, rho_asph_off) = clumps("off", "asph");
+    let (asph_floor, rho_asph_floor) = clumps("floor", "asph");
     println!(
-        "resolution mass {m_res:.4e}; densest gas over the initial densest: off {rho_off:.1}, floor {rho_floor:.2}; clumps off {off:?}, floor {floor:?}"
+        "resolution mass {m_res:.4e}; densest gas over the initial densest: off {rho_off:.1}, floor {rho_floor:.2}, ASPH off {rho_asph_off:.1}, ASPH floor {rho_asph_floor:.2}; clumps off {off:?}, floor {floor:?}, ASPH off {asph_off:?}, ASPH floor {asph_floor:?}"
     );
     let below = |c: &[f64]| c.iter().filter(|&&m| m < m_res).count();
     assert!(off.len() >= 3 && below(&off) >= 1, "without the floor the gas fragments below the resolution mass");
     assert_eq!(below(&floor), 0, "with the floor no clump is below the resolution mass");
+    // ASPH (issue 16): the floor's kernel length is the thinnest principal length
+    assert!(below(&asph_off) >= 1, "ASPH without the floor fragments below the resolution mass");
+    assert_eq!(below(&asph_floor), 0, "ASPH with the floor: no clump below the resolution mass");
 }
 
 /// The self-gravitating isothermal sphere of `isothermal_sphere_ics`: sound speed, circular

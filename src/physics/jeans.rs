@@ -6,7 +6,8 @@
 //! - Jeans length lambda_J = (pi c_s^2 / (G rho))^(1/2),
 //! - Jeans mass M_J = (pi^(5/2) / 6) c_s^3 G^(-3/2) rho^(-1/2) (the mass of a sphere of diameter
 //!   lambda_J),
-//! - the ratios M_J / (N_ngb m) and lambda_J / h (h the kernel support), each unresolved below
+//! - the ratios M_J / (N_ngb m) and lambda_J / h (h the kernel support; with ASPH kernels the
+//!   thinnest principal length h short, as is the floor's H below), each unresolved below
 //!   `jeans.factor` (1.5 by default: Bate & Burkert's minimum resolvable mass 1.5 N_ngb m).
 //!
 //! The stage computes nothing per step: the census runs when a diagnostics row or a snapshot
@@ -14,7 +15,7 @@
 //!
 //! **Softening against h** (issue 15, point 2): at the first diagnostics row and in the
 //! end-of-run report, the gas softening's spline support 2.8 eps over the median kernel
-//! support h of the densest 1% of the gas, and the regime it puts the run in: eps >> h (ratio
+//! support h (ASPH: thinnest principal length) of the densest 1% of the gas, and the regime it puts the run in: eps >> h (ratio
 //! above 2: gravity softer than the pressure scale, collapse below eps suppressed), eps ~ h
 //! (0.5 to 2, Bate & Burkert's recommendation eps = h), eps << h (below 0.5: self-gravity
 //! resolved below the kernel, where SPH pressure cannot resist it, the regime of artificial
@@ -153,7 +154,9 @@ impl JeansGuard {
             return (0, 0.0);
         }
         let below: Vec<bool> = (0..p.n_gas)
-            .map(|i| self.eos.pressure(g.density[i], g.u[i]) < floor.pressure(g.density[i], g.h[i]))
+            .map(|i| {
+                self.eos.pressure(g.density[i], g.u[i]) < floor.pressure(g.density[i], g.kernel_thinnest(i, g.h[i]))
+            })
             .collect();
         let m = &p.all.mass;
         let m_gas = ordered_sum(p.n_gas, |i| m[i]);
@@ -201,7 +204,8 @@ impl JeansGuard {
         if g.density.is_empty() || g.h.len() != g.density.len() {
             return None;
         }
-        let mut by_density: Vec<(f64, f64)> = g.density.iter().copied().zip(g.h.iter().copied()).collect();
+        let mut by_density: Vec<(f64, f64)> =
+            (0..g.density.len()).map(|i| (g.density[i], g.kernel_thinnest(i, g.h[i]))).collect();
         by_density.sort_by(|a, b| b.0.total_cmp(&a.0));
         let n = (by_density.len() / 100).max(1);
         let mut h: Vec<f64> = by_density[..n].iter().map(|x| x.1).collect();
@@ -245,7 +249,7 @@ impl JeansGuard {
                 let rho = g.density[i];
                 let c = self.eos.sound_speed(rho, self.eos.pressure(rho, g.u[i]));
                 let (lambda, m_j) = jeans_length_and_mass(rho, c, self.g);
-                JeansRatios { mass: m_j / (self.n_ngb * p.all.mass[i]), length: lambda / g.h[i] }
+                JeansRatios { mass: m_j / (self.n_ngb * p.all.mass[i]), length: lambda / g.kernel_thinnest(i, g.h[i]) }
             })
             .collect()
     }
@@ -368,7 +372,7 @@ impl Stage for JeansGuard {
             ),
             field(
                 "JeansLengthRatio",
-                "Jeans length (pi c_s^2 / (G rho))^(1/2) over the kernel support h",
+                "Jeans length (pi c_s^2 / (G rho))^(1/2) over the kernel support h (ASPH: its thinnest principal length)",
                 ratios.iter().map(|r| r.length).collect(),
             ),
         ]

@@ -481,7 +481,7 @@ impl HydroForce {
         }
         let inputs = |i: usize| {
             let gas = eos.pressure(g.density[i], g.u[i]);
-            let pr = floor.map_or(gas, |f| gas.max(f.pressure(g.density[i], g.h[i])));
+            let pr = floor.map_or(gas, |f| gas.max(f.pressure(g.density[i], g.kernel_thinnest(i, g.h[i]))));
             let c = eos.sound_speed(g.density[i], pr);
             let f = if balsara_on { balsara(g.div_v[i], g.curl_v[i], c, g.h[i]) } else { 1.0 };
             (pr, c, g.alpha[i] * f, gas)
