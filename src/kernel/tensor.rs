@@ -177,6 +177,34 @@ impl Shapes<'_> {
     }
 }
 
+#[cfg(test)]
+/// Random ASPH shapes of aspect up to about 6, unit determinant, for n particles: the six
+/// component arrays and the principal lengths.
+pub fn random_shapes(n: usize) -> ([Vec<f64>; 6], Vec<f64>, Vec<f64>) {
+    let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract();
+    let (mut c, mut long, mut short) = (std::array::from_fn(|_| Vec::with_capacity(n)), vec![], vec![]);
+    for k in 0..n {
+        let a = crate::math::SymTensor3::new(
+            1.0 + 2.0 * f(k, 0.37),
+            0.6 * f(k, 0.53) - 0.3,
+            0.6 * f(k, 0.71) - 0.3,
+            0.0,
+            0.4 + 1.5 * f(k, 0.29),
+            0.6 * f(k, 0.17) - 0.3,
+            0.0,
+            0.0,
+            0.5 + f(k, 0.83),
+        );
+        let sh = Shape::normalised(&(a.transpose() * a), 50.0).unwrap();
+        for (v, x) in c.iter_mut().zip(components(&sh.m)) {
+            v.push(x);
+        }
+        long.push(sh.long);
+        short.push(sh.short);
+    }
+    (c, long, short)
+}
+
 /// Principal lengths 1 / lambda of H, ascending.
 pub fn principal_lengths(h: &SymTensor3) -> Vec3 {
     let mut l: Vec<f64> = SymmetricEigen::new(*h).eigenvalues.iter().map(|&x| 1.0 / x).collect();

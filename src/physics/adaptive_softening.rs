@@ -20,7 +20,14 @@
 //! returns it (`GravityAt::dpot_dh`), since every such particle is a particle-particle
 //! interaction there. The h_i are those of each particle's last density solve
 //! (`Gas::soft_h`), so both members of a pair use the same values.
+//!
+//! With ASPH kernels (H_i = shape_i / h_i, det shape_i = 1) the density constraint is the
+//! same, so zeta_i is unchanged, and the softening stays the spline of support h_i, the
+//! sphere of the kernel ellipsoid's volume; only d rho_i / d r_k changes, to the tensor
+//! gradient grad_i W_ij(H_i) = dW/ds(s_i, h_i) shape_i^2 r_ij / s_i at the stretched distance
+//! s_i = |shape_i r_ij|, over the pairs with s_i < h_i or s_j < h_j.
 
+use crate::kernel::tensor::Shapes;
 use crate::kernel::Kernel;
 use crate::math::Vec3;
 use crate::tree::Tree;
@@ -45,17 +52,38 @@ pub struct SofteningGas<'a> {
     pub zeta: &'a [f64],
     /// Grad-h factors f_i.
     pub f_gradh: &'a [f64],
+    /// ASPH kernel shapes of the last density solve (None: isotropic kernels).
+    pub shapes: Option<Shapes<'a>>,
 }
 
 impl SofteningGas<'_> {
     /// The correction of gas particle i from gas particle j at separation d = x_i - x_j.
     #[inline]
     fn pair<K: Kernel>(&self, i: usize, j: usize, d: Vec3) -> Vec3 {
-        let r = d.norm();
         let (hi, hj) = (self.h[i], self.h[j]);
-        let ci = if r < hi { self.zeta[i] * self.f_gradh[i] * K::dw_dr(r, hi) } else { 0.0 };
-        let cj = if r < hj { self.zeta[j] * self.f_gradh[j] * K::dw_dr(r, hj) } else { 0.0 };
-        d * (-0.5 * self.mass[j] * (ci + cj) / r)
+        let Some(shapes) = self.shapes else {
+            let r = d.norm();
+            let ci = if r < hi { self.zeta[i] * self.f_gradh[i] * K::dw_dr(r, hi) } else { 0.0 };
+            let cj = if r < hj { self.zeta[j] * self.f_gradh[j] * K::dw_dr(r, hj) } else { 0.0 };
+            return d * (-0.5 * self.mass[j] * (ci + cj) / r);
+        };
+        // each kernel's tensor gradient at its own stretched distance
+        let gradient = |k: usize, h: f64| {
+            let shape = shapes.of(k);
+            let s = shape.stretched_distance(&d);
+            if s < h && s > 0.0 {
+                shape.gradient_direction(&d, s) * (self.zeta[k] * self.f_gradh[k] * K::dw_dr(s, h))
+            } else {
+                Vec3::zeros()
+            }
+        };
+        (gradient(i, hi) + gradient(j, hj)) * (-0.5 * self.mass[j])
+    }
+
+    /// The radius of the ball that holds gas particle i's kernel.
+    #[inline]
+    fn reach(&self, i: usize) -> f64 {
+        self.shapes.map_or(self.h[i], |s| self.h[i] * s.long[i])
     }
 }
 
@@ -81,8 +109,8 @@ pub fn corrections<K: Kernel>(gas: &SofteningGas, tree: &Tree, targets: &[usize]
                 lo = lo.inf(&gas.pos[i]);
                 hi = hi.sup(&gas.pos[i]);
             }
-            let reach = members.iter().map(|&i| gas.h[i]).fold(0.0, f64::max);
-            tree.softening_candidates(lo, hi, reach, n_gas, cand);
+            let reach = members.iter().map(|&i| gas.reach(i)).fold(0.0, f64::max);
+            tree.softening_candidates(lo, hi, reach, gas.shapes.is_some(), n_gas, cand);
             members
                 .into_iter()
                 .map(|i| {
@@ -90,7 +118,7 @@ pub fn corrections<K: Kernel>(gas: &SofteningGas, tree: &Tree, targets: &[usize]
                     for &k in cand.iter() {
                         let j = tree.order[k as usize] as usize;
                         let d = gas.pos[i] - tree.pos[k as usize];
-                        let lim = gas.h[i].max(tree.h_soft[k as usize]);
+                        let lim = gas.reach(i).max(gas.reach(j));
                         if j != i && d.norm_squared() < lim * lim {
                             a += gas.pair::<K>(i, j, d);
                         }
@@ -123,15 +151,24 @@ pub fn corrections_brute_force<K: Kernel>(gas: &SofteningGas, targets: &[usize])
 
 impl Tree {
     /// Tree slots of the particles j < `n_keep` that may lie within max(reach, h_soft_j) of
-    /// some point of the box [lo, hi], written to `out` (cleared first): every leaf whose cube
-    /// comes that close, pruned by the nodes' largest softening supports (isolated boxes only,
-    /// as gravity is).
-    pub fn softening_candidates(&self, lo: Vec3, hi: Vec3, reach: f64, n_keep: usize, out: &mut Vec<u32>) {
+    /// some point of the box [lo, hi] (max(reach, h_soft_j, kernel radius of j) with
+    /// `kernel_radii`, for ASPH kernels that reach past their softening), written to `out`
+    /// (cleared first): every leaf whose cube comes that close, pruned by the nodes' largest
+    /// supports (isolated boxes only, as gravity is).
+    pub fn softening_candidates(
+        &self,
+        lo: Vec3,
+        hi: Vec3,
+        reach: f64,
+        kernel_radii: bool,
+        n_keep: usize,
+        out: &mut Vec<u32>,
+    ) {
         out.clear();
         let mut i = 0;
         while i < self.nodes.len() {
             let n = &self.nodes[i];
-            let lim = reach.max(n.h_soft_max);
+            let lim = reach.max(n.h_soft_max).max(if kernel_radii { n.h_gas_max } else { 0.0 });
             if self.box_gap2(n, lo, hi) >= lim * lim {
                 i += n.skip as usize;
                 continue;
@@ -149,7 +186,7 @@ impl Tree {
 mod tests {
     use super::*;
     use crate::kernel::CubicSpline;
-    use crate::physics::density::{solve_density, DensityParams};
+    use crate::physics::density::DensityParams;
     use crate::physics::gravity::direct_gravity;
 
     /// A clumpy gas cloud of `n` particles with unequal masses, and 40 collisionless particles
@@ -169,15 +206,33 @@ mod tests {
     const NGB: f64 = 40.0;
 
     /// Total potential energy with adaptive gas softening: the gas's kernel supports from an
-    /// exact density solve at these positions, the collisionless particles' fixed supports.
-    fn energy_and_supports(pos: &[Vec3], mass: &[f64], n_gas: usize, h_dm: f64) -> (f64, Vec<f64>, Vec<f64>, Vec<f64>) {
+    /// exact density solve at these positions (with the ASPH `shapes`, if any), the
+    /// collisionless particles' fixed supports.
+    fn energy_and_supports(
+        pos: &[Vec3],
+        mass: &[f64],
+        n_gas: usize,
+        h_dm: f64,
+        shapes: Option<Shapes>,
+    ) -> (f64, Vec<f64>, Vec<f64>, Vec<f64>) {
+        use crate::physics::density::{density_of, DensityInput, Velocities};
         let params = DensityParams { neighbours: NGB, tolerance: 1e-12, max_iterations: 200, period: None };
         let n = pos.len();
         let guess = vec![0.1; n_gas];
         let tree = Tree::build(pos, mass, &vec![h_dm; n], &guess, 12);
         let targets: Vec<usize> = (0..n_gas).collect();
         let still = vec![Vec3::zeros(); n];
-        let d = solve_density::<CubicSpline>(pos, &still, mass, n_gas, &guess, &tree, &targets, &params).unwrap();
+        let input = DensityInput {
+            pos,
+            vel: Velocities::All(&still),
+            mass,
+            n_gas,
+            h_guess: &guess,
+            div_prev: None,
+            shapes,
+            previous_shapes: None,
+        };
+        let d = density_of::<CubicSpline>(&input, &tree, &targets, &params).unwrap();
         let mut h: Vec<f64> = d.iter().map(|x| x.h).collect();
         let rho: Vec<f64> = d.iter().map(|x| x.rho).collect();
         let f: Vec<f64> = d.iter().map(|x| x.f_gradh).collect();
@@ -192,12 +247,23 @@ mod tests {
     #[test]
     fn adaptive_forces_are_minus_the_gradient_of_the_energy() {
         let n_gas = 300;
+        let (comps, long, short) = crate::kernel::tensor::random_shapes(n_gas);
+        let [c0, c1, c2, c3, c4, c5] = &comps;
+        let shapes = Shapes { c: [c0, c1, c2, c3, c4, c5], long: &long, short: &short };
+        minus_the_gradient_of_the_energy(None);
+        // ASPH (issue 16): the same with random kernel shapes of aspect up to about 6
+        minus_the_gradient_of_the_energy(Some(shapes));
+    }
+
+    fn minus_the_gradient_of_the_energy(shapes: Option<Shapes>) {
+        let n_gas = 300;
         let (pos, mass) = cloud(n_gas);
         let h_dm = 0.08;
-        let (_, h, rho, f) = energy_and_supports(&pos, &mass, n_gas, h_dm);
+        let (_, h, rho, f) = energy_and_supports(&pos, &mass, n_gas, h_dm, shapes);
         let walk: Vec<_> = (0..pos.len()).map(|i| direct_gravity(&pos, &mass, &h, 1.0, i, true)).collect();
         let zeta: Vec<f64> = (0..n_gas).map(|i| zeta_of(walk[i].dpot_dh, h[i], rho[i])).collect();
-        let gas = SofteningGas { pos: &pos[..n_gas], mass: &mass[..n_gas], h: &h[..n_gas], zeta: &zeta, f_gradh: &f };
+        let gas =
+            SofteningGas { pos: &pos[..n_gas], mass: &mass[..n_gas], h: &h[..n_gas], zeta: &zeta, f_gradh: &f, shapes };
         let targets: Vec<usize> = (0..n_gas).step_by(23).collect();
         let corr = corrections_brute_force::<CubicSpline>(&gas, &targets);
         let (mut worst_with, mut worst_without) = (0.0f64, 0.0f64);
@@ -207,7 +273,7 @@ mod tests {
                 let shifted = |s: f64| {
                     let mut p = pos.clone();
                     p[k][axis] += s;
-                    energy_and_supports(&p, &mass, n_gas, h_dm).0
+                    energy_and_supports(&p, &mass, n_gas, h_dm, shapes).0
                 };
                 let grad = (shifted(dx) - shifted(-dx)) / (2.0 * dx);
                 let force = -grad / mass[k];
@@ -216,25 +282,42 @@ mod tests {
                 worst_without = worst_without.max((walk[k].acc[axis] - force).abs() / scale);
             }
         }
-        println!("relative error of -dV/dx: {worst_with:.2e} with the correction, {worst_without:.2e} without");
+        let asph = shapes.is_some();
+        println!(
+            "ASPH {asph}: relative error of -dV/dx: {worst_with:.2e} with the correction, {worst_without:.2e} without"
+        );
         assert!(worst_with < 1e-5, "with the correction: {worst_with:.3e}");
         assert!(worst_without > 100.0 * worst_with, "the correction must matter here: {worst_without:.3e}");
     }
 
-    /// The tree's pair search finds what the all-pairs sum finds.
+    /// The tree's pair search finds what the all-pairs sum finds, isotropic and with ASPH
+    /// shapes (whose kernels reach h long, beyond their softening supports h).
     #[test]
     fn tree_corrections_match_the_all_pairs_twin() {
         let n_gas = 2000;
         let (pos, mass) = cloud(n_gas);
-        let (_, h, rho, f) = energy_and_supports(&pos, &mass, n_gas, 0.08);
-        let zeta: Vec<f64> = (0..n_gas).map(|i| -(0.5 + 0.001 * i as f64) * h[i] / rho[i]).collect();
-        let gas = SofteningGas { pos: &pos[..n_gas], mass: &mass[..n_gas], h: &h[..n_gas], zeta: &zeta, f_gradh: &f };
-        let tree = Tree::build(&pos, &mass, &h, &[], 12);
-        let targets: Vec<usize> = (0..n_gas).step_by(3).collect();
-        let fast = corrections::<CubicSpline>(&gas, &tree, &targets);
-        let slow = corrections_brute_force::<CubicSpline>(&gas, &targets);
-        let worst = fast.iter().zip(&slow).map(|(a, b)| (a - b).norm() / b.norm()).fold(0.0, f64::max);
-        println!("tree against all pairs: {worst:.2e}");
-        assert!(worst < 1e-12, "{worst:.3e}");
+        let (comps, long, short) = crate::kernel::tensor::random_shapes(n_gas);
+        let [c0, c1, c2, c3, c4, c5] = &comps;
+        for shapes in [None, Some(Shapes { c: [c0, c1, c2, c3, c4, c5], long: &long, short: &short })] {
+            let (_, h, rho, f) = energy_and_supports(&pos, &mass, n_gas, 0.08, shapes);
+            let zeta: Vec<f64> = (0..n_gas).map(|i| -(0.5 + 0.001 * i as f64) * h[i] / rho[i]).collect();
+            let gas = SofteningGas {
+                pos: &pos[..n_gas],
+                mass: &mass[..n_gas],
+                h: &h[..n_gas],
+                zeta: &zeta,
+                f_gradh: &f,
+                shapes,
+            };
+            // the tree's gas kernel radii: h long with shapes
+            let reach: Vec<f64> = (0..n_gas).map(|i| h[i] * shapes.map_or(1.0, |s| s.long[i])).collect();
+            let tree = Tree::build(&pos, &mass, &h, &reach, 12);
+            let targets: Vec<usize> = (0..n_gas).step_by(3).collect();
+            let fast = corrections::<CubicSpline>(&gas, &tree, &targets);
+            let slow = corrections_brute_force::<CubicSpline>(&gas, &targets);
+            let worst = fast.iter().zip(&slow).map(|(a, b)| (a - b).norm() / b.norm()).fold(0.0, f64::max);
+            println!("ASPH {}: tree against all pairs: {worst:.2e}", shapes.is_some());
+            assert!(worst < 1e-12, "{worst:.3e}");
+        }
     }
 }

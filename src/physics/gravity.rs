@@ -234,6 +234,7 @@ impl Gravity {
             h: &g.soft_h,
             zeta: &g.zeta,
             f_gradh: &g.f_gradh,
+            shapes: g.shapes(),
         };
         let tree = &state.tree;
         let corr = with_kernel!(self.kernel, K => corrections::<K>(&gas, tree, targets));

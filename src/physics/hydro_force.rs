@@ -509,34 +509,6 @@ mod tests {
         }
     }
 
-    /// Random ASPH shapes of aspect up to about 6, unit determinant, for n particles: the six
-    /// component arrays and the principal lengths.
-    fn random_shapes(n: usize) -> ([Vec<f64>; 6], Vec<f64>, Vec<f64>) {
-        use crate::kernel::tensor::{components, Shape};
-        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract();
-        let (mut c, mut long, mut short) = (std::array::from_fn(|_| Vec::with_capacity(n)), vec![], vec![]);
-        for k in 0..n {
-            let a = crate::math::SymTensor3::new(
-                1.0 + 2.0 * f(k, 0.37),
-                0.6 * f(k, 0.53) - 0.3,
-                0.6 * f(k, 0.71) - 0.3,
-                0.0,
-                0.4 + 1.5 * f(k, 0.29),
-                0.6 * f(k, 0.17) - 0.3,
-                0.0,
-                0.0,
-                0.5 + f(k, 0.83),
-            );
-            let sh = Shape::normalised(&(a.transpose() * a), 50.0).unwrap();
-            for (v, x) in c.iter_mut().zip(components(&sh.m)) {
-                v.push(x);
-            }
-            long.push(sh.long);
-            short.push(sh.short);
-        }
-        (c, long, short)
-    }
-
     /// `check_conservation`, with `shaped` on random ASPH shapes (the densities, smoothing
     /// lengths and grad-h factors solved with them); angular momentum is then not exact and is
     /// only reported.
@@ -553,7 +525,7 @@ mod tests {
         let n = 3000;
         let SolvedCloud { pos, vel, mass, entropy, mut d, mut rho, mut h, mut f, all, params } =
             solved_cloud::<K>(n, neighbours);
-        let (comps, long, short) = random_shapes(n);
+        let (comps, long, short) = crate::kernel::tensor::random_shapes(n);
         let [c0, c1, c2, c3, c4, c5] = &comps;
         let shapes = shaped.then(|| Shapes { c: [c0, c1, c2, c3, c4, c5], long: &long, short: &short });
         // the shaped density solve at positions `at`, from the guesses `h0`
