@@ -39,7 +39,7 @@
 //! v_sig^u = sqrt(|P_i - P_j| / rho_ij); antisymmetric in i and j, so it conserves energy.
 
 pub use crate::config::ViscosityForm;
-use crate::kernel::tensor::{Shape, Shapes};
+use crate::kernel::tensor::Shapes;
 use crate::kernel::Kernel;
 use crate::math::Vec3;
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
@@ -284,10 +284,12 @@ fn pair_sums_of<K: Kernel, const ASPH: bool>(
         }
         let r = r2.sqrt();
         let shape_j = if ASPH { s.shapes.map(|sh| sh.of(j)) } else { None };
-        let (r_i, r_j) = match (&shape_i, &shape_j) {
-            (Some(a), Some(b)) if ASPH => (a.stretched_distance(&d), b.stretched_distance(&d)),
-            _ => (r, r),
+        // the separation in each kernel's stretched coordinates, shape d (d itself isotropic)
+        let (sd_i, sd_j) = match (&shape_i, &shape_j) {
+            (Some(a), Some(b)) if ASPH => (a.m * d, b.m * d),
+            _ => (d, d),
         };
+        let (r_i, r_j) = if ASPH { (sd_i.norm(), sd_j.norm()) } else { (r, r) };
         if r == 0.0 || (r_i >= hi && r_j >= s.h[j]) {
             continue;
         }
@@ -298,9 +300,10 @@ fn pair_sums_of<K: Kernel, const ASPH: bool>(
         }
         let e = d / r;
         let (dw_i, dw_j) = (K::dw_dr(r_i, hi), K::dw_dr(r_j, s.h[j]));
-        // the two kernels' gradients (tensor kernels only)
+        // the two kernels' gradients dW/ds shape^2 d / s (tensor kernels only;
+        // `Shape::gradient_direction` with shape d computed once)
         let (g_i, g_j) = match (&shape_i, &shape_j) {
-            (Some(a), Some(b)) if ASPH => (a.gradient_direction(&d, r_i) * dw_i, b.gradient_direction(&d, r_j) * dw_j),
+            (Some(a), Some(b)) if ASPH => (a.m * sd_i * (dw_i / r_i), b.m * sd_j * (dw_j / r_j)),
             _ => (Vec3::zeros(), Vec3::zeros()),
         };
         let grad_bar = if ASPH { (g_i + g_j) * 0.5 } else { e * (0.5 * (dw_i + dw_j)) };
@@ -358,10 +361,8 @@ fn pair_sums_of<K: Kernel, const ASPH: bool>(
                 }
                 ViscosityForm::Mu => {
                     let radial = |g: Vec3, dw: f64| if ASPH { e * e.dot(&g) } else { e * dw };
-                    let stretched = |sh: &Option<Shape>| sh.as_ref().filter(|_| ASPH).map_or(d, |a| a.m * d);
-                    let pi_i = mu_viscosity(alpha, s.sound_speed[i], s.rho[i], &v_ij, &stretched(&shape_i), r_i, hi);
-                    let pi_j =
-                        mu_viscosity(alpha, s.sound_speed[j], s.rho[j], &v_ij, &stretched(&shape_j), r_j, s.h[j]);
+                    let pi_i = mu_viscosity(alpha, s.sound_speed[i], s.rho[i], &v_ij, &sd_i, r_i, hi);
+                    let pi_j = mu_viscosity(alpha, s.sound_speed[j], s.rho[j], &v_ij, &sd_j, r_j, s.h[j]);
                     let pi_grad = (radial(g_i, dw_i) * pi_i + radial(g_j, dw_j) * pi_j) * 0.5;
                     out.acc_visc -= pi_grad * m;
                     out.du_visc += 0.5 * m * v_ij.dot(&pi_grad);
