@@ -25,8 +25,9 @@ fn read(snap: &Path, name: &str) -> Vec<f64> {
 /// H_xx / H_yy = 1 / (dx/dq) for a kernel that deforms with the flow (Shapiro et al. 1996).
 /// At t_c / 2 every particle's tensor meets it within 6% (measured 0.952-1.003)
 /// with no shear component. At 1.5 t_c, after the caustic, the sheet's density FWHM is at
-/// most half the SPH one and its peak density at least twice (measured 0.0162 against 0.0727
-/// and 23.3 against 8.4). Momentum stays zero to round-off.
+/// most half the SPH one and its peak density at least twice (measured 0.0171 against 0.0727
+/// and 22.2 against 8.4), and at 2 t_c the shocks and the energy dissipated are closer to an
+/// independent 1D solution than SPH's. Momentum stays zero to round-off.
 #[test]
 fn pancake_tensors_follow_the_ballistic_flow_and_resolve_the_sheet_thinner() {
     let tmp = scratch();
@@ -71,6 +72,35 @@ fn pancake_tensors_follow_the_ballistic_flow_and_resolve_the_sheet_thinner() {
     );
     assert!(f(&a3, "fwhm") < 0.5 * f(&s3, "fwhm"), "the sheet must be at least 2x thinner with ASPH");
     assert!(f(&a3, "peak_density") > 2.0 * f(&s3, "peak_density"), "and at least 2x denser");
+    // against an independent solution of the same collapse, a 1D Lagrangian code
+    // (tools/pancake1d.py, converged at 5,000-40,000 zones): at 2 t_c its shocks stand 0.0813
+    // from the sheet and the kinetic energy left is 0.0466 of the initial 0.25 (per unit mass);
+    // SPH's kernels, wider than the sheet, heat ahead of the shocks and run them out too far
+    // (measured 0.100 and 0.133 from the sheet; kinetic energy 0.0395 and 0.0364 of 0.25)
+    let (a4, s4) = (analyze_pancake(&snap(&asph, 4)), analyze_pancake(&snap(&sph, 4)));
+    let shock = |v: &Value| {
+        let s = v["shocks"].as_array().expect("two shocks");
+        s.iter().map(|s| (s["x"].as_f64().unwrap() - 0.5).abs()).sum::<f64>() / s.len() as f64
+    };
+    let kinetic = |dir: &Path| {
+        let (h, rows) = read_diagnostics(&dir.join("diagnostics.csv"));
+        let e = column(&h, &rows, "e_kin");
+        0.25 * e[e.len() - 1] / e[0]
+    };
+    let (d_ref, k_ref) = (0.0813, 0.0466);
+    println!(
+        "t = 2 t_c: shocks at {:.4} (ASPH) and {:.4} (SPH) from the sheet against {d_ref}; kinetic energy {:.4} and {:.4} against {k_ref}",
+        shock(&a4),
+        shock(&s4),
+        kinetic(&asph),
+        kinetic(&sph)
+    );
+    assert!((shock(&a4) - d_ref).abs() < 0.03, "ASPH's shocks within two particle spacings of the 1D solution's");
+    assert!((shock(&a4) - d_ref).abs() < (shock(&s4) - d_ref).abs(), "and closer than SPH's");
+    assert!(
+        (kinetic(&asph) - k_ref).abs() < (kinetic(&sph) - k_ref).abs(),
+        "ASPH dissipates closer to the 1D solution"
+    );
     // the pair forces are antisymmetric (unit test `asph_conserves_momentum_and_energy`); the
     // thinnest-axis Courant steps spread the particles over many time bins, where a pair's
     // forces are evaluated at different times, and the flow's mirror symmetry keeps the sum at
