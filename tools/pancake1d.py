@@ -9,14 +9,15 @@ the time-centred node velocities conserves kinetic plus internal energy to round
 
 Problem: rho = 1 on [0, 1), v = -A sin(2 pi (x - 1/2)), A = 1, c_s = A / 100, gamma = 5/3; the
 caustic forms at x = 1/2 at t_c = 1 / (2 pi). At t / t_c = 1.5 and 2 it prints the distance of
-the shocks from the sheet (outermost zone with u > 1e-2), the mass between them, the largest
+the shocks from the sheet (outermost zones with u > 1e-2), the mass between them, the largest
 u and the kinetic energy (the whole domain has unit mass).
 
     .venv/bin/python tools/pancake1d.py [ZONES]     # default 10000 (about a minute)
 
-Measured (2026-12-24): the shocks at 0.0309 and 0.0813, shocked mass 0.4731 and 0.6217, largest
-u 0.671 and 0.657, kinetic energy 0.1081 and 0.0466, the same to 3 digits at 5,000, 10,000,
-20,000 and 40,000 zones; energy conserved to 1e-15.
+Measured (2026-12-24): the shocks at 0.0309 and 0.0813, mass between them 0.536 and 0.690,
+largest u 0.671 and 0.657, kinetic energy 0.1081 and 0.0466, the same to 3 digits at 5,000,
+10,000, 20,000 and 40,000 zones; energy conserved to 1e-15. The strong-shock jump holds at both
+shocks: u_2 / ((v_1 - v_2)^2 / 2) = 1.000-1.003 from 20,000 zones.
 """
 import sys
 
@@ -126,11 +127,15 @@ if __name__ == "__main__":
     for ratio in (1.5, 2.0):
         s.run_to(ratio * t_c)
         xc, rho, u, vc, p = s.zone_state()
+        # the shocks: the outermost zones heated above 1e-2 (the sheet's core, compressed
+        # before the shocks formed, stays at u ~ 5e-3)
         hot = np.where(u > 1e-2)[0]
-        d = 0.5 * ((0.5 - xc[hot].min()) + (xc[hot].max() - 0.5))
+        lo, hi = xc[hot].min(), xc[hot].max()
+        d = 0.5 * ((0.5 - lo) + (hi - 0.5))
+        between = np.count_nonzero((xc >= lo) & (xc <= hi)) / zones
         ke, ie = s.energies()
         print(
-            f"t = {ratio} t_c: shocks {d:.4f} from the sheet, shocked mass {len(hot) / zones:.4f}, "
+            f"t = {ratio} t_c: shocks {d:.4f} from the sheet, mass between them {between:.4f}, "
             f"largest u {u.max():.4f}, kinetic energy {ke:.4f}, internal {ie:.4f}, "
             f"energy error {(ke + ie - e0) / e0:.1e}"
         )
