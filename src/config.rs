@@ -513,6 +513,13 @@ pub struct HydroConfig {
     /// Largest ratio of the longest to the shortest principal length of an ASPH kernel
     /// (dimensionless, at least 1). Default 10.
     pub asph_max_aspect: f64,
+    /// Smallest principal length h short of an ASPH kernel [internal length] (0 = none): the
+    /// shape is re-proportioned at each update so that h short stays above it with the
+    /// particle's h of that moment (a kernel of h below it becomes a sphere). Default 0.
+    pub asph_min_length: f64,
+    /// Largest principal length h long of an ASPH kernel [internal length] (0 = none), kept
+    /// the same way (a kernel of h above it becomes a sphere). Default 0.
+    pub asph_max_length: f64,
 }
 
 impl Default for HydroConfig {
@@ -536,11 +543,20 @@ impl Default for HydroConfig {
             viscosity_form: ViscosityForm::Auto,
             smoothing: Smoothing::Isotropic,
             asph_max_aspect: 10.0,
+            asph_min_length: 0.0,
+            asph_max_length: 0.0,
         }
     }
 }
 
 impl HydroConfig {
+    /// The ASPH kernels' principal-length bounds [internal length]: (`asph_min_length`,
+    /// `asph_max_length`, infinite when 0).
+    pub fn asph_length_bounds(&self) -> (f64, f64) {
+        let max = if self.asph_max_length > 0.0 { self.asph_max_length } else { f64::INFINITY };
+        (self.asph_min_length, max)
+    }
+
     /// The viscosity form in use: `viscosity_form`, with "auto" resolved by `smoothing`.
     pub fn viscosity_form_in_use(&self) -> ViscosityForm {
         match (self.viscosity_form, self.smoothing) {
@@ -962,6 +978,17 @@ impl Config {
             return Err(format!(
                 "key `hydro.asph_max_aspect` = {}: must be a finite number of at least 1",
                 h.asph_max_aspect
+            ));
+        }
+        for (key, v) in [("hydro.asph_min_length", h.asph_min_length), ("hydro.asph_max_length", h.asph_max_length)] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(format!("key `{key}` = {v}: must be a finite length of at least 0 (0: no bound)"));
+            }
+        }
+        if h.asph_max_length > 0.0 && h.asph_min_length > h.asph_max_length {
+            return Err(format!(
+                "key `hydro.asph_min_length` = {} exceeds `hydro.asph_max_length` = {}: the smallest principal length must not exceed the largest",
+                h.asph_min_length, h.asph_max_length
             ));
         }
         let t = &self.timestep;

@@ -151,3 +151,33 @@ fn asph_with_spherical_kernels_is_sph() {
         }
     }
 }
+
+/// `hydro.asph_min_length` keeps every kernel's thinnest principal length h short above the
+/// bound (to the change of h within a step): the pancake at 1.5 t_c, where the sheet's kernels
+/// flatten to about a fifth of h without it.
+#[test]
+fn the_smallest_principal_length_holds_its_bound() {
+    let tmp = scratch();
+    let ics = tmp.path().join("pancake.hdf5");
+    galforge_ok(&["ic", "pancake", "--n-side", "64", "--out", s(&ics)]);
+    let bound = 0.008;
+    let thinnest = |extra: &[&str]| {
+        let out = tmp.path().join(format!("run{}", extra.len()));
+        let mut sets = vec!["hydro.smoothing=\"asph\"", "time.t_end=0.2387324", "output.times=[0.2387324]"];
+        sets.extend_from_slice(extra);
+        run_with("configs/pancake.toml", &ics, &out, &sets);
+        let tensor = read(&out.join("snapshot_0000.hdf5"), "SmoothingTensor");
+        tensor
+            .chunks_exact(6)
+            .map(|c| {
+                let m = nalgebra::Matrix3::new(c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2]);
+                1.0 / m.symmetric_eigenvalues().max()
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let free = thinnest(&[]);
+    let held = thinnest(&["hydro.asph_min_length=0.008"]);
+    println!("thinnest principal length at 1.5 t_c: {free:.5} without the bound, {held:.5} with {bound}");
+    assert!(free < 0.7 * bound, "the bound must matter here: {free}");
+    assert!(held > 0.97 * bound, "the bound holds: {held}");
+}

@@ -143,6 +143,11 @@ fn bad_configs_name_file_and_key() {
     );
     expect_config_error("[hydro]\nsmoothing = \"ellipsoidal\"\n", &["bad.toml", "hydro.smoothing", "ellipsoidal"]);
     expect_config_error("[hydro]\nviscosity_form = \"tensor\"\n", &["bad.toml", "hydro.viscosity_form", "tensor"]);
+    expect_config_error("[hydro]\nasph_min_length = -1\n", &["bad.toml", "hydro.asph_min_length", "-1", "at least 0"]);
+    expect_config_error(
+        "[hydro]\nasph_min_length = 0.5\nasph_max_length = 0.2\n",
+        &["bad.toml", "hydro.asph_min_length", "0.5", "hydro.asph_max_length", "0.2"],
+    );
     expect_config_error("[timestep]\ncfl = 3\n", &["bad.toml", "timestep.cfl", "3"]);
     expect_config_error(
         "[gravity]\ngas_softening = \"adaptive\"\n[hydro]\nsolver = \"none\"\n",

@@ -144,6 +144,40 @@ impl Shape {
         Self::normalised(&(self.m + rate * dt), max_aspect).unwrap_or(*self)
     }
 
+    /// The shape with its principal lengths kept within [lo, hi] at unit determinant: the
+    /// lengths c l_k clamped to [lo, hi], with the one c > 0 that makes their product 1 (found
+    /// by bisection in ln c; the product grows with c). Unchanged when every length is inside;
+    /// the sphere when lo > 1 or hi < 1, where no shape of unit determinant fits.
+    pub fn bounded(&self, lo: f64, hi: f64) -> Self {
+        if self.short >= lo && self.long <= hi {
+            return *self;
+        }
+        if lo > 1.0 || hi < 1.0 {
+            return Self::sphere();
+        }
+        // at unit determinant no length can pass 1 / lo^2 nor fall below 1 / hi^2, so that
+        // the bracket below is finite when one bound is not
+        let (lo, hi) = (lo.max(1.0 / (hi * hi)), hi.min(1.0 / (lo * lo)));
+        let eig = SymmetricEigen::new(self.m);
+        let l = eig.eigenvalues.map(|x| 1.0 / x);
+        let at = |ln_c: f64| l.map(|x| (ln_c.exp() * x).clamp(lo, hi));
+        let ln_product = |v: Vec3| v.iter().map(|x| x.ln()).sum::<f64>();
+        // every length at lo below a, at hi above b: log products 3 ln lo <= 0 <= 3 ln hi
+        let (mut a, mut b) = ((lo / l.max()).ln(), (hi / l.min()).ln());
+        for _ in 0..100 {
+            let mid = 0.5 * (a + b);
+            if ln_product(at(mid)) < 0.0 {
+                a = mid;
+            } else {
+                b = mid;
+            }
+        }
+        let lengths = at(0.5 * (a + b));
+        // the bisection leaves the product within rounding of 1: divide by its cube root
+        let lengths = lengths / (ln_product(lengths) / 3.0).exp();
+        Self { m: recompose(&eig.eigenvectors, &lengths.map(|x| 1.0 / x)), long: lengths.max(), short: lengths.min() }
+    }
+
     /// |shape d|: the separation `d` in the kernel's stretched coordinates (compared with h).
     #[inline]
     pub fn stretched_distance(&self, d: &Vec3) -> f64 {
@@ -222,6 +256,30 @@ fn recompose(q: &SymTensor3, lambda: &Vec3) -> SymTensor3 {
 mod tests {
     use super::*;
     use crate::kernel::CubicSpline;
+
+    /// `Shape::bounded` keeps unit determinant and the bounds, keeps the eigenvectors, leaves a
+    /// shape inside the bounds alone and gives the sphere when no shape fits.
+    #[test]
+    fn bounded_shapes_keep_their_determinant_and_bounds() {
+        let rot = nalgebra::Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner();
+        let shape_of = |l: [f64; 3]| {
+            let m = recompose(&rot, &Vec3::new(1.0 / l[0], 1.0 / l[1], 1.0 / l[2]));
+            Shape::normalised(&m, 100.0).unwrap()
+        };
+        let flat = shape_of([0.1, 3.1623, 3.1623]); // aspect 31.6, det 1
+        for (lo, hi) in [(0.2, f64::INFINITY), (0.0, 2.0), (0.3, 2.5), (0.5, 1.5)] {
+            let b = flat.bounded(lo, hi);
+            let l = principal_lengths(&b.m);
+            assert!((l.iter().product::<f64>() - 1.0).abs() < 1e-12, "det 1: {l:?}");
+            assert!(l.min() >= lo * (1.0 - 1e-12) && l.max() <= hi * (1.0 + 1e-12), "[{lo}, {hi}]: {l:?}");
+            assert!((b.short - l.min()).abs() < 1e-12 && (b.long - l.max()).abs() < 1e-12);
+            // the thinnest axis stays the first eigenvector's
+            let axis = rot.column(0).into_owned();
+            assert!(((b.m * axis).norm() - 1.0 / l.min()).abs() < 1e-9 / l.min(), "axes kept");
+        }
+        assert_eq!(flat.bounded(0.05, 5.0), flat, "inside the bounds: unchanged");
+        assert_eq!(flat.bounded(1.2, 5.0), Shape::sphere(), "no shape fits");
+    }
 
     fn sym(xx: f64, yy: f64, zz: f64, xy: f64, xz: f64, yz: f64) -> SymTensor3 {
         SymTensor3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)

@@ -171,7 +171,9 @@ impl Density {
 
     /// ASPH: bring the shapes of `targets` from their last tick to `ti` at the rates of their
     /// last density solve (explicit Euler over the step just ended), renormalised to unit
-    /// determinant and limited to `hydro.asph_max_aspect`. Returns the shapes before (by
+    /// determinant, limited to `hydro.asph_max_aspect` and with the principal lengths h l
+    /// kept within `hydro.asph_min_length` and `asph_max_length` at the particle's current h
+    /// (`Shape::bounded`). Returns the shapes before (by
     /// position in `targets`) and the relative density change the re-shaping gives at the
     /// positions of the step's start, the stored (f / rho) d rho / d shape : (new - old
     /// shape); None without ASPH.
@@ -187,7 +189,9 @@ impl Density {
         for (&i, shape) in targets.iter().zip(&before) {
             let dt = (ti as f64 - g.ti_shape[i]) * tl.tick;
             let rate = from_components(g.shape_rate.each_ref().map(|v| v[i]));
-            let next = shape.advanced(&rate, dt, self.hydro.asph_max_aspect);
+            let (shortest, longest) = self.hydro.asph_length_bounds();
+            let next =
+                shape.advanced(&rate, dt, self.hydro.asph_max_aspect).bounded(shortest / g.h[i], longest / g.h[i]);
             let change = components(&(next.m - shape.m));
             at_start.push(contract(&g.shape_density_gradient.each_ref().map(|v| v[i]), &change));
             g.set_shape(i, &next);
