@@ -61,6 +61,27 @@ fn pancake_tensors_follow_the_ballistic_flow_and_resolve_the_sheet_thinner() {
     }
     println!("t = {t:.4} (t_c = {t_c:.4}): H_xx / H_yy against the ballistic stretch {lo:.4}..{hi:.4}, shear terms < {shear:.1e}");
     assert!(lo > 0.94 && hi < 1.01 && shear < 1e-6, "tensors against the ballistic flow: {lo}..{hi}, shear {shear}");
+    // the kernel-section figure of the same particles (by ID) in both runs at 1.5 t_c
+    let png = tmp.path().join("kernels.png");
+    let out = galforge_ok(&["analyze", "kernels", s(&snap(&asph, 3)), s(&snap(&sph, 3)), "--plot", s(&png), "--json"]);
+    let kernels: Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let panels = kernels["panels"].as_array().expect("two panels");
+    let g = |p: &Value, key: &str| p[key].as_f64().unwrap();
+    println!(
+        "kernel sections at 1.5 t_c: ASPH aspect median {:.3} (largest {:.3}), SPH {:.3}; {} and {} drawn",
+        g(&panels[0], "aspect_median"),
+        g(&panels[0], "aspect_max"),
+        g(&panels[1], "aspect_median"),
+        panels[0]["drawn"],
+        panels[1]["drawn"]
+    );
+    assert_eq!(panels[0]["drawn"], panels[1]["drawn"], "the same particles in both panels");
+    assert!(panels[0]["drawn"].as_u64().unwrap() > 20);
+    assert!(panels[0]["asph"].as_bool().unwrap() && !panels[1]["asph"].as_bool().unwrap());
+    assert!((g(&panels[1], "aspect_max") - 1.0).abs() < 1e-9, "SPH kernels are circles");
+    assert!(g(&panels[0], "aspect_max") > 3.0, "the sheet's ASPH kernels are flattened");
+    let bytes = std::fs::read(&png).expect("the figure");
+    assert!(bytes.len() > 1000 && bytes.starts_with(b"\x89PNG"), "a PNG");
     let (a3, s3) = (analyze_pancake(&snap(&asph, 3)), analyze_pancake(&snap(&sph, 3)));
     let f = |v: &Value, key: &str| v[key].as_f64().unwrap();
     println!(

@@ -16,6 +16,7 @@ pub mod disk_equilibrium;
 pub mod evrard;
 pub mod galaxy;
 pub mod gresho;
+pub mod kernels;
 pub mod kh;
 pub mod pancake;
 pub mod sedov;
@@ -199,6 +200,9 @@ pub enum AnalyzeKind {
     /// Isolated disk galaxy from `ic disk-galaxy`: the stellar disk's surface density, height,
     /// Toomre Q and m = 2 amplitude in later snapshots against the first.
     DiskEquilibrium,
+    /// Kernel sections (ASPH ellipses, SPH circles) of a subset of the gas in a slab across the
+    /// box's middle; a second snapshot (the SPH run of the same ICs) is drawn beside the first.
+    Kernels,
 }
 
 impl AnalyzeKind {
@@ -306,6 +310,7 @@ pub enum Analysis {
     #[serde(rename = "disk-equilibrium")]
     DiskEquilibrium(disk_equilibrium::DiskEquilibriumResult),
     Pancake(pancake::PancakeResult),
+    Kernels(kernels::KernelsResult),
 }
 
 impl Analysis {
@@ -322,6 +327,7 @@ impl Analysis {
             Analysis::Galaxy(r) => r.text(),
             Analysis::DiskEquilibrium(r) => r.text(),
             Analysis::Pancake(r) => r.text(),
+            Analysis::Kernels(r) => r.text(),
         }
     }
 }
@@ -338,6 +344,11 @@ fn check_options(a: &AnalyzeArgs) -> Result<()> {
         AnalyzeKind::Kh | AnalyzeKind::CoolingHalo | AnalyzeKind::Galaxy if n == 0 => {
             return Err(SimError::Usage(format!("analyze {name}: expected one or more snapshots, got none")));
         }
+        AnalyzeKind::Kernels if n == 0 || n > 2 => {
+            return Err(SimError::Usage(format!(
+                "analyze kernels: expected one snapshot, or two (drawn side by side), got {n}"
+            )));
+        }
         AnalyzeKind::DiskEquilibrium if n < 2 => {
             return Err(SimError::Usage(format!(
                 "analyze {name}: expected two or more snapshots (the first is the reference), got {n}"
@@ -347,6 +358,7 @@ fn check_options(a: &AnalyzeArgs) -> Result<()> {
         | AnalyzeKind::CoolingHalo
         | AnalyzeKind::Galaxy
         | AnalyzeKind::Cooling
+        | AnalyzeKind::Kernels
         | AnalyzeKind::DiskEquilibrium => {}
         _ if n != 1 => {
             return Err(SimError::Usage(format!(
@@ -407,7 +419,9 @@ fn check_options(a: &AnalyzeArgs) -> Result<()> {
             return Err(SimError::Usage(format!("--pressure {p}: must be a positive number")));
         }
     }
-    if matches!(k, AnalyzeKind::Cooling | AnalyzeKind::CoolingHalo | AnalyzeKind::Galaxy) && a.gamma.is_some() {
+    if matches!(k, AnalyzeKind::Cooling | AnalyzeKind::CoolingHalo | AnalyzeKind::Galaxy | AnalyzeKind::Kernels)
+        && a.gamma.is_some()
+    {
         return bad("gamma");
     }
     if let Some(g) = a.gamma {
@@ -543,6 +557,13 @@ pub fn run(a: &AnalyzeArgs) -> Result<()> {
                 figures.push((p.clone(), sod::figure(&s.gas, &r)));
             }
             Analysis::Sod(sod::SodResult { file: path.display().to_string(), ..r })
+        }
+        AnalyzeKind::Kernels => {
+            let r = kernels::analyze_kernels(&a.snapshots)?;
+            if let Some(p) = &a.plot {
+                figures.push((p.clone(), kernels::figure(&r)));
+            }
+            Analysis::Kernels(r)
         }
         AnalyzeKind::Pancake => {
             let (path, s, _) = single()?;
