@@ -126,6 +126,9 @@ struct Candidates {
     d: Vec<Vec3>,
     r: Vec<f64>,
     m: Vec<f64>,
+    /// ASPH: the separations stretched by the particle's shape, shape d (filled by `stretch`;
+    /// empty for isotropic kernels).
+    sd: Vec<Vec3>,
     /// The radius they were gathered within.
     reach: f64,
 }
@@ -136,6 +139,7 @@ impl Candidates {
         self.d.clear();
         self.r.clear();
         self.m.clear();
+        self.sd.clear();
         self.reach = reach;
     }
 
@@ -169,10 +173,13 @@ impl Candidates {
     /// replaced by the stretched ones (they were gathered in the ball of radius reach long).
     fn stretch(&mut self, shape: &Shape, reach: f64) {
         let mut kept = 0;
+        self.sd.clear();
         for k in 0..self.idx.len() {
-            let s = shape.stretched_distance(&self.d[k]);
+            let sd = shape.m * self.d[k];
+            let s = sd.norm();
             if s < reach {
                 (self.idx[kept], self.d[kept], self.r[kept], self.m[kept]) = (self.idx[k], self.d[k], s, self.m[k]);
+                self.sd.push(sd);
                 kept += 1;
             }
         }
@@ -298,7 +305,7 @@ fn density_at<K: Kernel>(
     let mut sign_sum = 0.0;
     let mut g = nalgebra::Matrix3::<f64>::zeros();
     let v_i = vel.of(i);
-    for (((&j, d), &r), &m) in c.idx.iter().zip(&c.d).zip(&c.r).zip(&c.m) {
+    for (k, (((&j, d), &r), &m)) in c.idx.iter().zip(&c.d).zip(&c.r).zip(&c.m).enumerate() {
         if r >= h {
             continue;
         }
@@ -309,7 +316,8 @@ fn density_at<K: Kernel>(
         if r > 0.0 {
             let grad = match shape {
                 None => d * (K::dw_dr(r, h) / r),
-                Some(s) => s.gradient_direction(d, r) * K::dw_dr(r, h),
+                // `Shape::gradient_direction` with the stored shape d
+                Some(s) => s.m * c.sd[k] * (K::dw_dr(r, h) / r),
             };
             g += (vel.of(j) - v_i) * grad.transpose() * m;
         }
@@ -349,9 +357,9 @@ fn density_at<K: Kernel>(
 fn reshaping<K: Kernel>(shape: &Shape, g: &SymTensor3, h: f64, c: &Candidates, scale: f64) -> ([f64; 6], [f64; 6]) {
     let rate = crate::kernel::tensor::rate(&shape.m, g);
     let mut t = SymTensor3::zeros();
-    for ((d, &r), &m) in c.d.iter().zip(&c.r).zip(&c.m) {
+    for (((d, sd), &r), &m) in c.d.iter().zip(&c.sd).zip(&c.r).zip(&c.m) {
         if r < h && r > 0.0 {
-            t += (shape.m * d) * d.transpose() * (m * K::dw_dr(r, h) / r);
+            t += sd * d.transpose() * (m * K::dw_dr(r, h) / r);
         }
     }
     let sym = (t + t.transpose()) * (0.5 * scale);
