@@ -188,13 +188,7 @@ fn the_smallest_principal_length_holds_its_bound() {
         sets.extend_from_slice(extra);
         run_with("configs/pancake.toml", &ics, &out, &sets);
         let tensor = read(&out.join("snapshot_0000.hdf5"), "SmoothingTensor");
-        tensor
-            .chunks_exact(6)
-            .map(|c| {
-                let m = nalgebra::Matrix3::new(c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2]);
-                1.0 / m.symmetric_eigenvalues().max()
-            })
-            .fold(f64::INFINITY, f64::min)
+        thinnest_lengths(&tensor).into_iter().fold(f64::INFINITY, f64::min)
     };
     let free = thinnest(&[]);
     let held = thinnest(&["hydro.asph_min_length=0.008"]);

@@ -44,13 +44,7 @@ fn check_jeans_fields(out: &std::path::Path, asph: bool) {
     let (rho, u, m, h) = (read("Density"), read("InternalEnergy"), read("Masses"), read("SmoothingLength"));
     let kernel_length: Vec<f64> = if asph {
         let tensor = read("SmoothingTensor");
-        let thinnest: Vec<f64> = tensor
-            .chunks_exact(6)
-            .map(|c| {
-                let m = nalgebra::Matrix3::new(c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2]);
-                1.0 / m.symmetric_eigenvalues().max()
-            })
-            .collect();
+        let thinnest = thinnest_lengths(&tensor);
         let flattest = thinnest.iter().zip(&h).map(|(t, h)| t / h).fold(1.0, f64::min);
         println!("ASPH: thinnest principal length down to {flattest:.4} h");
         assert!(flattest < 0.999, "the disk's kernels have flattened: {flattest}");

@@ -121,3 +121,16 @@ pub fn python() -> String {
     );
     venv.to_str().unwrap().to_string()
 }
+
+/// The thinnest principal length 1 / (largest eigenvalue of H) of each smoothing tensor in a
+/// snapshot's `SmoothingTensor` (six components per particle: xx yy zz xy xz yz).
+#[allow(dead_code)]
+pub fn thinnest_lengths(tensor: &[f64]) -> Vec<f64> {
+    tensor
+        .chunks_exact(6)
+        .map(|c| {
+            let m = nalgebra::Matrix3::new(c[0], c[3], c[4], c[3], c[1], c[5], c[4], c[5], c[2]);
+            1.0 / m.symmetric_eigenvalues().max()
+        })
+        .collect()
+}

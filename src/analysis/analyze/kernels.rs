@@ -13,7 +13,7 @@
 use super::opt;
 use crate::analysis::plot::{Figure, Panel, Series, BLUE, GREY, RED};
 use crate::error::{Result, SimError};
-use crate::io::ics::read_particles;
+use crate::io::ics::{open_hdf5, read_particles};
 use crate::math::Vec3;
 use serde::Serialize;
 use std::path::Path;
@@ -110,7 +110,7 @@ fn read_kernel_gas(path: &Path) -> Result<KernelGas> {
     if n == 0 || p.gas.h.len() != n {
         return Err(SimError::input(path, "/PartType0: gas particles with SmoothingLength needed"));
     }
-    let file = hdf5::File::open(path).map_err(|e| SimError::input(path, e.to_string()))?;
+    let file = open_hdf5(path)?;
     let tensor = match file.dataset("PartType0/SmoothingTensor") {
         Ok(d) => {
             let v: Vec<f64> =
