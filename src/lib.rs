@@ -59,6 +59,7 @@ pub mod integrate;
 pub mod io;
 pub mod kernel;
 pub mod math;
+pub mod parallel;
 pub mod particles;
 pub mod physics;
 pub mod pipeline;

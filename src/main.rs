@@ -20,8 +20,21 @@ fn main() {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
-    if let Err(e) = dispatch(cli) {
-        eprintln!("error: {e}");
+    let (comm, guard) = match galforge::parallel::Comm::from_environment() {
+        Ok(c) => c,
+        Err(msg) => {
+            eprintln!("error: {msg}");
+            std::process::exit(2);
+        }
+    };
+    let result = dispatch(cli, &comm);
+    let rank = comm.rank();
+    guard.finalize(); // before the exit, which runs no destructors
+    if let Err(e) = result {
+        // every rank meets the same bad input: rank 0 says so, once
+        if rank == 0 {
+            eprintln!("error: {e}");
+        }
         std::process::exit(e.exit_code());
     }
 }
@@ -38,7 +51,15 @@ fn return_large_blocks_to_the_system() {
     }
 }
 
-fn dispatch(cli: Cli) -> Result<()> {
+fn dispatch(cli: Cli, comm: &galforge::parallel::Comm) -> Result<()> {
+    let distributed = matches!(cli.command, Command::Bench { kind: BenchKind::Gravity { .. } });
+    if comm.size() > 1 && !distributed {
+        return Err(SimError::Usage(format!(
+            "this command runs on one rank: of galforge's commands only `bench gravity` runs on {} MPI ranks yet \
+             (distributed runs are issue 19's work in progress); start it without mpirun",
+            comm.size()
+        )));
+    }
     match cli.command {
         Command::Run { config, set, restart, threads } => run(&config, &set, restart, threads),
         Command::Check { config, set } => {
@@ -62,7 +83,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Tables { kind: TablesKind::Cooling { out, wiersma, uvb, hydrogen_fraction } } => {
             tables_cooling(&out, wiersma, uvb, hydrogen_fraction)
         }
-        Command::Bench { kind } => bench(kind),
+        Command::Bench { kind } => bench(kind, comm),
     }
 }
 
@@ -602,11 +623,14 @@ fn report<T: serde::Serialize>(r: &T, json: bool, text: impl FnOnce(&T) -> Strin
     Ok(())
 }
 
-fn bench(kind: BenchKind) -> Result<()> {
+fn bench(kind: BenchKind, comm: &galforge::parallel::Comm) -> Result<()> {
     match kind {
         BenchKind::Gravity { params, threads, json } => {
-            let r = thread_pool(threads)?.install(|| galforge::bench::gravity(&params))?;
-            report(&r, json, |r| r.text())
+            let r = thread_pool(threads)?.install(|| galforge::bench::gravity(&params, comm))?;
+            if comm.rank() == 0 {
+                report(&r, json, |r| r.text())?;
+            }
+            Ok(())
         }
         BenchKind::Hydro { params, threads, json } => {
             let r = thread_pool(threads)?.install(|| galforge::bench::hydro(&params))?;

@@ -4,7 +4,11 @@ pub mod steps;
 
 use crate::error::{Result, SimError};
 use crate::math::Vec3;
+use crate::parallel::domain::{decompose, exchange_rows, global_cube};
+use crate::parallel::gravity::{import_essential, ExchangeVolume};
+use crate::parallel::Comm;
 use crate::physics::gravity::direct_acc_pot;
+use crate::tree::essential::{Essential, TargetDomain};
 use crate::tree::walk::Opening;
 use crate::tree::Tree;
 use rayon::prelude::*;
@@ -51,6 +55,9 @@ pub struct GravityBenchParams {
 #[derive(Debug, Clone, Serialize)]
 pub struct GravityBench {
     pub n: usize,
+    /// MPI ranks (1 without mpirun).
+    pub ranks: usize,
+    /// Threads per rank.
     pub threads: usize,
     pub error_tolerance: f64,
     pub theta_first: f64,
@@ -58,12 +65,26 @@ pub struct GravityBench {
     pub leaf_size: usize,
     pub group_size: usize,
     pub softening: f64,
+    /// The domain decomposition and particle exchange (0 work on one rank).
+    pub decompose_seconds: f64,
+    /// Particles on the fullest rank.
+    pub particles_per_rank_max: usize,
     pub build_seconds: f64,
     pub refresh_seconds: f64,
     /// One force computation for all particles with the relative criterion.
     pub walk_seconds: f64,
     /// The first (geometric) force computation, which provides a_old.
     pub first_walk_seconds: f64,
+    /// Of `walk_seconds`: the target domains' all-gather, the essential trees' export and their
+    /// exchange (slowest rank).
+    pub exchange_seconds: f64,
+    /// Nodes, particles and bytes of the essential trees sent in that walk, over all ranks.
+    pub essential_nodes_sent: u64,
+    pub essential_particles_sent: u64,
+    pub essential_bytes_sent: u64,
+    /// Imported terminal nodes a group's criterion would have opened, in both walks (0 by
+    /// construction; see `tree::essential`).
+    pub forced_terminals: u64,
     pub interactions_per_particle: f64,
     pub node_interactions_per_particle: f64,
     /// Group radii beyond which nodes went through local expansions (0: off).
@@ -109,52 +130,109 @@ pub fn hernquist_positions(n: usize, seed: u64) -> Result<Vec<Vec3>> {
 /// and far nodes that reached it through its group's local expansion.
 type Counted = (Vec3, u32, u32, u32);
 
+/// Particles per cover box of a rank's target domain (`TargetDomain::cover`), at least.
+const COVER_PARTICLES: usize = 256;
+
+/// One rank's share of the benchmark sphere: every rank samples the same sphere (so that the
+/// direct sums can see every particle) and keeps the slice a parallel read would give it, then
+/// the particles move to the ranks of their Peano-Hilbert segments.
+struct Share {
+    /// Global indices of this rank's particles after the exchange.
+    ids: Vec<usize>,
+    pos: Vec<Vec3>,
+    decompose_seconds: f64,
+}
+
+fn share_of(comm: &Comm, all: &[Vec3]) -> Share {
+    let t0 = Instant::now();
+    let (r, size, n) = (comm.rank(), comm.size(), all.len());
+    let (a, b) = (n * r / size, n * (r + 1) / size);
+    let slice = &all[a..b];
+    let (lo, side) = global_cube(comm, slice);
+    let keys = crate::particles::reorder::keys_in_cube(slice, lo, side);
+    let dec = decompose(comm, lo, side, &keys, &vec![1.0; slice.len()]);
+    let dest: Vec<usize> = keys.iter().map(|&k| dec.rank_of(k)).collect();
+    let ids: Vec<usize> =
+        exchange_rows(comm, &dest, 1, |i, buf| buf.push((a + i) as f64)).iter().map(|&x| x as usize).collect();
+    let pos = ids.iter().map(|&i| all[i]).collect();
+    Share { ids, pos, decompose_seconds: t0.elapsed().as_secs_f64() }
+}
+
+/// The largest value over the ranks.
+fn max_over(comm: &Comm, x: f64) -> f64 {
+    let mut v = [x];
+    comm.max_f64(&mut v);
+    v[0]
+}
+
 /// Build a Hernquist sphere, time the tree build, a refresh, the first (geometric) and a
 /// relative-criterion force computation for all particles, and compare a random subset with
-/// direct summation.
-pub fn gravity(p: &GravityBenchParams) -> Result<GravityBench> {
+/// direct summation. Over several ranks the particles are decomposed along the Peano-Hilbert
+/// curve and each walk includes the exchange of essential trees; times are the slowest rank's.
+pub fn gravity(p: &GravityBenchParams, comm: &Comm) -> Result<GravityBench> {
     if p.n < 2 {
         return Err(SimError::Usage("--n must be at least 2".into()));
     }
-    let pos = &hernquist_positions(p.n, p.seed)?;
-    let mass = &vec![1.0 / p.n as f64; p.n];
-    let h = vec![crate::kernel::softening::SPLINE_PER_PLUMMER * p.softening; p.n];
+    if p.group_size == 0 && comm.size() > 1 {
+        return Err(SimError::Usage("--group-size 0 (one walk per particle) runs on one rank only".into()));
+    }
+    let all = hernquist_positions(p.n, p.seed)?;
+    let share = share_of(comm, &all);
+    let (pos, n_local) = (&share.pos, share.pos.len());
+    let mass = &vec![1.0 / p.n as f64; n_local];
+    let h = vec![crate::kernel::softening::SPLINE_PER_PLUMMER * p.softening; n_local];
     let t0 = Instant::now();
     let mut tree = Tree::build(pos, mass, &h, &[], p.leaf_size);
     tree.far_field = crate::tree::local::FarField::of_radii(p.far_field_radii);
-    let build_seconds = t0.elapsed().as_secs_f64();
+    let build_seconds = max_over(comm, t0.elapsed().as_secs_f64());
     let t0 = Instant::now();
     tree.refresh(pos, mass, &h, &[]);
-    let refresh_seconds = t0.elapsed().as_secs_f64();
-    let walk = |a_old: &[f64], opening: Opening| -> (Vec<Counted>, f64) {
+    let refresh_seconds = max_over(comm, t0.elapsed().as_secs_f64());
+    let cover = COVER_PARTICLES.max(p.group_size);
+    let walk = |a_old: &[f64], opening: Opening| -> Result<Walked> {
         let t0 = Instant::now();
-        let r: Vec<Counted> = if p.group_size == 0 {
-            (0..p.n)
+        let domain = TargetDomain::cover(&tree, cover, |k| {
+            let i = tree.order[k as usize] as usize;
+            Some((h[i], a_old[i]))
+        });
+        let (imports, volume) = import_essential(comm, &tree, &domain, opening, 1.0)?;
+        let exchange_seconds = t0.elapsed().as_secs_f64();
+        let (r, forced) = if p.group_size == 0 {
+            let r = (0..n_local)
                 .into_par_iter()
                 .map(|i| {
                     let g = tree.gravity_at(pos[i], i as u32, h[i], a_old[i], opening, 1.0);
                     (g.acc, g.nodes, g.particles, g.far_nodes)
                 })
-                .collect()
+                .collect();
+            (r, 0)
         } else {
-            grouped_walk(&tree, &h, a_old, opening, p.group_size)
+            grouped_walk(&tree, &imports, &h, a_old, opening, p.group_size)
         };
-        (r, t0.elapsed().as_secs_f64())
+        let seconds = max_over(comm, t0.elapsed().as_secs_f64());
+        let mut forced = [forced];
+        comm.sum_u64(&mut forced);
+        Ok(Walked { r, seconds, exchange_seconds: max_over(comm, exchange_seconds), volume, forced: forced[0] })
     };
-    let zeros = vec![0.0; p.n];
-    let (first, first_walk_seconds) = walk(&zeros, Opening::Geometric { theta: p.theta });
-    let a_old: Vec<f64> = first.iter().map(|r| r.0.norm()).collect();
-    let (second, walk_seconds) = walk(&a_old, Opening::Relative { alpha: p.error_tolerance, theta_max: p.theta_max });
-    let check = check_subset(p, pos, mass, &h, &[&first, &second])?;
+    let zeros = vec![0.0; n_local];
+    let first = walk(&zeros, Opening::Geometric { theta: p.theta })?;
+    let a_old: Vec<f64> = first.r.iter().map(|r| r.0.norm()).collect();
+    let second = walk(&a_old, Opening::Relative { alpha: p.error_tolerance, theta_max: p.theta_max })?;
+    let check = check_subset(p, comm, &all, &share.ids, &[&first.r, &second.r])?;
     let threads = rayon::current_num_threads();
-    let nodes: f64 = second.iter().map(|r| r.1 as f64).sum::<f64>() / p.n as f64;
-    let parts: f64 = second.iter().map(|r| r.2 as f64).sum::<f64>() / p.n as f64;
-    let far: f64 = second.iter().map(|r| r.3 as f64).sum::<f64>() / p.n as f64;
-    let peak = crate::diagnostics::peak_rss_bytes();
-    let net: Vec3 = second.iter().zip(mass).map(|(r, &m)| r.0 * m).sum();
-    let scale: f64 = second.iter().zip(mass).map(|(r, &m)| r.0.norm() * m).sum();
+    let mut sums = [0.0f64; 8];
+    for (r, &m) in second.r.iter().zip(mass) {
+        let v = [r.1 as f64, r.2 as f64, r.3 as f64, r.0.x * m, r.0.y * m, r.0.z * m, r.0.norm() * m, 0.0];
+        sums.iter_mut().zip(v).for_each(|(s, x)| *s += x);
+    }
+    comm.sum_f64(&mut sums);
+    let [nodes, parts, far, nx, ny, nz, scale, _] = sums.map(|x| x);
+    let (nodes, parts, far) = (nodes / p.n as f64, parts / p.n as f64, far / p.n as f64);
+    let peak = max_over(comm, crate::diagnostics::peak_rss_bytes() as f64) as u64;
+    let n_max = max_over(comm, n_local as f64) as usize;
     Ok(GravityBench {
         n: p.n,
+        ranks: comm.size(),
         threads,
         error_tolerance: p.error_tolerance,
         theta_first: p.theta,
@@ -162,75 +240,117 @@ pub fn gravity(p: &GravityBenchParams) -> Result<GravityBench> {
         leaf_size: p.leaf_size,
         group_size: p.group_size,
         softening: p.softening,
+        decompose_seconds: max_over(comm, share.decompose_seconds),
+        particles_per_rank_max: n_max,
         build_seconds,
         refresh_seconds,
-        walk_seconds,
-        first_walk_seconds,
+        walk_seconds: second.seconds,
+        first_walk_seconds: first.seconds,
+        exchange_seconds: second.exchange_seconds,
+        essential_nodes_sent: second.volume.nodes,
+        essential_particles_sent: second.volume.particles,
+        essential_bytes_sent: second.volume.bytes(),
+        forced_terminals: first.forced + second.forced,
         interactions_per_particle: nodes + parts,
         node_interactions_per_particle: nodes,
         far_field_radii: p.far_field_radii,
         far_nodes_per_particle: far,
-        forces_per_second_per_core: p.n as f64 / walk_seconds / threads as f64,
+        forces_per_second_per_core: p.n as f64 / second.seconds / (threads * comm.size()) as f64,
         n_checked: check[1].len(),
         rel_error_p50: percentile(&check[1], 0.5),
         rel_error_p99: percentile(&check[1], 0.99),
         rel_error_max: check[1].last().copied().unwrap_or(f64::NAN),
         first_walk_rel_error_p99: percentile(&check[0], 0.99),
-        net_force_fraction: net.norm() / scale,
+        net_force_fraction: Vec3::new(nx, ny, nz).norm() / scale,
         peak_rss_bytes: peak,
-        bytes_per_particle: peak as f64 / p.n as f64,
-        tree_bytes: tree.bytes(),
+        bytes_per_particle: peak as f64 / n_max as f64,
+        tree_bytes: max_over(comm, tree.bytes() as f64) as usize,
     })
 }
 
-/// Forces on every particle by the grouped walk, indexed by particle.
-fn grouped_walk(tree: &Tree, h: &[f64], a_old: &[f64], opening: Opening, group_size: usize) -> Vec<Counted> {
+/// One timed force computation of the benchmark (on this rank's particles).
+struct Walked {
+    r: Vec<Counted>,
+    /// The slowest rank's time, the exchange included.
+    seconds: f64,
+    /// The slowest rank's time for the target domains and essential trees.
+    exchange_seconds: f64,
+    volume: ExchangeVolume,
+    /// Terminal nodes forced open, over all ranks.
+    forced: u64,
+}
+
+/// Forces on every particle by the grouped walk (this tree and the `imports`), indexed by
+/// particle, and the imported terminal nodes the groups would have opened.
+fn grouped_walk(
+    tree: &Tree,
+    imports: &[Essential],
+    h: &[f64],
+    a_old: &[f64],
+    opening: Opening,
+    group_size: usize,
+) -> (Vec<Counted>, u64) {
     let groups = tree.groups(group_size);
-    let per_group: Vec<Vec<(u32, Counted)>> = groups
+    let per_group: Vec<(Vec<(u32, Counted)>, u64)> = groups
         .par_iter()
         .map_init(crate::tree::walk::InteractionList::default, |list, gr| {
             let node = &tree.nodes[gr.node as usize];
             let slots: Vec<u32> = (node.start..node.start + node.count).collect();
             let hs: Vec<f64> = slots.iter().map(|&k| h[tree.order[k as usize] as usize]).collect();
             let ao: Vec<f64> = slots.iter().map(|&k| a_old[tree.order[k as usize] as usize]).collect();
-            let res = tree.gravity_group(gr.node, &slots, &hs, &ao, opening, 1.0, list);
-            slots
+            list.forced_terminals = 0;
+            let res = tree.gravity_group_with(imports, gr.node, &slots, &hs, &ao, opening, 1.0, list);
+            let r = slots
                 .iter()
                 .zip(res)
                 .map(|(&k, r)| (tree.order[k as usize], (r.acc, r.nodes, r.particles, r.far_nodes)))
-                .collect()
+                .collect();
+            (r, list.forced_terminals)
         })
         .collect();
     let mut out = vec![(Vec3::zeros(), 0, 0, 0); tree.len()];
-    for (i, r) in per_group.into_iter().flatten() {
-        out[i as usize] = r;
+    let mut forced = 0;
+    for (rs, f) in per_group {
+        forced += f;
+        for (i, r) in rs {
+            out[i as usize] = r;
+        }
     }
-    out
+    (out, forced)
 }
 
-/// Sorted relative force errors of each result set on a random subset, against direct summation.
+/// Sorted relative force errors of each result set on a random subset (the same on every
+/// rank), against direct summation over all particles (`all`); each rank checks the subset's
+/// particles it holds (`ids`: the global index of each local particle), and the errors are
+/// gathered.
 fn check_subset(
     p: &GravityBenchParams,
-    pos: &[Vec3],
-    mass: &[f64],
-    h: &[f64],
+    comm: &Comm,
+    all: &[Vec3],
+    ids: &[usize],
     sets: &[&[Counted]],
 ) -> Result<Vec<Vec<f64>>> {
     let mut rng = crate::ic::rng(p.seed + 1)?;
     // a random subset without repeats: the first n_check entries of a partial Fisher-Yates shuffle
-    let mut all: Vec<usize> = (0..p.n).collect();
+    let mut pick: Vec<usize> = (0..p.n).collect();
     let k = p.n_check.min(p.n);
     for j in 0..k {
         let r = j + ((rng.uniform() * (p.n - j) as f64) as usize).min(p.n - j - 1);
-        all.swap(j, r);
+        pick.swap(j, r);
     }
-    let mut idx = all[..k].to_vec();
-    idx.sort_unstable();
-    let exact: Vec<Vec3> = idx.par_iter().map(|&i| direct_acc_pot(pos, mass, h, 1.0, i).0).collect();
+    let mut chosen = vec![false; p.n];
+    pick[..k].iter().for_each(|&i| chosen[i] = true);
+    let local: Vec<usize> = (0..ids.len()).filter(|&l| chosen[ids[l]]).collect();
+    // every particle has the same mass and softening
+    let mass = vec![1.0 / p.n as f64; p.n];
+    let h = vec![crate::kernel::softening::SPLINE_PER_PLUMMER * p.softening; p.n];
+    let exact: Vec<Vec3> = local.par_iter().map(|&l| direct_acc_pot(all, &mass, &h, 1.0, ids[l]).0).collect();
+    drop((mass, h));
     Ok(sets
         .iter()
         .map(|set| {
-            let mut e: Vec<f64> = idx.iter().zip(&exact).map(|(&i, a)| (set[i].0 - a).norm() / a.norm()).collect();
+            let mine: Vec<f64> = local.iter().zip(&exact).map(|(&l, a)| (set[l].0 - a).norm() / a.norm()).collect();
+            let mut e = comm.all_gather_f64(&mine).concat();
             e.sort_by(f64::total_cmp);
             e
         })
@@ -241,13 +361,15 @@ impl GravityBench {
     /// Human-readable lines.
     pub fn text(&self) -> String {
         format!(
-            "gravity bench: N = {}, {} threads, alpha = {}, theta_max = {}, theta(first) = {}, leaf {}, group {}, eps = {}\n\
+            "gravity bench: N = {}, {} ranks x {} threads, alpha = {}, theta_max = {}, theta(first) = {}, leaf {}, group {}, eps = {}\n\
              build {:.3} s, refresh {:.3} s, walk {:.3} s (first, geometric {:.3} s)\n\
+             ranks: decomposition {:.3} s, at most {} particles per rank; essential trees {:.3} s of the walk, {} nodes + {} particles = {:.2} MiB sent, {} terminal nodes forced\n\
              interactions per particle {:.1} ({:.1} nodes), {:.3e} forces / s / core; far field beyond {} group radii: {:.1} nodes per particle by local expansion\n\
              relative force error vs direct ({} particles): p50 {:.2e}, p99 {:.2e}, max {:.2e} (first walk p99 {:.2e})\n\
              net force |sum m a| / sum m |a| = {:.2e}\n\
              peak memory {:.1} MiB = {:.0} bytes per particle (tree {:.1} MiB)",
             self.n,
+            self.ranks,
             self.threads,
             self.error_tolerance,
             self.theta_max,
@@ -259,6 +381,13 @@ impl GravityBench {
             self.refresh_seconds,
             self.walk_seconds,
             self.first_walk_seconds,
+            self.decompose_seconds,
+            self.particles_per_rank_max,
+            self.exchange_seconds,
+            self.essential_nodes_sent,
+            self.essential_particles_sent,
+            self.essential_bytes_sent as f64 / 1048576.0,
+            self.forced_terminals,
             self.interactions_per_particle,
             self.node_interactions_per_particle,
             self.forces_per_second_per_core,

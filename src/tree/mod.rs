@@ -14,6 +14,7 @@
 //! the multipoles exact (only the boxes get looser), or rebuilt from scratch.
 
 pub mod build;
+pub mod essential;
 pub mod groups;
 pub mod local;
 pub mod moments;

@@ -6,6 +6,7 @@
 //! the softening support of the target or of any particle in the node, so node interactions
 //! are always Newtonian.
 
+use super::essential::Essential;
 use super::local::LocalExpansion;
 use super::{Node, Tree};
 use crate::kernel::softening::{dpot_dh, force_kernel, pot_kernel};
@@ -492,7 +493,13 @@ pub struct InteractionList {
     far: NodeLanes,
     /// Leaf ranges of tree slots, in walk order; their particles are `pp`, concatenated.
     ranges: Vec<(u32, u32)>,
+    /// Particles of the leaf ranges, then those of imported essential trees (which have no
+    /// slot in this tree, so `ranges` covers only the first part).
     pp: ParticleLanes,
+    /// Terminal nodes of imported essential trees that this group's criterion would have
+    /// opened (summed as multipoles anyway); 0 when the exporting rank's domain criterion is
+    /// conservative, as it is built to be.
+    pub forced_terminals: u64,
 }
 
 impl InteractionList {
@@ -501,6 +508,13 @@ impl InteractionList {
         self.far.clear();
         self.ranges.clear();
         self.pp.clear();
+    }
+
+    /// Append particles of an imported essential tree (after every local range).
+    pub(crate) fn push_foreign(&mut self, pos: &[Vec3], mass: &[f64], h_soft: &[f64]) {
+        for (p, (&m, &h)) in pos.iter().zip(mass.iter().zip(h_soft)) {
+            self.pp.push(*p, m, h);
+        }
     }
 
     fn push_range(&mut self, tree: &Tree, n: &Node) {
@@ -656,21 +670,42 @@ impl Tree {
         g: f64,
         list: &mut InteractionList,
     ) -> Vec<GravityAt> {
+        self.gravity_group_with(&[], group, targets, h, a_old, opening, g, list)
+    }
+
+    /// `gravity_group` with the particles of other ranks too, through the essential trees they
+    /// exported for this rank's targets (`tree::essential`): each is walked after this tree,
+    /// with the same criterion, into the same interaction list.
+    #[allow(clippy::too_many_arguments)]
+    pub fn gravity_group_with(
+        &self,
+        imports: &[Essential],
+        group: u32,
+        targets: &[u32],
+        h: &[f64],
+        a_old: &[f64],
+        opening: Opening,
+        g: f64,
+        list: &mut InteractionList,
+    ) -> Vec<GravityAt> {
         let gn = &self.nodes[group as usize];
         let (glo, ghi) = self.slot_bounds(gn);
         let h_max = h.iter().cloned().fold(0.0, f64::max);
         let a_min = a_old.iter().cloned().fold(f64::INFINITY, f64::min);
-        let (theta2, crit) = match opening {
-            Opening::Geometric { theta } => (theta * theta, 0.0),
-            Opening::Relative { alpha, theta_max } if a_min > 0.0 && a_min.is_finite() => {
-                (theta_max * theta_max, alpha * a_min / g)
-            }
-            // no a_old yet: the geometric criterion of the first force computation
-            Opening::Relative { theta_max, .. } => ((theta_max * theta_max).min(0.25), 0.0),
-        };
+        let (theta2, crit) = group_criterion(opening, a_min, g);
         list.clear();
         let (centre, r_group) = ((glo + ghi) * 0.5, 0.5 * (ghi - glo).norm());
-        let far_field = self.far_field.and_then(|f| f.for_targets(targets.len()));
+        let walk = GroupWalk {
+            glo,
+            ghi,
+            h_max,
+            theta2,
+            crit,
+            mean_softening: self.mean_softening,
+            centre,
+            r_group,
+            far_field: self.far_field.and_then(|f| f.for_targets(targets.len())),
+        };
         let mut i = 0usize;
         while i < self.nodes.len() {
             let node = &self.nodes[i];
@@ -680,13 +715,8 @@ impl Tree {
                 i += node.skip as usize;
                 continue;
             }
-            if self.accept_for_box(node, glo, ghi, h_max, theta2, crit) {
-                let r = (node.com - centre).norm();
-                if far_field.is_some_and(|f| f.takes(r, node.side, r_group)) {
-                    list.far.push(node);
-                } else {
-                    list.push_node(node);
-                }
+            if walk.accepts(node) {
+                walk.file(node, list);
                 i += node.skip as usize;
             } else if node.leaf {
                 list.push_range(self, node);
@@ -694,6 +724,9 @@ impl Tree {
             } else {
                 i += 1;
             }
+        }
+        for e in imports {
+            e.collect(&walk, list);
         }
         let far = LocalExpansion::of_nodes(centre, &list.far);
         targets
@@ -724,38 +757,10 @@ impl Tree {
         (lo, hi)
     }
 
-    #[inline]
-    fn accept_for_box(&self, node: &Node, glo: Vec3, ghi: Vec3, h_max: f64, theta2: f64, crit: f64) -> bool {
-        if node.leaf && node.count <= 1 {
-            return false;
-        }
-        // nearest point of the group box to the node's centre of mass
-        let near = node.com.sup(&glo).inf(&ghi);
-        let r2 = (node.com - near).norm_squared();
-        let h = h_max.max(node.h_soft_max);
-        if r2 < h * h || (self.mean_softening && self.box_gap2(node, glo, ghi) < h * h) {
-            // with mean softening no pair inside a support may be left to a multipole, as its
-            // d pot / d h would be lost
-            return false;
-        }
-        // the group box must not reach into the node's box widened by 20% per side
-        let lim = 0.6 * node.side;
-        let (nlo, nhi) = (node.centre - Vec3::repeat(lim), node.centre + Vec3::repeat(lim));
-        let overlap = (0..3).all(|k| ghi[k] > nlo[k] && glo[k] < nhi[k]);
-        if overlap {
-            return false;
-        }
-        let s2 = node.side * node.side;
-        s2 < theta2 * r2 && (crit == 0.0 || node.mass * s2 <= crit * r2 * r2)
-    }
-
     /// Squared smallest distance between the cube of `node` and the box [lo, hi].
     #[inline]
     pub(crate) fn box_gap2(&self, node: &Node, lo: Vec3, hi: Vec3) -> f64 {
-        let half = 0.5 * node.side;
-        let below = (lo - node.centre).add_scalar(-half).sup(&Vec3::zeros());
-        let above = (node.centre - hi).add_scalar(-half).sup(&Vec3::zeros());
-        (below + above).norm_squared()
+        box_gap2(node, lo, hi)
     }
 
     /// Sum an interaction list at tree slot `slot` (G = 1): the multipoles four nodes at a time
@@ -797,6 +802,98 @@ impl Tree {
             self.add_particles_scalar(a as usize..b as usize, x, slot as usize, h_i, &mut out);
         }
         out
+    }
+}
+
+/// Squared smallest distance between the cube of `node` and the box [lo, hi].
+#[inline]
+pub(crate) fn box_gap2(node: &Node, lo: Vec3, hi: Vec3) -> f64 {
+    let half = 0.5 * node.side;
+    let below = (lo - node.centre).add_scalar(-half).sup(&Vec3::zeros());
+    let above = (node.centre - hi).add_scalar(-half).sup(&Vec3::zeros());
+    (below + above).norm_squared()
+}
+
+/// (theta^2, alpha |a_old|_min / G) of a group walk whose smallest previous acceleration is
+/// `a_min`: the relative criterion once every target has one, else (the first force
+/// computation) the geometric one with theta at most 0.5.
+pub(crate) fn group_criterion(opening: Opening, a_min: f64, g: f64) -> (f64, f64) {
+    match opening {
+        Opening::Geometric { theta } => (theta * theta, 0.0),
+        Opening::Relative { alpha, theta_max } if a_min > 0.0 && a_min.is_finite() => {
+            (theta_max * theta_max, alpha * a_min / g)
+        }
+        Opening::Relative { theta_max, .. } => ((theta_max * theta_max).min(0.25), 0.0),
+    }
+}
+
+/// Accept `node` for every point of the box [glo, ghi] (targets of softening support up to
+/// `h_max`; `theta2` and `crit` as from `group_criterion`).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn accept_for_box(
+    node: &Node,
+    glo: Vec3,
+    ghi: Vec3,
+    h_max: f64,
+    theta2: f64,
+    crit: f64,
+    mean_softening: bool,
+) -> bool {
+    if node.leaf && node.count <= 1 {
+        return false;
+    }
+    // nearest point of the group box to the node's centre of mass
+    let near = node.com.sup(&glo).inf(&ghi);
+    let r2 = (node.com - near).norm_squared();
+    let h = h_max.max(node.h_soft_max);
+    if r2 < h * h || (mean_softening && box_gap2(node, glo, ghi) < h * h) {
+        // with mean softening no pair inside a support may be left to a multipole, as its
+        // d pot / d h would be lost
+        return false;
+    }
+    // the group box must not reach into the node's box widened by 20% per side
+    let lim = 0.6 * node.side;
+    let (nlo, nhi) = (node.centre - Vec3::repeat(lim), node.centre + Vec3::repeat(lim));
+    let overlap = (0..3).all(|k| ghi[k] > nlo[k] && glo[k] < nhi[k]);
+    if overlap {
+        return false;
+    }
+    let s2 = node.side * node.side;
+    s2 < theta2 * r2 && (crit == 0.0 || node.mass * s2 <= crit * r2 * r2)
+}
+
+/// One group's walk: its box, criterion and far-field choice, shared by the walk of this
+/// rank's tree and of the essential trees imported from other ranks.
+pub struct GroupWalk {
+    pub glo: Vec3,
+    pub ghi: Vec3,
+    pub h_max: f64,
+    pub theta2: f64,
+    pub crit: f64,
+    pub mean_softening: bool,
+    centre: Vec3,
+    r_group: f64,
+    far_field: Option<super::local::FarField>,
+}
+
+impl GroupWalk {
+    /// The criterion of `accept_for_box` for this group.
+    #[inline]
+    pub fn accepts(&self, node: &Node) -> bool {
+        accept_for_box(node, self.glo, self.ghi, self.h_max, self.theta2, self.crit, self.mean_softening)
+    }
+
+    /// File an accepted node: to the group's local expansion when far enough, else to the
+    /// multipoles summed at every target.
+    #[inline]
+    pub fn file(&self, node: &Node, list: &mut InteractionList) {
+        let r = (node.com - self.centre).norm();
+        if self.far_field.is_some_and(|f| f.takes(r, node.side, self.r_group)) {
+            list.far.push(node);
+        } else {
+            list.push_node(node);
+        }
     }
 }
 

@@ -1,0 +1,17 @@
+//! Distributed memory: MPI ranks, each holding the particles of one segment of the
+//! Peano-Hilbert curve (the design of GADGET-2, Springel 2005, MNRAS 364, 1105, sec. 4).
+//!
+//! - [`comm`]: the communicator, one rank without MPI (`Comm::Serial`) or the ranks of
+//!   `mpirun` with the `mpi` cargo feature; collectives over plain `f64`/`u64` buffers.
+//! - [`domain`]: the decomposition: splitting keys of the Peano-Hilbert curve that give every
+//!   rank an equal share of the work weights, found by bisection over the key range with one
+//!   reduction per round (no rank ever holds all keys), and the exchange that moves each
+//!   particle to its rank.
+//! - [`gravity`]: forces on a rank's targets from every rank's particles, through the
+//!   essential trees that the other ranks export for this rank's domain (`tree::essential`).
+
+pub mod comm;
+pub mod domain;
+pub mod gravity;
+
+pub use comm::Comm;

@@ -1,0 +1,454 @@
+//! Essential trees: the part of one rank's tree that another rank's force targets need.
+//!
+//! A rank describes where its targets are (`TargetDomain`: boxes covering its walk groups,
+//! each with the largest softening support and smallest previous acceleration inside). Every
+//! other rank walks its own tree against those boxes with the walk's acceptance test, in a form
+//! that holds for every group inside a box: a node accepted for every box is sent as a
+//! *terminal* multipole, a
+//! node the domain opens is sent with its children, and an opened leaf with its particles. This
+//! is the locally essential tree of Salmon & Warren (1994, J. Comput. Phys. 111, 136) in the
+//! top-down form of Warren & Salmon (1993, Supercomputing '93), with GADGET-2's opening
+//! criteria (Springel 2005, eq. 18).
+//!
+//! The acceptance test (`walk::accept_for_box`) can only become easier for a smaller box, a
+//! smaller softening support and a larger previous acceleration, so a node accepted for every
+//! box is accepted for each group inside one: the receiving walk (`Essential::collect`) opens
+//! the same nodes a walk of one tree holding every particle would open, up to the nodes the
+//! domain accepted wholesale, and it never needs a node it was not sent. A terminal node a
+//! group would open is counted (`InteractionList::forced_terminals`); tests find none.
+
+use super::walk::{accept_for_box, group_criterion, GroupWalk, InteractionList, Opening};
+use super::{Node, Tree};
+use crate::math::Vec3;
+
+/// One box of a rank's force targets, as the other ranks' exports need it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetBox {
+    /// Lower corner of a box holding the group boxes of the targets it covers.
+    pub lo: Vec3,
+    /// Upper corner.
+    pub hi: Vec3,
+    /// Largest softening support of the targets.
+    pub h_max: f64,
+    /// Smallest positive |a_old| of the targets (infinite when none has one).
+    pub a_min: f64,
+    /// True when some target has no previous acceleration (its group uses the geometric
+    /// fallback of `group_criterion`).
+    pub any_without_a_old: bool,
+}
+
+/// f64 values per `TargetBox` in `TargetDomain::to_f64s`.
+pub const BOX_WIDTH: usize = 9;
+
+impl TargetBox {
+    /// (theta^2, crit) of a test that implies `group_criterion`'s for every group inside:
+    /// the smallest theta^2 and the strictest mass condition of any group the box can hold.
+    pub fn criterion(&self, opening: Opening, g: f64) -> (f64, f64) {
+        let (theta2_rel, crit) = group_criterion(opening, self.a_min, g);
+        if self.any_without_a_old {
+            let (theta2_geo, _) = group_criterion(opening, 0.0, g);
+            (theta2_rel.min(theta2_geo), crit)
+        } else {
+            (theta2_rel, crit)
+        }
+    }
+}
+
+/// Where one rank's force targets are: boxes that together hold every group box of its
+/// targets, each with the extremes of its targets' softenings and previous accelerations.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TargetDomain {
+    pub boxes: Vec<TargetBox>,
+}
+
+impl TargetDomain {
+    /// No targets.
+    pub fn empty() -> Self {
+        TargetDomain::default()
+    }
+
+    /// The domain of the targets of `tree`: one box per cover node (the largest nodes with at
+    /// most `cover` particles, which hold every walk group of at most `cover` particles) that
+    /// holds a target, the bounding box of the node's particles. `target(slot)` gives a tree
+    /// slot's softening support and |a_old|, or None when it is not a target.
+    pub fn cover(tree: &Tree, cover: usize, target: impl Fn(u32) -> Option<(f64, f64)>) -> Self {
+        let mut boxes = Vec::new();
+        for c in tree.groups(cover) {
+            let n = tree.nodes[c.node as usize];
+            let (mut h_max, mut a_min, mut any_without, mut any) = (0.0f64, f64::INFINITY, false, false);
+            for (h, a) in (n.start..n.start + n.count).filter_map(&target) {
+                any = true;
+                h_max = h_max.max(h);
+                if a > 0.0 && a.is_finite() {
+                    a_min = a_min.min(a);
+                } else {
+                    any_without = true;
+                }
+            }
+            if any {
+                let (lo, hi) = tree.slot_bounds(&n);
+                boxes.push(TargetBox { lo, hi, h_max, a_min, any_without_a_old: any_without });
+            }
+        }
+        TargetDomain { boxes }
+    }
+
+    /// True when there are no targets.
+    pub fn is_empty(&self) -> bool {
+        self.boxes.is_empty()
+    }
+
+    /// The domain as `BOX_WIDTH` numbers per box (for an all-gather).
+    pub fn to_f64s(&self) -> Vec<f64> {
+        let mut v = Vec::with_capacity(BOX_WIDTH * self.boxes.len());
+        for b in &self.boxes {
+            v.extend_from_slice(b.lo.as_slice());
+            v.extend_from_slice(b.hi.as_slice());
+            v.extend_from_slice(&[b.h_max, b.a_min, f64::from(u8::from(b.any_without_a_old))]);
+        }
+        v
+    }
+
+    /// Inverse of `to_f64s`.
+    pub fn from_f64s(v: &[f64]) -> Option<Self> {
+        if v.len() % BOX_WIDTH != 0 {
+            return None;
+        }
+        let boxes = v
+            .chunks_exact(BOX_WIDTH)
+            .map(|c| TargetBox {
+                lo: Vec3::new(c[0], c[1], c[2]),
+                hi: Vec3::new(c[3], c[4], c[5]),
+                h_max: c[6],
+                a_min: c[7],
+                any_without_a_old: c[8] != 0.0,
+            })
+            .collect();
+        Some(TargetDomain { boxes })
+    }
+}
+
+/// The part of a tree exported for another rank's domain: nodes depth first (with `skip`
+/// renumbered; `start`/`count` of a leaf index `pos`), a terminal flag per node, and the
+/// particles of the opened leaves.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Essential {
+    pub nodes: Vec<Node>,
+    /// True for a node sent as a multipole only (its subtree stays with its rank).
+    pub terminal: Vec<bool>,
+    pub pos: Vec<Vec3>,
+    pub mass: Vec<f64>,
+    pub h_soft: Vec<f64>,
+}
+
+/// f64 values per node in `Essential::to_f64s`.
+const NODE_WIDTH: usize = 21;
+/// f64 values per particle.
+const PARTICLE_WIDTH: usize = 5;
+
+impl Tree {
+    /// The essential tree of this tree for a rank whose targets are in `domain`, under
+    /// `opening` with gravitational constant `g` (see the module documentation).
+    pub fn essential_for(&self, domain: &TargetDomain, opening: Opening, g: f64) -> Essential {
+        let mut out = Essential::default();
+        if domain.is_empty() || self.nodes.is_empty() {
+            return out;
+        }
+        let tests: Vec<(TargetBox, f64, f64)> = domain
+            .boxes
+            .iter()
+            .map(|b| {
+                let (theta2, crit) = b.criterion(opening, g);
+                (*b, theta2, crit)
+            })
+            .collect();
+        // accepted for the whole domain: for every box, with the box's own extremes
+        let accepts = |n: &Node| {
+            tests
+                .iter()
+                .all(|(b, theta2, crit)| accept_for_box(n, b.lo, b.hi, b.h_max, *theta2, *crit, self.mean_softening))
+        };
+        // open ancestors: (index in out, end of their subtree in self.nodes)
+        let mut open: Vec<(usize, usize)> = Vec::new();
+        let mut i = 0usize;
+        while i < self.nodes.len() {
+            close_finished(&mut open, &mut out, i);
+            let node = self.nodes[i];
+            if accepts(&node) {
+                out.push_node(Node { skip: 1, leaf: false, start: 0, ..node }, true);
+                i += node.skip as usize;
+            } else if node.leaf {
+                let (a, b) = (node.start as usize, (node.start + node.count) as usize);
+                let start = out.pos.len() as u32;
+                out.pos.extend_from_slice(&self.pos[a..b]);
+                out.mass.extend_from_slice(&self.mass[a..b]);
+                out.h_soft.extend_from_slice(&self.h_soft[a..b]);
+                out.push_node(Node { skip: 1, start, ..node }, false);
+                i += 1;
+            } else {
+                open.push((out.nodes.len(), i + node.skip as usize));
+                out.push_node(Node { start: 0, ..node }, false);
+                i += 1;
+            }
+        }
+        close_finished(&mut open, &mut out, usize::MAX);
+        out
+    }
+}
+
+/// Set the `skip` of every open ancestor whose subtree in the source tree ends at or before
+/// source node `i`.
+fn close_finished(open: &mut Vec<(usize, usize)>, out: &mut Essential, i: usize) {
+    while let Some(&(k, end)) = open.last() {
+        if i < end {
+            break;
+        }
+        out.nodes[k].skip = (out.nodes.len() - k) as u32;
+        open.pop();
+    }
+}
+
+impl Essential {
+    fn push_node(&mut self, n: Node, terminal: bool) {
+        self.nodes.push(n);
+        self.terminal.push(terminal);
+    }
+
+    /// Number of nodes sent.
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Number of particles sent.
+    pub fn particle_count(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// Add what the group of `walk` needs from this essential tree to `list`: its accepted
+    /// nodes (near or far, as for the local tree) and the particles of the leaves it opens.
+    pub fn collect(&self, walk: &GroupWalk, list: &mut InteractionList) {
+        let mut i = 0usize;
+        while i < self.nodes.len() {
+            let node = &self.nodes[i];
+            let accept = walk.accepts(node);
+            if accept || self.terminal[i] {
+                if !accept {
+                    list.forced_terminals += 1;
+                }
+                walk.file(node, list);
+                i += node.skip as usize;
+            } else if node.leaf {
+                let r = node.start as usize..(node.start + node.count) as usize;
+                list.push_foreign(&self.pos[r.clone()], &self.mass[r.clone()], &self.h_soft[r]);
+                i += 1;
+            } else {
+                i += 1;
+            }
+        }
+    }
+
+    /// The essential tree as numbers, for a send: node and particle counts, then each node
+    /// (`NODE_WIDTH` values, the terminal flag last) and each particle (position, mass,
+    /// softening support). Integers are exact in f64 up to 2^53.
+    pub fn to_f64s(&self) -> Vec<f64> {
+        let mut v = Vec::with_capacity(2 + NODE_WIDTH * self.nodes.len() + PARTICLE_WIDTH * self.pos.len());
+        v.push(self.nodes.len() as f64);
+        v.push(self.pos.len() as f64);
+        for (n, &t) in self.nodes.iter().zip(&self.terminal) {
+            v.push(n.mass);
+            v.extend_from_slice(n.com.as_slice());
+            v.extend_from_slice(&n.quad);
+            v.extend_from_slice(n.centre.as_slice());
+            v.extend_from_slice(&[n.side, n.h_soft_max, n.h_gas_max]);
+            v.extend_from_slice(&[f64::from(n.start), f64::from(n.count), f64::from(n.skip)]);
+            v.push(f64::from(u8::from(n.leaf)));
+            v.push(f64::from(u8::from(t)));
+        }
+        for ((p, &m), &h) in self.pos.iter().zip(&self.mass).zip(&self.h_soft) {
+            v.extend_from_slice(&[p.x, p.y, p.z, m, h]);
+        }
+        v
+    }
+
+    /// Inverse of `to_f64s`; None when `v` is not such a buffer.
+    pub fn from_f64s(v: &[f64]) -> Option<Self> {
+        if v.is_empty() {
+            return Some(Essential::default());
+        }
+        let (n_nodes, n_part) = (*v.first()? as usize, *v.get(1)? as usize);
+        if v.len() != 2 + NODE_WIDTH * n_nodes + PARTICLE_WIDTH * n_part {
+            return None;
+        }
+        let mut out = Essential::default();
+        for c in v[2..2 + NODE_WIDTH * n_nodes].chunks_exact(NODE_WIDTH) {
+            let node = Node {
+                mass: c[0],
+                com: Vec3::new(c[1], c[2], c[3]),
+                quad: [c[4], c[5], c[6], c[7], c[8], c[9]],
+                centre: Vec3::new(c[10], c[11], c[12]),
+                side: c[13],
+                h_soft_max: c[14],
+                h_gas_max: c[15],
+                start: c[16] as u32,
+                count: c[17] as u32,
+                skip: c[18] as u32,
+                leaf: c[19] != 0.0,
+            };
+            out.push_node(node, c[20] != 0.0);
+        }
+        for c in v[2 + NODE_WIDTH * n_nodes..].chunks_exact(PARTICLE_WIDTH) {
+            out.pos.push(Vec3::new(c[0], c[1], c[2]));
+            out.mass.push(c[3]);
+            out.h_soft.push(c[4]);
+        }
+        let leaves_fit = out.nodes.iter().all(|n| !n.leaf || (n.start + n.count) as usize <= out.pos.len());
+        let skips_fit =
+            out.nodes.iter().enumerate().all(|(i, n)| n.skip >= 1 && i + n.skip as usize <= out.nodes.len());
+        (leaves_fit && skips_fit).then_some(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::reorder::{bounding_cube, keys_in_cube};
+    use crate::physics::gravity::direct_acc_pot;
+    use crate::tree::walk::GravityAt;
+
+    /// One simulated rank: its particles' global indices and its tree.
+    struct Rank {
+        idx: Vec<usize>,
+        tree: Tree,
+    }
+
+    fn rank_of(idx: Vec<usize>, pos: &[Vec3], mass: &[f64], h: &[f64]) -> Rank {
+        let p: Vec<Vec3> = idx.iter().map(|&i| pos[i]).collect();
+        let m: Vec<f64> = idx.iter().map(|&i| mass[i]).collect();
+        let s: Vec<f64> = idx.iter().map(|&i| h[i]).collect();
+        Rank { tree: Tree::build(&p, &m, &s, &[], 16), idx }
+    }
+
+    /// Forces on every particle of `r` (by global index) from its tree and `imports`, and the
+    /// forced terminal nodes; `domain` receives the rank's target domain when given.
+    fn forces(
+        r: &Rank,
+        imports: &[Essential],
+        h: &[f64],
+        a_old: &[f64],
+        opening: Opening,
+    ) -> (Vec<(usize, GravityAt)>, u64) {
+        let mut list = InteractionList::default();
+        let mut out = Vec::new();
+        for gr in r.tree.groups(64) {
+            let n = r.tree.nodes[gr.node as usize];
+            let slots: Vec<u32> = (n.start..n.start + n.count).collect();
+            let glob: Vec<usize> = slots.iter().map(|&k| r.idx[r.tree.order[k as usize] as usize]).collect();
+            let hs: Vec<f64> = glob.iter().map(|&i| h[i]).collect();
+            let ao: Vec<f64> = glob.iter().map(|&i| a_old[i]).collect();
+            let res = r.tree.gravity_group_with(imports, gr.node, &slots, &hs, &ao, opening, 1.0, &mut list);
+            out.extend(glob.into_iter().zip(res));
+        }
+        (out, list.forced_terminals)
+    }
+
+    fn domain_of(r: &Rank, h: &[f64], a_old: &[f64]) -> TargetDomain {
+        let global = |k: u32| r.idx[r.tree.order[k as usize] as usize];
+        TargetDomain::cover(&r.tree, 256, |k| Some((h[global(k)], a_old[global(k)])))
+    }
+
+    fn median(mut e: Vec<f64>) -> f64 {
+        e.sort_by(f64::total_cmp);
+        e[e.len() / 2]
+    }
+
+    fn p99(mut e: Vec<f64>) -> f64 {
+        e.sort_by(f64::total_cmp);
+        e[(0.99 * (e.len() - 1) as f64).round() as usize]
+    }
+
+    /// A Hernquist sphere split at the median Peano-Hilbert key into two ranks: each rank's
+    /// forces from its own tree plus the other's essential tree match direct summation as well
+    /// as one tree over all particles does, with no terminal node forced, and the exports
+    /// are a fraction of the other rank's particles.
+    #[test]
+    fn essential_trees_give_the_accuracy_of_one_tree() {
+        let n = 20_000;
+        let pos = crate::bench::hernquist_positions(n, 3).unwrap();
+        let mass = vec![1.0 / n as f64; n];
+        let h = vec![2.8 * 0.01; n];
+        let (lo, side) = bounding_cube(&pos);
+        let keys = keys_in_cube(&pos, lo, side);
+        let mut by_key: Vec<usize> = (0..n).collect();
+        by_key.sort_by_key(|&i| keys[i]);
+        let ranks =
+            [rank_of(by_key[..n / 2].to_vec(), &pos, &mass, &h), rank_of(by_key[n / 2..].to_vec(), &pos, &mass, &h)];
+        let whole = rank_of((0..n).collect(), &pos, &mass, &h);
+        let zeros = vec![0.0; n];
+        let (first, _) = forces(&whole, &[], &h, &zeros, Opening::Geometric { theta: 0.5 });
+        let mut a_old = vec![0.0; n];
+        for (i, g) in &first {
+            a_old[*i] = g.acc.norm();
+        }
+        let checked: Vec<usize> = (0..n).step_by(10).collect();
+        let exact: Vec<Vec3> = checked.iter().map(|&i| direct_acc_pot(&pos, &mass, &h, 1.0, i).0).collect();
+        let errors = |res: &[(usize, GravityAt)]| -> Vec<f64> {
+            let mut acc = vec![Vec3::zeros(); n];
+            for (i, g) in res {
+                acc[*i] = g.acc;
+            }
+            checked.iter().zip(&exact).map(|(&i, a)| (acc[i] - a).norm() / a.norm()).collect()
+        };
+        for (opening, ao) in
+            [(Opening::Geometric { theta: 0.5 }, &zeros), (Opening::Relative { alpha: 0.005, theta_max: 1.0 }, &a_old)]
+        {
+            let mut split = Vec::new();
+            let mut isolated = Vec::new();
+            for (me, other) in [(0, 1), (1, 0)] {
+                let dom = domain_of(&ranks[me], &h, ao);
+                let e = ranks[other].tree.essential_for(&dom, opening, 1.0);
+                assert_eq!(Essential::from_f64s(&e.to_f64s()).as_ref(), Some(&e));
+                // near the curve's split through the cusp most leaves face the other rank at this N
+                // (a third at 2e5 particles, a fifth with the relative criterion)
+                assert!(e.particle_count() < n / 2 * 9 / 10, "{opening:?}: {} particles exported", e.particle_count());
+                let (res, forced) = forces(&ranks[me], std::slice::from_ref(&e), &h, ao, opening);
+                assert_eq!(forced, 0, "{opening:?}");
+                split.extend(res);
+                isolated.extend(forces(&ranks[me], &[], &h, ao, opening).0);
+            }
+            // the two half-trees cut the cusp on other cells than the one tree does: the error
+            // distributions differ within the test's bound (p50 +3% to +19%, p99 -10% to +18% at 2e4 and 1e5)
+            let (e_split, e_whole) = (errors(&split), errors(&forces(&whole, &[], &h, ao, opening).0));
+            let (p_split, p_whole) = (p99(e_split.clone()), p99(e_whole.clone()));
+            let (m_split, m_whole) = (median(e_split), median(e_whole));
+            assert!(p_split < 1.3 * p_whole && p_split < 2e-3, "{opening:?}: p99 {p_split:.3e} against {p_whole:.3e}");
+            assert!(m_split < 1.3 * m_whole, "{opening:?}: p50 {m_split:.3e} against {m_whole:.3e}");
+            assert!(p99(errors(&isolated)) > 0.1, "without the imports the forces are wrong");
+            // momentum: the split forces are as nearly symmetric as one tree's
+            let net: Vec3 = split.iter().map(|(i, g)| g.acc * mass[*i]).sum();
+            let scale: f64 = split.iter().map(|(i, g)| g.acc.norm() * mass[*i]).sum();
+            assert!(net.norm() / scale < 2e-3, "{opening:?}: net force {:.2e}", net.norm() / scale);
+        }
+    }
+
+    #[test]
+    fn a_domain_without_targets_gets_nothing_and_bad_buffers_are_refused() {
+        let pos = crate::bench::hernquist_positions(500, 1).unwrap();
+        let tree = Tree::build(&pos, &vec![1.0; 500], &vec![0.01; 500], &[], 8);
+        let e = tree.essential_for(&TargetDomain::empty(), Opening::Geometric { theta: 0.5 }, 1.0);
+        assert_eq!(e.node_count(), 0);
+        let far = TargetBox {
+            lo: Vec3::repeat(1000.0),
+            hi: Vec3::repeat(1001.0),
+            h_max: 0.01,
+            a_min: 1.0,
+            any_without_a_old: true,
+        };
+        let d = TargetDomain { boxes: vec![far] };
+        assert_eq!(TargetDomain::from_f64s(&d.to_f64s()), Some(d.clone()));
+        // far from every particle: the root alone
+        assert_eq!(tree.essential_for(&d, Opening::Geometric { theta: 0.5 }, 1.0).node_count(), 1);
+        let v = tree.essential_for(&d, Opening::Geometric { theta: 0.5 }, 1.0).to_f64s();
+        assert!(Essential::from_f64s(&v[..v.len() - 1]).is_none());
+        assert!(TargetDomain::from_f64s(&[1.0; 3]).is_none());
+    }
+}
