@@ -27,15 +27,35 @@ fn main() {
             std::process::exit(2);
         }
     };
-    let result = dispatch(cli, &comm);
-    let rank = comm.rank();
-    guard.finalize(); // before the exit, which runs no destructors
-    if let Err(e) = result {
+    if galforge::parallel::set_world(comm).is_err() {
+        unreachable!("the world is set once, here");
+    }
+    let comm = galforge::parallel::world();
+    let result = dispatch(cli, comm);
+    let Err(e) = result else {
+        guard.finalize();
+        return;
+    };
+    match e {
+        // every rank reads the same command line, configuration and initial conditions, so
         // every rank meets the same bad input: rank 0 says so, once
-        if rank == 0 {
-            eprintln!("error: {e}");
+        SimError::Usage(_) | SimError::Config { .. } | SimError::Input { .. } => {
+            if comm.rank() == 0 {
+                eprintln!("error: {e}");
+            }
+            guard.finalize(); // before the exit, which runs no destructors
+            std::process::exit(e.exit_code());
         }
-        std::process::exit(e.exit_code());
+        // a failure during a run may be one rank's: it says so and ends every rank
+        _ if comm.size() > 1 => {
+            eprintln!("error: rank {}: {e}", comm.rank());
+            comm.abort(e.exit_code());
+        }
+        _ => {
+            eprintln!("error: {e}");
+            guard.finalize();
+            std::process::exit(e.exit_code());
+        }
     }
 }
 
@@ -52,11 +72,12 @@ fn return_large_blocks_to_the_system() {
 }
 
 fn dispatch(cli: Cli, comm: &galforge::parallel::Comm) -> Result<()> {
-    let distributed = matches!(cli.command, Command::Bench { kind: BenchKind::Gravity { .. } });
+    let distributed =
+        matches!(cli.command, Command::Run { restart: None, .. } | Command::Bench { kind: BenchKind::Gravity { .. } });
     if comm.size() > 1 && !distributed {
         return Err(SimError::Usage(format!(
-            "this command runs on one rank: of galforge's commands only `bench gravity` runs on {} MPI ranks yet \
-             (distributed runs are issue 19's work in progress); start it without mpirun",
+            "this command runs on one rank: on {} MPI ranks galforge runs `run CONFIG` (collisionless \
+             particles, no restart yet) and `bench gravity` (issue 19 is in progress); start it without mpirun",
             comm.size()
         )));
     }

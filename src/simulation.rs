@@ -20,6 +20,7 @@ use crate::io::ics::read_particles;
 use crate::io::restart;
 use crate::io::snapshot::{core_fields, counts, write_snapshot, SnapshotMeta};
 use crate::math::Vec3;
+use crate::parallel::Comm;
 use crate::particles::reorder::hilbert_permutation;
 use crate::pipeline::{ActiveSet, BinLists, DtVotes, Pipeline, State, StepCtx, Timers};
 use crate::units::Units;
@@ -62,6 +63,9 @@ pub struct Simulation {
     /// Notes on the initial conditions (defaulted fields, unit conversion) for the log, which
     /// opens when the run starts.
     ic_notes: Vec<String>,
+    /// The ranks of the run (`parallel::world`); rank 0 writes the log, the diagnostics and
+    /// its file of each snapshot, every rank its own snapshot file.
+    comm: &'static Comm,
 }
 
 /// A benchmark's control of the time bins (`galforge bench steps`): every particle that gets
@@ -108,6 +112,11 @@ impl Simulation {
             Boundary::Periodic => OutputFrame { box_size: period, shift: Vec3::zeros() },
             Boundary::Vacuum => OutputFrame::isolated(&particles.all.pos, config.run.box_size),
         };
+        let comm = crate::parallel::world();
+        if comm.size() > 1 {
+            check_distributable(&config, comm.size())?;
+            particles = crate::parallel::particles::distribute(comm, &particles)?;
+        }
         let state = State::new(particles, boundary, period);
         Self::assemble(config, state, frame)
     }
@@ -140,6 +149,7 @@ impl Simulation {
             last_checkpoint: Instant::now(),
             bin_pin: None,
             ic_notes: Vec::new(),
+            comm: crate::parallel::world(),
             config,
             state,
         })
@@ -206,7 +216,8 @@ impl Simulation {
     fn log_info(&mut self, msg: &str) {
         match &mut self.log {
             Some(l) => l.info(msg),
-            None => println!("{msg}"),
+            None if self.comm.rank() == 0 => println!("{msg}"),
+            None => {}
         }
     }
 
@@ -214,18 +225,22 @@ impl Simulation {
     pub fn run(&mut self) -> Result<Outcome> {
         let dir = self.config.output.dir.clone();
         std::fs::create_dir_all(&dir).map_err(|e| SimError::output(&dir, e))?;
-        if self.log.is_none() {
+        let root = self.comm.rank() == 0;
+        if self.log.is_none() && root {
             self.open_log(false)?;
         }
         if !self.clock.forces_computed {
-            std::fs::write(dir.join("used_config.toml"), self.config.to_toml())
-                .map_err(|e| SimError::output(dir.join("used_config.toml"), e))?;
-            self.diag =
-                Some(DiagnosticsFile::create(&dir.join("diagnostics.csv"), &self.pipeline.diagnostics_columns())?);
+            if root {
+                std::fs::write(dir.join("used_config.toml"), self.config.to_toml())
+                    .map_err(|e| SimError::output(dir.join("used_config.toml"), e))?;
+                self.diag =
+                    Some(DiagnosticsFile::create(&dir.join("diagnostics.csv"), &self.pipeline.diagnostics_columns())?);
+            }
+            let n_per_type = self.global_type_counts().map(|n| n as usize);
             let msg = format!(
                 "galforge run '{}': {}, stages [{}], t = {} .. {}, {} snapshots planned",
                 self.config.run.name,
-                crate::particles::describe_counts(&self.state.particles.n_per_type()),
+                crate::particles::describe_counts(&n_per_type),
                 self.pipeline.names().join(", "),
                 self.timeline.t_begin,
                 self.timeline.t_end,
@@ -234,6 +249,15 @@ impl Simulation {
             self.log_info(&msg);
             for note in std::mem::take(&mut self.ic_notes) {
                 self.log_info(&format!("note: {note}"));
+            }
+            if self.comm.size() > 1 {
+                let msg = format!(
+                    "{} MPI ranks along the Peano-Hilbert curve; rank 0 holds {} particles; snapshots are multi-file \
+                     sets (one file per rank); no checkpoints on several ranks yet (output.checkpoint_minutes unused)",
+                    self.comm.size(),
+                    self.state.particles.len()
+                );
+                self.log_info(&msg);
             }
             self.log_memory("initial conditions read");
             self.start()?;
@@ -299,7 +323,7 @@ impl Simulation {
 
     fn periodic_checkpoint(&mut self) -> Result<()> {
         let minutes = self.config.output.checkpoint_minutes;
-        if minutes > 0.0 && self.last_checkpoint.elapsed().as_secs_f64() >= 60.0 * minutes {
+        if minutes > 0.0 && self.comm.size() == 1 && self.last_checkpoint.elapsed().as_secs_f64() >= 60.0 * minutes {
             let p = self.checkpoint()?;
             self.log_info(&format!("checkpoint {} written at step {}", p.display(), self.clock.step));
         }
@@ -324,7 +348,7 @@ impl Simulation {
     /// One step to the next sync point.
     pub fn step(&mut self) -> Result<()> {
         let ti_now = self.clock.ti_current;
-        let b_min = self.bins.smallest_bin(&self.state.particles.all.time_bin).unwrap_or(0);
+        let b_min = self.smallest_bin();
         let ti_next = Timeline::next_sync(ti_now, b_min).min(self.timeline.ti_end);
         self.outputs_before(ti_next)?;
         let t0 = Instant::now();
@@ -341,6 +365,21 @@ impl Simulation {
         self.new_bins_and_kick()?;
         self.clock.step += 1;
         self.after_step(self.timeline.span(ti_next - ti_now))
+    }
+
+    /// The smallest time bin holding a particle, over every rank (0 when none does).
+    fn smallest_bin(&mut self) -> u8 {
+        let mine = self.bins.smallest_bin(&self.state.particles.all.time_bin);
+        if self.comm.size() == 1 {
+            return mine.unwrap_or(0);
+        }
+        let mut b = [mine.map_or(f64::INFINITY, f64::from)];
+        self.comm.min_f64(&mut b);
+        if b[0].is_finite() {
+            b[0] as u8
+        } else {
+            0
+        }
     }
 
     /// Drift every particle by `dt` to tick `ti` and let the stages predict their quantities.
@@ -438,12 +477,13 @@ impl Simulation {
     fn after_step(&mut self, dt: f64) -> Result<()> {
         let t0 = Instant::now();
         let ti = self.clock.ti_current;
-        let n_active = self.active.len();
-        let synced = n_active == self.state.particles.len();
+        let [n_active, n] = self.global_counts([self.active.len(), self.state.particles.len()]);
+        let synced = n_active == n;
         let (step, time) = (self.clock.step, self.time());
         let every = self.config.output.diagnostics_every;
-        let row_due = self.diag.is_some() && (synced || (every > 0 && step % every == 0));
-        let line_due = self.log.as_ref().is_some_and(|l| l.logs_step(step));
+        // rank 0 writes the row and the line, every rank takes part in their sums
+        let row_due = self.comm.any(self.diag.is_some() && (synced || (every > 0 && step % every == 0)));
+        let line_due = self.comm.any(self.log.as_ref().is_some_and(|l| l.logs_step(step)));
         // the sums over every particle only on steps that write them, with every on-demand
         // prediction brought to this tick first
         if row_due || line_due {
@@ -455,7 +495,7 @@ impl Simulation {
             c.e_pot = self.pipeline.potential_energy(&self.state);
             c.e_rad = self.pipeline.radiated_energy(&self.state);
             c.e_booked = self.pipeline.booked_energy(&self.state);
-            c
+            global_sums(self.comm, c)
         });
         let mut notes = Vec::new();
         if let (Some(d), Some(c)) = (self.diag.as_mut().filter(|_| row_due), &c) {
@@ -467,7 +507,6 @@ impl Simulation {
             self.log_info(&line);
         }
         self.timers.add("diagnostics", t0.elapsed());
-        let n = self.state.particles.len();
         let bins = &self.last_bins;
         let timers = &mut self.timers;
         let line = || {
@@ -487,6 +526,16 @@ impl Simulation {
         }
         self.maybe_reorder();
         Ok(())
+    }
+
+    /// `counts` summed over the ranks.
+    fn global_counts<const K: usize>(&self, counts: [usize; K]) -> [usize; K] {
+        if self.comm.size() == 1 {
+            return counts;
+        }
+        let mut c = counts.map(|x| x as u64);
+        self.comm.sum_u64(&mut c);
+        c.map(|x| x as usize)
     }
 
     /// Snapshots whose time lies strictly before `ti_next`: drift everyone there first.
@@ -523,6 +572,10 @@ impl Simulation {
 
     fn write_snapshot(&mut self) -> Result<()> {
         let path = snapshot_path(&self.config.output.dir, self.clock.next_output);
+        let path = match self.comm.size() {
+            1 => path,
+            _ => path.with_extension(format!("{}.hdf5", self.comm.rank())),
+        };
         self.write_snapshot_to(&path)?;
         self.clock.next_output += 1;
         Ok(())
@@ -532,7 +585,13 @@ impl Simulation {
     fn write_snapshot_to(&mut self, path: &Path) -> Result<()> {
         let t0 = Instant::now();
         self.pipeline.synchronise(&mut self.state, &self.timeline, self.clock.ti_current);
-        if self.state.boundary == Boundary::Vacuum && self.frame.fit(&self.state.particles.all.pos) {
+        let pos = &self.state.particles.all.pos;
+        let grew = match (self.state.boundary, self.comm.size()) {
+            (Boundary::Periodic, _) => false,
+            (Boundary::Vacuum, 1) => self.frame.fit(pos),
+            (Boundary::Vacuum, _) => self.frame.fit(&global_extent(self.comm, pos)),
+        };
+        if grew {
             let msg = format!("note: particles left the output frame; BoxSize grown to {}", self.frame.box_size.x);
             self.log_info(&msg);
         }
@@ -549,6 +608,7 @@ impl Simulation {
             double_precision: self.config.output.double_precision,
             config: Some(&self.config),
             flags: vec![],
+            file_set: (self.comm.size() > 1).then(|| (self.comm.size(), self.global_type_counts())),
         };
         write_snapshot(path, counts(&self.state.particles), &fields, &meta)?;
         self.timers.add("snapshot", t0.elapsed());
@@ -581,8 +641,20 @@ impl Simulation {
         self.timers.add("reorder", t0.elapsed());
     }
 
+    /// Particles per type over every rank.
+    fn global_type_counts(&self) -> [u64; crate::particles::N_TYPES] {
+        let mut c = counts(&self.state.particles);
+        self.comm.sum_u64(&mut c);
+        c
+    }
+
     /// Write the checkpoint (output.dir/restart.hdf5) and return its path.
     pub fn checkpoint(&mut self) -> Result<PathBuf> {
+        if self.comm.size() > 1 {
+            return Err(SimError::Usage(
+                "checkpoints are not written on several MPI ranks yet (issue 19); the snapshots so far are kept".into(),
+            ));
+        }
         let t0 = Instant::now();
         let diagnostics_len = match &mut self.diag {
             Some(d) => d.flush_len()?,
@@ -639,4 +711,75 @@ fn output_schedule(cfg: &Config, tl: &Timeline) -> Vec<u64> {
     let mut ticks: Vec<u64> = times.iter().map(|&t| tl.tick_of_time(t)).collect();
     ticks.dedup();
     ticks
+}
+
+/// What a distributed run (several MPI ranks) does not support yet, as one error naming the key.
+fn check_distributable(config: &Config, ranks: usize) -> Result<()> {
+    use crate::config::GravitySolver;
+    let refuse = |key: &str, what: &str| {
+        Err(SimError::Usage(format!("{key}: on {ranks} MPI ranks {what} (issue 19 is in progress); run on one rank")))
+    };
+    if config.gravity.solver != GravitySolver::Tree || config.tree.group_size == 0 {
+        return refuse(
+            "gravity.solver, tree.group_size",
+            "gravity needs the grouped tree walk (solver \"tree\", group_size > 0)",
+        );
+    }
+    if config.run.stop_after_steps > 0 {
+        return refuse("run.stop_after_steps", "a run cannot stop with a checkpoint yet");
+    }
+    if config.run.boundary == Boundary::Periodic {
+        return refuse("run.boundary", "periodic boxes are not decomposed yet");
+    }
+    Ok(())
+}
+
+/// The conserved sums of every rank.
+fn global_sums(comm: &Comm, c: diagnostics::Conserved) -> diagnostics::Conserved {
+    if comm.size() == 1 {
+        return c;
+    }
+    let mut v = [
+        c.mass,
+        c.e_kin,
+        c.e_pot,
+        c.e_therm,
+        c.e_rad,
+        c.e_booked,
+        c.momentum.x,
+        c.momentum.y,
+        c.momentum.z,
+        c.ang_mom.x,
+        c.ang_mom.y,
+        c.ang_mom.z,
+    ];
+    comm.sum_f64(&mut v);
+    diagnostics::Conserved {
+        mass: v[0],
+        e_kin: v[1],
+        e_pot: v[2],
+        e_therm: v[3],
+        e_rad: v[4],
+        e_booked: v[5],
+        momentum: Vec3::new(v[6], v[7], v[8]),
+        ang_mom: Vec3::new(v[9], v[10], v[11]),
+    }
+}
+
+/// Two corners spanning every rank's positions (none when there are no particles).
+fn global_extent(comm: &Comm, pos: &[Vec3]) -> Vec<Vec3> {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in pos {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    comm.min_f64(&mut lo);
+    comm.max_f64(&mut hi);
+    if lo[0] > hi[0] {
+        return Vec::new();
+    }
+    vec![Vec3::from(lo), Vec3::from(hi)]
 }

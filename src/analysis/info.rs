@@ -47,7 +47,7 @@ pub fn snapshot_info(path: &Path) -> Result<SnapshotInfo> {
     let ke = ordered_sum(p.len(), |i| 0.5 * m[i] * p.all.vel[i].norm_squared());
     let te = ordered_sum(p.n_gas, |i| m[i] * p.gas.u[i]);
     let potential_energy = match &file {
-        Some(f) => potential_energy(f, path, m, &p.n_per_type())?,
+        Some(_) => potential_energy(&crate::io::ics::snapshot_files(path)?, m, &p.n_per_type())?,
         None => None,
     };
     let mut lo = Vec3::repeat(f64::INFINITY);
@@ -94,24 +94,31 @@ pub fn snapshot_info(path: &Path) -> Result<SnapshotInfo> {
     })
 }
 
-fn potential_energy(file: &hdf5::File, path: &Path, m: &[f64], n_per_type: &[usize; 6]) -> Result<Option<f64>> {
+/// The potential energy from the Potential (and ExternalPotential) fields of the snapshot's
+/// `files` (one, or a multi-file set: each type's particles in file order, as they are read).
+fn potential_energy(files: &[std::path::PathBuf], m: &[f64], n_per_type: &[usize; 6]) -> Result<Option<f64>> {
+    let opened: Vec<hdf5::File> = files.iter().map(|f| open_hdf5(f)).collect::<Result<_>>()?;
     let read = |name: &str| -> Result<Option<Vec<f64>>> {
         let mut out = Vec::new();
         for (t, &n) in n_per_type.iter().enumerate() {
-            if n == 0 {
-                continue;
+            let before = out.len();
+            for (file, path) in opened.iter().zip(files) {
+                let Ok(group) = file.group(&format!("PartType{t}")) else {
+                    continue; // no particles of this type in this file
+                };
+                let Ok(ds) = group.dataset(name) else {
+                    return Ok(None);
+                };
+                let v: Vec<f64> =
+                    ds.read_raw().map_err(|e| SimError::input(path, format!("/PartType{t}/{name}: {e}")))?;
+                out.extend(v);
             }
-            let Ok(ds) = file.dataset(&format!("PartType{t}/{name}")) else {
-                return Ok(None);
-            };
-            let v: Vec<f64> = ds.read_raw().map_err(|e| SimError::input(path, format!("/PartType{t}/{name}: {e}")))?;
-            if v.len() != n {
+            if out.len() - before != n {
                 return Err(SimError::input(
-                    path,
-                    format!("/PartType{t}/{name}: expected {n} values, found {}", v.len()),
+                    &files[0],
+                    format!("/PartType{t}/{name}: expected {n} values, found {}", out.len() - before),
                 ));
             }
-            out.extend(v);
         }
         Ok(Some(out))
     };

@@ -195,7 +195,7 @@ pub fn gravity(p: &GravityBenchParams, comm: &Comm) -> Result<GravityBench> {
             let i = tree.order[k as usize] as usize;
             Some((h[i], a_old[i]))
         });
-        let (imports, volume) = import_essential(comm, &tree, &domain, opening, 1.0)?;
+        let (imports, volume) = import_essential(comm, &tree, &domain, (opening, opening), 1.0)?;
         let exchange_seconds = t0.elapsed().as_secs_f64();
         let (r, forced) = if p.group_size == 0 {
             let r = (0..n_local)

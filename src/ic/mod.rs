@@ -102,6 +102,7 @@ pub fn write_ics(path: &Path, p: &Particles, units: Units, box_size: Vec3, perio
         double_precision: true,
         config: None,
         flags: vec![],
+        file_set: None,
     };
     write_snapshot(path, counts(p), &fields, &meta)
 }

@@ -192,6 +192,15 @@ fn read_hdf5_particles(path: &Path) -> Result<Loaded> {
     total.ok_or_else(|| SimError::input(path, "multi-file set without files"))
 }
 
+/// The files of the snapshot `path`: itself, or every file of the multi-file set it belongs to.
+pub fn snapshot_files(path: &Path) -> Result<Vec<std::path::PathBuf>> {
+    let header = read_header(&open_hdf5(path)?, path)?;
+    match header.num_files {
+        1 => Ok(vec![path.to_path_buf()]),
+        n => multi_file_parts(path, n),
+    }
+}
+
 /// The files `BASE.0.hdf5` ... `BASE.{n-1}.hdf5` of the set `path` belongs to.
 fn multi_file_parts(path: &Path, n: usize) -> Result<Vec<std::path::PathBuf>> {
     let name = path.file_name().and_then(|s| s.to_str()).unwrap_or_default();

@@ -36,6 +36,9 @@ pub struct SnapshotMeta<'a> {
     pub config: Option<&'a Config>,
     /// Header flags set by physics modules, e.g. ("Flag_Cooling", 1).
     pub flags: Vec<(&'static str, i32)>,
+    /// For one file of a multi-file set (one per MPI rank): the number of files and the
+    /// particles per type of the whole set (NumPart_Total); None for a single file.
+    pub file_set: Option<(usize, [u64; N_TYPES])>,
 }
 
 /// The fields every snapshot has: Coordinates (shifted into the output frame), Velocities (as
@@ -155,8 +158,9 @@ fn write_file(tmp: &Path, n: [u64; N_TYPES], fields: &[FieldData], meta: &Snapsh
 }
 
 fn write_header(h: &Group, n: [u64; N_TYPES], meta: &SnapshotMeta) -> H5Result<()> {
-    let low: Vec<u32> = n.iter().map(|&x| (x & 0xffff_ffff) as u32).collect();
-    let high: Vec<u32> = n.iter().map(|&x| (x >> 32) as u32).collect();
+    let (files, total) = meta.file_set.unwrap_or((1, n));
+    let low: Vec<u32> = total.iter().map(|&x| (x & 0xffff_ffff) as u32).collect();
+    let high: Vec<u32> = total.iter().map(|&x| (x >> 32) as u32).collect();
     h5::attr_u64s(h, "NumPart_ThisFile", &n)?;
     h5::attr_u32s(h, "NumPart_Total", &low)?;
     h5::attr_u32s(h, "NumPart_Total_HighWord", &high)?;
@@ -170,7 +174,7 @@ fn write_header(h: &Group, n: [u64; N_TYPES], meta: &SnapshotMeta) -> H5Result<(
     } else {
         h5::attr_f64s(h, "BoxSize", &[b.x, b.y, b.z])?;
     }
-    h5::attr_i32(h, "NumFilesPerSnapshot", 1)?;
+    h5::attr_i32(h, "NumFilesPerSnapshot", files as i32)?;
     h5::attr_f64(h, "Omega0", 0.0)?;
     h5::attr_f64(h, "OmegaLambda", 0.0)?;
     h5::attr_f64(h, "HubbleParam", 1.0)?;

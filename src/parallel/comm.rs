@@ -173,6 +173,16 @@ impl Comm {
         }
     }
 
+    /// End every rank now with exit code `code` (MPI_Abort): for a failure met by some ranks
+    /// only, where the others would wait for them in the next collective.
+    pub fn abort(&self, code: i32) -> ! {
+        match self {
+            Comm::Serial => std::process::exit(code),
+            #[cfg(feature = "mpi")]
+            Comm::Mpi(w) => w.abort(code),
+        }
+    }
+
     /// True on every rank when `flag` holds on any rank.
     pub fn any(&self, flag: bool) -> bool {
         let mut x = [f64::from(u8::from(flag))];

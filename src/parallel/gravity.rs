@@ -26,13 +26,15 @@ impl ExchangeVolume {
     }
 }
 
-/// The essential trees of every other rank's tree for `mine`, this rank's target domain,
-/// and the volume of the exchange (summed over every rank). Collective: every rank calls it.
+/// The essential trees of every other rank's tree for `mine`, this rank's target domain
+/// (whose groups walk with `with_a_old`, or `without` where a target has no previous
+/// acceleration), and the volume of the exchange (summed over every rank). Collective: every
+/// rank calls it, with or without targets.
 pub fn import_essential(
     comm: &Comm,
     tree: &Tree,
     mine: &TargetDomain,
-    opening: Opening,
+    (with_a_old, without): (Opening, Opening),
     g: f64,
 ) -> Result<(Vec<Essential>, ExchangeVolume)> {
     let me = comm.rank();
@@ -45,7 +47,7 @@ pub fn import_essential(
             continue;
         }
         let d = TargetDomain::from_f64s(d).ok_or_else(|| malformed("a target domain", r, d.len()))?;
-        let e = tree.essential_for(&d, opening, g);
+        let e = tree.essential_for(&d, with_a_old, without, g);
         let v = if e.nodes.is_empty() { Vec::new() } else { e.to_f64s() };
         sent[0] += e.node_count() as u64;
         sent[1] += e.particle_count() as u64;

@@ -7,11 +7,26 @@
 //!   rank an equal share of the work weights, found by bisection over the key range with one
 //!   reduction per round (no rank ever holds all keys), and the exchange that moves each
 //!   particle to its rank.
+//! - [`particles`]: the first distribution of the initial conditions' particles.
 //! - [`gravity`]: forces on a rank's targets from every rank's particles, through the
 //!   essential trees that the other ranks export for this rank's domain (`tree::essential`).
 
 pub mod comm;
 pub mod domain;
 pub mod gravity;
+pub mod particles;
 
 pub use comm::Comm;
+
+static WORLD: std::sync::OnceLock<Comm> = std::sync::OnceLock::new();
+
+/// The ranks of this process: what `set_world` was given, else one serial rank.
+pub fn world() -> &'static Comm {
+    WORLD.get_or_init(|| Comm::Serial)
+}
+
+/// Make `comm` the world of this process (once, before anything calls `world`); returns it
+/// back if the world was already set.
+pub fn set_world(comm: Comm) -> Result<(), Comm> {
+    WORLD.set(comm)
+}

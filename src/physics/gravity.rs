@@ -10,13 +10,16 @@
 //! force of `physics::adaptive_softening`.
 
 use crate::config::{Config, GasSoftening, GravityConfig, GravitySolver, KernelKind, OpeningCriterion};
-use crate::error::Result;
+use crate::error::{Result, SimError};
 use crate::kernel::softening::{spline_support, SPLINE_PER_PLUMMER};
 use crate::kernel::with_kernel;
 use crate::math::{ordered_sum, Vec3};
+use crate::parallel::gravity::import_essential;
+use crate::parallel::Comm;
 use crate::particles::{permute_vec, N_TYPES};
 use crate::physics::adaptive_softening::{corrections, zeta_of, SofteningGas};
 use crate::pipeline::{DtVotes, Stage, StageArrays, State, StepCtx};
+use crate::tree::essential::{Essential, TargetBox, TargetDomain};
 use crate::tree::walk::{pair_kernels, GravityAt, InteractionList, Opening};
 use rayon::prelude::*;
 
@@ -153,8 +156,9 @@ impl Gravity {
     }
 
     /// Tree forces of the groups `work` (group node, its targets' tree slots), each group's
-    /// targets sharing one interaction list.
-    fn grouped_forces(&self, state: &State, work: &[(u32, &[u32])], g: f64) -> ForceList {
+    /// targets sharing one interaction list, with the essential trees `imports` of the other
+    /// ranks' particles (none on one rank).
+    fn grouped_forces(&self, state: &State, work: &[(u32, &[u32])], g: f64, imports: &[Essential]) -> ForceList {
         let tree = &state.tree;
         work.par_iter()
             .map_init(InteractionList::default, |ilist, &(node, targets)| {
@@ -162,12 +166,38 @@ impl Gravity {
                 let hs: Vec<f64> = targets.iter().map(|&k| tree.h_soft[k as usize]).collect();
                 let ao: Vec<f64> = idx.iter().map(|&i| self.acc_norm.get(i).copied().unwrap_or(0.0)).collect();
                 let opening = self.opening(ao.iter().cloned().fold(f64::INFINITY, f64::min));
-                let res = tree.gravity_group(node, targets, &hs, &ao, opening, g, ilist);
+                let res = tree.gravity_group_with(imports, node, targets, &hs, &ao, opening, g, ilist);
                 idx.into_iter().zip(res).map(|(i, r)| Force::of(i, r)).collect()
             })
             .collect()
     }
+
+    /// The other ranks' essential trees for this rank's active tree slots `slots` (sorted):
+    /// the target domain is one box per cover node holding targets, found along the paths to
+    /// them (O(active log N)). Collective: every rank calls it on every force computation.
+    fn imports(&self, comm: &Comm, tree: &crate::tree::Tree, slots: &[u32], g: f64) -> Result<Vec<Essential>> {
+        let cover = COVER_PARTICLES.max(self.group_size);
+        let mut domain = TargetDomain::empty();
+        tree.descend_to(
+            slots,
+            |n| n.count as usize <= cover,
+            |i, share| {
+                if let Some(share) = share {
+                    let ao = share
+                        .iter()
+                        .map(|&k| self.acc_norm.get(tree.order[k as usize] as usize).copied().unwrap_or(0.0));
+                    let hs = share.iter().map(|&k| tree.h_soft[k as usize]);
+                    domain.boxes.push(TargetBox::of(tree, &tree.nodes[i], hs.zip(ao)));
+                }
+            },
+        );
+        let openings = (self.opening(1.0), self.opening(0.0));
+        Ok(import_essential(comm, tree, &domain, openings, g)?.0)
+    }
 }
+
+/// Particles per box of a rank's target domain, at least (`TargetDomain`).
+const COVER_PARTICLES: usize = 256;
 
 /// Targets per batch of the grouped walk: the results of a batch (48 bytes each) are applied
 /// before the next batch is walked, so their memory does not grow with the active count.
@@ -266,14 +296,22 @@ impl Stage for Gravity {
         // the active gas's walk accelerations, in the order of the (increasing) active list
         let gas_targets = ctx.active.below(state.particles.n_gas);
         let mut walk_acc = vec![Vec3::zeros(); if adaptive { gas_targets.len() } else { 0 }];
+        let comm = crate::parallel::world();
         if self.grouped() {
             // batch by batch, so that the results in flight stay below BATCH_TARGETS
             let slots = Self::sorted_slots(&state.tree, &ctx.active.list);
+            let imports = if comm.size() > 1 { self.imports(comm, &state.tree, &slots, g)? } else { Vec::new() };
             let work = state.tree.groups_holding(self.group_size, &slots);
             for batch in batches(&work, BATCH_TARGETS) {
-                let results = self.grouped_forces(state, batch, g);
+                let results = self.grouped_forces(state, batch, g, &imports);
                 self.apply(&mut state.particles, results, gas_targets, &mut walk_acc);
             }
+        } else if comm.size() > 1 {
+            // `Simulation` refuses such a configuration before the run starts
+            return Err(SimError::Physics {
+                stage: "gravity",
+                msg: "on several MPI ranks gravity needs the grouped tree walk".into(),
+            });
         } else {
             let results = self.forces(state, &ctx.active.list, g);
             self.apply(&mut state.particles, results, gas_targets, &mut walk_acc);

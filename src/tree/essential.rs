@@ -41,15 +41,33 @@ pub struct TargetBox {
 pub const BOX_WIDTH: usize = 9;
 
 impl TargetBox {
-    /// (theta^2, crit) of a test that implies `group_criterion`'s for every group inside:
-    /// the smallest theta^2 and the strictest mass condition of any group the box can hold.
-    pub fn criterion(&self, opening: Opening, g: f64) -> (f64, f64) {
-        let (theta2_rel, crit) = group_criterion(opening, self.a_min, g);
+    /// The box of the particles of `node` of `tree`, for targets with (softening support,
+    /// |a_old|) pairs `targets` (at least one).
+    pub fn of(tree: &Tree, node: &Node, targets: impl Iterator<Item = (f64, f64)>) -> Self {
+        let (lo, hi) = tree.slot_bounds(node);
+        let mut b = TargetBox { lo, hi, h_max: 0.0, a_min: f64::INFINITY, any_without_a_old: false };
+        for (h, a) in targets {
+            b.h_max = b.h_max.max(h);
+            if a > 0.0 && a.is_finite() {
+                b.a_min = b.a_min.min(a);
+            } else {
+                b.any_without_a_old = true;
+            }
+        }
+        b
+    }
+
+    /// (theta^2, crit) of a test that implies `group_criterion`'s for every group inside,
+    /// where a group whose targets all have a previous acceleration walks with `with_a_old`
+    /// and one with a target without it walks with `without`: the smallest theta^2 and the
+    /// strictest mass condition of any group the box can hold.
+    pub fn criterion(&self, with_a_old: Opening, without: Opening, g: f64) -> (f64, f64) {
+        let (theta2, crit) = group_criterion(with_a_old, self.a_min, g);
         if self.any_without_a_old {
-            let (theta2_geo, _) = group_criterion(opening, 0.0, g);
-            (theta2_rel.min(theta2_geo), crit)
+            let (theta2_first, _) = group_criterion(without, 0.0, g);
+            (theta2.min(theta2_first), crit)
         } else {
-            (theta2_rel, crit)
+            (theta2, crit)
         }
     }
 }
@@ -75,19 +93,9 @@ impl TargetDomain {
         let mut boxes = Vec::new();
         for c in tree.groups(cover) {
             let n = tree.nodes[c.node as usize];
-            let (mut h_max, mut a_min, mut any_without, mut any) = (0.0f64, f64::INFINITY, false, false);
-            for (h, a) in (n.start..n.start + n.count).filter_map(&target) {
-                any = true;
-                h_max = h_max.max(h);
-                if a > 0.0 && a.is_finite() {
-                    a_min = a_min.min(a);
-                } else {
-                    any_without = true;
-                }
-            }
-            if any {
-                let (lo, hi) = tree.slot_bounds(&n);
-                boxes.push(TargetBox { lo, hi, h_max, a_min, any_without_a_old: any_without });
+            let mut targets = (n.start..n.start + n.count).filter_map(&target).peekable();
+            if targets.peek().is_some() {
+                boxes.push(TargetBox::of(tree, &n, targets));
             }
         }
         TargetDomain { boxes }
@@ -147,9 +155,10 @@ const NODE_WIDTH: usize = 21;
 const PARTICLE_WIDTH: usize = 5;
 
 impl Tree {
-    /// The essential tree of this tree for a rank whose targets are in `domain`, under
-    /// `opening` with gravitational constant `g` (see the module documentation).
-    pub fn essential_for(&self, domain: &TargetDomain, opening: Opening, g: f64) -> Essential {
+    /// The essential tree of this tree for a rank whose targets are in `domain`, whose groups
+    /// walk with `with_a_old` or, with a target that has no previous acceleration, `without`
+    /// (see `TargetBox::criterion`), with gravitational constant `g`.
+    pub fn essential_for(&self, domain: &TargetDomain, with_a_old: Opening, without: Opening, g: f64) -> Essential {
         let mut out = Essential::default();
         if domain.is_empty() || self.nodes.is_empty() {
             return out;
@@ -158,7 +167,7 @@ impl Tree {
             .boxes
             .iter()
             .map(|b| {
-                let (theta2, crit) = b.criterion(opening, g);
+                let (theta2, crit) = b.criterion(with_a_old, without, g);
                 (*b, theta2, crit)
             })
             .collect();
@@ -405,7 +414,7 @@ mod tests {
             let mut isolated = Vec::new();
             for (me, other) in [(0, 1), (1, 0)] {
                 let dom = domain_of(&ranks[me], &h, ao);
-                let e = ranks[other].tree.essential_for(&dom, opening, 1.0);
+                let e = ranks[other].tree.essential_for(&dom, opening, opening, 1.0);
                 assert_eq!(Essential::from_f64s(&e.to_f64s()).as_ref(), Some(&e));
                 // near the curve's split through the cusp most leaves face the other rank at this N
                 // (a third at 2e5 particles, a fifth with the relative criterion)
@@ -430,11 +439,13 @@ mod tests {
         }
     }
 
+    const GEO: Opening = Opening::Geometric { theta: 0.5 };
+
     #[test]
     fn a_domain_without_targets_gets_nothing_and_bad_buffers_are_refused() {
         let pos = crate::bench::hernquist_positions(500, 1).unwrap();
         let tree = Tree::build(&pos, &vec![1.0; 500], &vec![0.01; 500], &[], 8);
-        let e = tree.essential_for(&TargetDomain::empty(), Opening::Geometric { theta: 0.5 }, 1.0);
+        let e = tree.essential_for(&TargetDomain::empty(), GEO, GEO, 1.0);
         assert_eq!(e.node_count(), 0);
         let far = TargetBox {
             lo: Vec3::repeat(1000.0),
@@ -446,8 +457,8 @@ mod tests {
         let d = TargetDomain { boxes: vec![far] };
         assert_eq!(TargetDomain::from_f64s(&d.to_f64s()), Some(d.clone()));
         // far from every particle: the root alone
-        assert_eq!(tree.essential_for(&d, Opening::Geometric { theta: 0.5 }, 1.0).node_count(), 1);
-        let v = tree.essential_for(&d, Opening::Geometric { theta: 0.5 }, 1.0).to_f64s();
+        assert_eq!(tree.essential_for(&d, GEO, GEO, 1.0).node_count(), 1);
+        let v = tree.essential_for(&d, GEO, GEO, 1.0).to_f64s();
         assert!(Essential::from_f64s(&v[..v.len() - 1]).is_none());
         assert!(TargetDomain::from_f64s(&[1.0; 3]).is_none());
     }
