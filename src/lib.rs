@@ -42,6 +42,8 @@
 //! - [`analysis`]: snapshot summaries, analytic solutions (Riemann, Sedov-Taylor, KH linear
 //!   theory), `galforge analyze` (test problems, cooling, galaxies) and PNG figures (plotters).
 //! - [`study`]: studies made of many runs (`galforge study overcooling`).
+//! - [`parallel`]: MPI ranks (`--features mpi`): the communicator, the Peano-Hilbert domain
+//!   decomposition and particle exchange, gravity through imported essential trees.
 //! - [`bench`]: `galforge bench gravity|hydro|steps`.
 //! - [`simulation`]: the run loop. [`diagnostics`]: conserved quantities and the log.
 

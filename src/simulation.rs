@@ -66,6 +66,8 @@ pub struct Simulation {
     /// The ranks of the run (`parallel::world`); rank 0 writes the log, the diagnostics and
     /// its file of each snapshot, every rank its own snapshot file.
     comm: &'static Comm,
+    /// On several ranks, the decomposition the particles were last moved by.
+    decomposition: Option<crate::parallel::domain::Decomposition>,
 }
 
 /// A benchmark's control of the time bins (`galforge bench steps`): every particle that gets
@@ -113,12 +115,16 @@ impl Simulation {
             Boundary::Vacuum => OutputFrame::isolated(&particles.all.pos, config.run.box_size),
         };
         let comm = crate::parallel::world();
+        let mut decomposition = None;
         if comm.size() > 1 {
             check_distributable(&config, comm.size())?;
-            particles = crate::parallel::particles::distribute(comm, &particles)?;
+            let (mine, dec) = crate::parallel::particles::distribute(comm, &particles)?;
+            (particles, decomposition) = (mine, Some(dec));
         }
         let state = State::new(particles, boundary, period);
-        Self::assemble(config, state, frame)
+        let mut sim = Self::assemble(config, state, frame)?;
+        sim.decomposition = decomposition;
+        Ok(sim)
     }
 
     fn assemble(config: Config, state: State, frame: OutputFrame) -> Result<Self> {
@@ -150,6 +156,7 @@ impl Simulation {
             bin_pin: None,
             ic_notes: Vec::new(),
             comm: crate::parallel::world(),
+            decomposition: None,
             config,
             state,
         })
@@ -266,6 +273,9 @@ impl Simulation {
         let outcome = self.step_loop();
         let summary = self.timers.summary();
         self.log_info(&summary);
+        if let Some(line) = self.rank_timers() {
+            self.log_info(&line);
+        }
         for line in self.pipeline.reports() {
             self.log_info(&line);
         }
@@ -525,7 +535,84 @@ impl Simulation {
             self.write_snapshot()?;
         }
         self.maybe_reorder();
+        self.maybe_rebalance()
+    }
+
+    /// On several ranks, after the first force computation and every `run.reorder_every`
+    /// steps: decompose again with each particle weighted by its force computations per unit
+    /// time (2^-bin); every `MIGRATE_EVERY` steps in between: move the particles that have
+    /// left their rank's segment to its owner, once more than `MIGRATE_ABOVE` of them have.
+    /// Particles travel with the stages' per-particle arrays. Orbits carry particles out of
+    /// their segments, and ranks whose particles interpenetrate split the mass of every region
+    /// between their trees, which opens more nodes: without the migration a Hernquist run's
+    /// interactions grew to 1.26 times one rank's.
+    fn maybe_rebalance(&mut self) -> Result<()> {
+        let (step, every) = (self.clock.step, self.config.run.reorder_every.max(1));
+        let full = step % every == 0;
+        if self.comm.size() == 1 || !(full || step % MIGRATE_EVERY == 0) {
+            return Ok(());
+        }
+        let t0 = Instant::now();
+        let n = self.state.particles.len();
+        let mut arrays = self.pipeline.travelling_arrays();
+        arrays.iter_mut().filter(|a| a.len() != n).for_each(|a| a.clear()); // not filled yet
+        let mut travelling: Vec<&mut Vec<f64>> = arrays.into_iter().filter(|a| a.len() == n).collect();
+        let p = &self.state.particles;
+        let moved = match (&self.decomposition, full) {
+            (Some(dec), false) => {
+                crate::parallel::particles::migrate(self.comm, p, dec, MIGRATE_ABOVE, &mut travelling)?
+            }
+            _ => {
+                let weights: Vec<f64> = p.all.time_bin.iter().map(|&b| 0.5f64.powi(i32::from(b))).collect();
+                let mine: f64 = weights.iter().sum();
+                let (mut most, mut total) = ([mine], [mine]);
+                self.comm.max_f64(&mut most);
+                self.comm.sum_f64(&mut total);
+                let imbalance = most[0] * self.comm.size() as f64 / total[0];
+                let (q, dec) = crate::parallel::particles::rebalance(self.comm, p, &weights, &mut travelling)?;
+                self.decomposition = Some(dec);
+                if step == 0 || imbalance > REBALANCE_ABOVE {
+                    let msg = format!(
+                        "step {step}: the fullest rank had {imbalance:.2} times the mean work per unit time; \
+                         re-decomposed by it"
+                    );
+                    self.log_info(&msg);
+                }
+                Some(q)
+            }
+        };
+        if let Some(q) = moved {
+            let (boundary, period) = (self.state.boundary, self.state.period);
+            self.state = State::new(q, boundary, period);
+            let bins = &self.state.particles.all.time_bin;
+            self.bins.rebuild(bins);
+            self.active.set(bins.len(), Vec::new());
+        }
+        self.timers.add("rebalance", t0.elapsed());
         Ok(())
+    }
+
+    /// On several ranks, every rank's total per stage (a stage's time includes the wait for
+    /// the other ranks in its collectives, so the spread is the load imbalance).
+    fn rank_timers(&self) -> Option<String> {
+        if self.comm.size() == 1 {
+            return None;
+        }
+        let totals = self.timers.totals();
+        let mine: Vec<f64> = totals.iter().map(|t| t.1).collect();
+        let all = self.comm.all_gather_f64(&mine);
+        if all.iter().any(|v| v.len() != mine.len()) {
+            return None; // the ranks timed different stages: nothing to line up
+        }
+        let cols: Vec<String> = totals
+            .iter()
+            .enumerate()
+            .map(|(k, (name, _))| {
+                let per: Vec<String> = all.iter().map(|v| format!("{:.2}", v[k])).collect();
+                format!("{name} {}", per.join("/"))
+            })
+            .collect();
+        Some(format!("per-rank totals [s] (rank 0/1/...): {}", cols.join(", ")))
     }
 
     /// `counts` summed over the ranks.
@@ -712,6 +799,15 @@ fn output_schedule(cfg: &Config, tl: &Timeline) -> Vec<u64> {
     ticks.dedup();
     ticks
 }
+
+/// The fullest rank's work over the mean above which a re-decomposition is noted in the log.
+const REBALANCE_ABOVE: f64 = 1.1;
+
+/// Steps between checks for particles that left their rank's segment.
+const MIGRATE_EVERY: u64 = 4;
+
+/// Fraction of all particles outside their segments above which they move.
+const MIGRATE_ABOVE: f64 = 0.002;
 
 /// What a distributed run (several MPI ranks) does not support yet, as one error naming the key.
 fn check_distributable(config: &Config, ranks: usize) -> Result<()> {

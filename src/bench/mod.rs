@@ -140,6 +140,8 @@ struct Share {
     /// Global indices of this rank's particles after the exchange.
     ids: Vec<usize>,
     pos: Vec<Vec3>,
+    /// The cube of the decomposition's keys, which the trees are built in.
+    cube: (Vec3, f64),
     decompose_seconds: f64,
 }
 
@@ -155,7 +157,7 @@ fn share_of(comm: &Comm, all: &[Vec3]) -> Share {
     let ids: Vec<usize> =
         exchange_rows(comm, &dest, 1, |i, buf| buf.push((a + i) as f64)).iter().map(|&x| x as usize).collect();
     let pos = ids.iter().map(|&i| all[i]).collect();
-    Share { ids, pos, decompose_seconds: t0.elapsed().as_secs_f64() }
+    Share { ids, pos, cube: (lo, side), decompose_seconds: t0.elapsed().as_secs_f64() }
 }
 
 /// The largest value over the ranks.
@@ -182,7 +184,7 @@ pub fn gravity(p: &GravityBenchParams, comm: &Comm) -> Result<GravityBench> {
     let mass = &vec![1.0 / p.n as f64; n_local];
     let h = vec![crate::kernel::softening::SPLINE_PER_PLUMMER * p.softening; n_local];
     let t0 = Instant::now();
-    let mut tree = Tree::build(pos, mass, &h, &[], p.leaf_size);
+    let mut tree = Tree::build_in_cube(pos, mass, &h, &[], p.leaf_size, false, share.cube);
     tree.far_field = crate::tree::local::FarField::of_radii(p.far_field_radii);
     let build_seconds = max_over(comm, t0.elapsed().as_secs_f64());
     let t0 = Instant::now();

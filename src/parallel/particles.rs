@@ -6,7 +6,7 @@
 //! need ghosts on the other ranks (issue 19, point 4).
 
 use super::comm::Comm;
-use super::domain::{decompose, exchange_rows, global_cube};
+use super::domain::{decompose, exchange_rows, global_cube, Decomposition};
 use crate::error::{Result, SimError};
 use crate::math::Vec3;
 use crate::particles::reorder::keys_in_cube;
@@ -18,24 +18,82 @@ const ROW: usize = 15;
 /// This rank's particles of a decomposition of `all` (the same particles on every rank, as
 /// read from the initial conditions): each rank takes its slice of the file order, then the
 /// particles move to the rank of their segment of the curve, with equal counts per rank.
-/// Returns the particles in blocks of type, each block in the order received.
-pub fn distribute(comm: &Comm, all: &Particles) -> Result<Particles> {
-    if all.n_gas > 0 {
-        return Err(SimError::Usage(format!(
-            "{} gas particles: gas does not run on several MPI ranks yet (issue 19); run on one rank",
-            all.n_gas
-        )));
-    }
+/// Returns the particles in blocks of type, each block in the order received, and the
+/// decomposition.
+pub fn distribute(comm: &Comm, all: &Particles) -> Result<(Particles, Decomposition)> {
+    refuse_gas(all)?;
     let (r, size, n) = (comm.rank(), comm.size(), all.len());
     let (a, b) = (n * r / size, n * (r + 1) / size);
-    let pos = &all.all.pos[a..b];
+    let dec = decomposition(comm, &all.all.pos[a..b], &vec![1.0; b - a]);
+    let dest = owners(&dec, &all.all.pos[a..b]);
+    Ok((exchange(comm, all, a, &dest, &mut []), dec))
+}
+
+/// A new decomposition of every rank's particles `p` weighted by `weights` (the work per
+/// particle), and this rank's particles under it, with the per-particle `arrays` of the
+/// stages travelling along (each indexed like `p`; they come back indexed like the result).
+pub fn rebalance(
+    comm: &Comm,
+    p: &Particles,
+    weights: &[f64],
+    arrays: &mut [&mut Vec<f64>],
+) -> Result<(Particles, Decomposition)> {
+    refuse_gas(p)?;
+    let dec = decomposition(comm, &p.all.pos, weights);
+    let dest = owners(&dec, &p.all.pos);
+    Ok((exchange(comm, p, 0, &dest, arrays), dec))
+}
+
+/// Move the particles that have left this rank's segment of `dec` to their owners (with the
+/// stages' `arrays`); None, without any exchange, when at most `tolerance` of all particles
+/// are outside their segments. Collective.
+pub fn migrate(
+    comm: &Comm,
+    p: &Particles,
+    dec: &Decomposition,
+    tolerance: f64,
+    arrays: &mut [&mut Vec<f64>],
+) -> Result<Option<Particles>> {
+    refuse_gas(p)?;
+    let dest = owners(dec, &p.all.pos);
+    let me = comm.rank();
+    let mut counts = [dest.iter().filter(|&&r| r != me).count() as u64, dest.len() as u64];
+    comm.sum_u64(&mut counts);
+    if counts[0] as f64 <= tolerance * counts[1] as f64 {
+        return Ok(None);
+    }
+    Ok(Some(exchange(comm, p, 0, &dest, arrays)))
+}
+
+/// The decomposition of every rank's `pos` weighted by `weights`, in the cube around them.
+fn decomposition(comm: &Comm, pos: &[Vec3], weights: &[f64]) -> Decomposition {
     let (lo, side) = global_cube(comm, pos);
     let keys = keys_in_cube(pos, lo, side);
-    let dec = decompose(comm, lo, side, &keys, &vec![1.0; pos.len()]);
-    let dest: Vec<usize> = keys.iter().map(|&k| dec.rank_of(k)).collect();
+    decompose(comm, lo, side, &keys, weights)
+}
+
+/// The owner of each position under `dec` (positions outside its cube take the key of the
+/// nearest cell on its boundary).
+fn owners(dec: &Decomposition, pos: &[Vec3]) -> Vec<usize> {
+    keys_in_cube(pos, dec.lo, dec.side).iter().map(|&k| dec.rank_of(k)).collect()
+}
+
+fn refuse_gas(p: &Particles) -> Result<()> {
+    if p.n_gas > 0 {
+        return Err(SimError::Usage(format!(
+            "{} gas particles: gas does not run on several MPI ranks yet (issue 19); run on one rank",
+            p.n_gas
+        )));
+    }
+    Ok(())
+}
+
+/// Send particle `first + k` of `all` to rank `dest[k]`, with `arrays[j][k]` along.
+fn exchange(comm: &Comm, all: &Particles, first: usize, dest: &[usize], arrays: &mut [&mut Vec<f64>]) -> Particles {
     let c = &all.all;
-    let rows = exchange_rows(comm, &dest, ROW, |k, buf| {
-        let i = a + k;
+    let width = ROW + arrays.len();
+    let rows = exchange_rows(comm, dest, width, |k, buf| {
+        let i = first + k;
         buf.push(all.part_type(i) as f64);
         buf.extend_from_slice(c.pos[i].as_slice());
         buf.extend_from_slice(c.vel[i].as_slice());
@@ -45,17 +103,20 @@ pub fn distribute(comm: &Comm, all: &Particles) -> Result<Particles> {
         buf.push(c.pot[i]);
         buf.push(f64::from(c.time_bin[i]));
         buf.push(f64::from_bits(c.ti_begin[i]));
+        buf.extend(arrays.iter().map(|a| a[k]));
     });
-    Ok(from_rows(&rows))
+    from_rows(&rows, width, arrays)
 }
 
-/// Particles from received rows, in blocks of type.
-fn from_rows(rows: &[f64]) -> Particles {
-    let mut by_type: Vec<&[f64]> = rows.chunks_exact(ROW).collect();
+/// Particles from received rows of `width` values, in blocks of type; the values past the
+/// particle's own go to `arrays`, in the particles' new order.
+fn from_rows(rows: &[f64], width: usize, arrays: &mut [&mut Vec<f64>]) -> Particles {
+    let mut by_type: Vec<&[f64]> = rows.chunks_exact(width).collect();
     by_type.sort_by_key(|r| r[0] as usize); // stable: the received order within a type
     let mut counts = [0usize; N_TYPES];
     let mut c = Common::default();
     let v3 = |r: &[f64], k: usize| Vec3::new(r[k], r[k + 1], r[k + 2]);
+    arrays.iter_mut().for_each(|a| a.clear());
     for r in by_type {
         counts[(r[0] as usize).min(N_TYPES - 1)] += 1;
         c.pos.push(v3(r, 1));
@@ -66,6 +127,9 @@ fn from_rows(rows: &[f64]) -> Particles {
         c.pot.push(r[12]);
         c.time_bin.push(r[13] as u8);
         c.ti_begin.push(r[14].to_bits());
+        for (a, &v) in arrays.iter_mut().zip(&r[ROW..]) {
+            a.push(v);
+        }
     }
     Particles::with_types(counts, c, Default::default())
 }
@@ -84,8 +148,22 @@ mod tests {
             *x = Vec3::new(k as f64, -(k as f64), 0.5);
         }
         let p = Particles::with_types([0, 2, 0, 3, 0, 0], c, Default::default());
-        let q = distribute(&Comm::Serial, &p).unwrap();
+        let q = distribute(&Comm::Serial, &p).unwrap().0;
         assert_eq!(q, p);
+    }
+
+    #[test]
+    fn stage_arrays_travel_with_their_particles() {
+        let mut c = Common::with_len(4);
+        c.id = vec![10, 11, 12, 13];
+        // types 3, 1, 3, 1 in file order would not be blocks: give them as blocks 1, 1, 3, 3
+        let p = Particles::with_types([0, 2, 0, 2, 0, 0], c, Default::default());
+        let mut a = vec![0.5, 1.5, 2.5, 3.5];
+        let (q, dec) = rebalance(&Comm::Serial, &p, &[1.0; 4], &mut [&mut a]).unwrap();
+        assert_eq!(q, p);
+        assert_eq!(a, vec![0.5, 1.5, 2.5, 3.5]);
+        // one rank owns every key: nobody leaves
+        assert!(migrate(&Comm::Serial, &q, &dec, 0.0, &mut [&mut a]).unwrap().is_none());
     }
 
     #[test]

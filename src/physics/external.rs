@@ -295,6 +295,10 @@ impl Stage for ExternalPotential {
         permute_vec(&mut self.pot_ext, perm);
     }
 
+    fn travelling_arrays(&mut self) -> Vec<&mut Vec<f64>> {
+        vec![&mut self.pot_ext]
+    }
+
     fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {
         if self.pot_ext.len() != state.particles.len() {
             return vec![];

@@ -85,6 +85,9 @@ pub struct Gravity {
     group_size: usize,
     /// SPH kernel of the correction force of adaptive gas softening.
     kernel: KernelKind,
+    /// On several ranks: seconds in the essential-tree exchange (the wait for the other ranks
+    /// included), bytes sent by all ranks, and this rank's interactions over the run.
+    exchange: (f64, u64, u64),
 }
 
 impl Gravity {
@@ -99,6 +102,7 @@ impl Gravity {
             acc_norm: vec![],
             last_interactions: 0,
             kernel: cfg.hydro.kernel,
+            exchange: (0.0, 0, 0),
         }
     }
 
@@ -175,7 +179,7 @@ impl Gravity {
     /// The other ranks' essential trees for this rank's active tree slots `slots` (sorted):
     /// the target domain is one box per cover node holding targets, found along the paths to
     /// them (O(active log N)). Collective: every rank calls it on every force computation.
-    fn imports(&self, comm: &Comm, tree: &crate::tree::Tree, slots: &[u32], g: f64) -> Result<Vec<Essential>> {
+    fn imports(&mut self, comm: &Comm, tree: &crate::tree::Tree, slots: &[u32], g: f64) -> Result<Vec<Essential>> {
         let cover = COVER_PARTICLES.max(self.group_size);
         let mut domain = TargetDomain::empty();
         tree.descend_to(
@@ -192,7 +196,11 @@ impl Gravity {
             },
         );
         let openings = (self.opening(1.0), self.opening(0.0));
-        Ok(import_essential(comm, tree, &domain, openings, g)?.0)
+        let t0 = std::time::Instant::now();
+        let (imports, volume) = import_essential(comm, tree, &domain, openings, g)?;
+        self.exchange.0 += t0.elapsed().as_secs_f64();
+        self.exchange.1 += volume.bytes();
+        Ok(imports)
     }
 }
 
@@ -281,6 +289,19 @@ impl Stage for Gravity {
         "gravity"
     }
 
+    fn report(&self) -> Option<String> {
+        let interactions = format!("{} node and particle interactions", self.exchange.2);
+        if self.exchange.1 == 0 {
+            return Some(interactions);
+        }
+        Some(format!(
+            "{interactions} on rank 0; essential trees: {:.2} s on rank 0 (the wait for the others included), \
+             {:.1} MiB sent by all ranks",
+            self.exchange.0,
+            self.exchange.1 as f64 / 1048576.0
+        ))
+    }
+
     fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
         let n = state.particles.len();
         self.pot_self.resize(n, 0.0);
@@ -319,6 +340,7 @@ impl Stage for Gravity {
         if adaptive {
             self.add_corrections(ctx, state, &walk_acc);
         }
+        self.exchange.2 += self.last_interactions;
         Ok(())
     }
 
@@ -346,6 +368,10 @@ impl Stage for Gravity {
     fn permute(&mut self, perm: &[usize]) {
         permute_vec(&mut self.pot_self, perm);
         permute_vec(&mut self.acc_norm, perm);
+    }
+
+    fn travelling_arrays(&mut self) -> Vec<&mut Vec<f64>> {
+        vec![&mut self.pot_self, &mut self.acc_norm]
     }
 
     fn potential_energy(&self, state: &State) -> f64 {

@@ -43,6 +43,11 @@ pub trait Stage: Send {
     fn vote_dt(&self, _ctx: &StepCtx, _state: &State, _votes: &mut DtVotes) {}
     /// Reorder private per-particle state: new index k holds old `perm[k]`.
     fn permute(&mut self, _perm: &[usize]) {}
+    /// The stage's per-particle f64 arrays (indexed like the particles), which travel with
+    /// their particles when MPI ranks exchange particles (`parallel::particles`).
+    fn travelling_arrays(&mut self) -> Vec<&mut Vec<f64>> {
+        vec![]
+    }
     /// Extra snapshot fields this stage computed.
     fn output_fields(&self, _state: &State) -> Vec<FieldData<'static>> {
         vec![]
@@ -206,6 +211,11 @@ impl Pipeline {
         for s in &mut self.stages {
             s.permute(perm);
         }
+    }
+
+    /// Every stage's per-particle arrays that travel with their particles, in stage order.
+    pub fn travelling_arrays(&mut self) -> Vec<&mut Vec<f64>> {
+        self.stages.iter_mut().flat_map(|s| s.travelling_arrays()).collect()
     }
 
     /// Extra snapshot fields from every stage.

@@ -31,8 +31,23 @@ impl Tree {
         leaf_size: usize,
         geometry_only: bool,
     ) -> Tree {
+        Self::build_in_cube(pos, mass, h_soft, h_gas, leaf_size, geometry_only, bounding_cube(pos))
+    }
+
+    /// `build_with` on the cells of the cube (lower corner, side) `cube`, which must hold every
+    /// position: on MPI ranks the cube of all ranks' particles, so that every cell a rank holds
+    /// whole is the node a tree of all particles would have (`parallel::domain`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn build_in_cube(
+        pos: &[Vec3],
+        mass: &[f64],
+        h_soft: &[f64],
+        h_gas: &[f64],
+        leaf_size: usize,
+        geometry_only: bool,
+        (lo, side): (Vec3, f64),
+    ) -> Tree {
         let n = pos.len();
-        let (lo, side) = bounding_cube(pos);
         let keys = keys_in_cube(pos, lo, side);
         let mut order: Vec<u32> = (0..n as u32).collect();
         order.par_sort_unstable_by_key(|&i| (keys[i as usize], i));

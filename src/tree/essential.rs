@@ -163,20 +163,8 @@ impl Tree {
         if domain.is_empty() || self.nodes.is_empty() {
             return out;
         }
-        let tests: Vec<(TargetBox, f64, f64)> = domain
-            .boxes
-            .iter()
-            .map(|b| {
-                let (theta2, crit) = b.criterion(with_a_old, without, g);
-                (*b, theta2, crit)
-            })
-            .collect();
-        // accepted for the whole domain: for every box, with the box's own extremes
-        let accepts = |n: &Node| {
-            tests
-                .iter()
-                .all(|(b, theta2, crit)| accept_for_box(n, b.lo, b.hi, b.h_max, *theta2, *crit, self.mean_softening))
-        };
+        let boxes = BoxHierarchy::of(&domain.boxes, with_a_old, without, g);
+        let accepts = |n: &Node| boxes.accept_everywhere(n, self.mean_softening);
         // open ancestors: (index in out, end of their subtree in self.nodes)
         let mut open: Vec<(usize, usize)> = Vec::new();
         let mut i = 0usize;
@@ -202,6 +190,61 @@ impl Tree {
         }
         close_finished(&mut open, &mut out, usize::MAX);
         out
+    }
+}
+
+/// A domain's boxes in a binary hierarchy over their order (the Peano-Hilbert order of the
+/// rank's tree, so that neighbours in the list are neighbours in space), depth first: each
+/// node holds the union of its boxes with their extremes, for which the acceptance test is
+/// stricter than for any box inside, so a node accepted there is accepted for all of them and
+/// a far node costs one test instead of one per box.
+struct BoxHierarchy {
+    /// (union box, theta^2, crit, subtree size, leaf), depth first.
+    nodes: Vec<(TargetBox, f64, f64, usize, bool)>,
+}
+
+impl BoxHierarchy {
+    fn of(boxes: &[TargetBox], with_a_old: Opening, without: Opening, g: f64) -> Self {
+        let mut h = BoxHierarchy { nodes: Vec::with_capacity(2 * boxes.len()) };
+        if !boxes.is_empty() {
+            h.add(boxes, with_a_old, without, g);
+        }
+        h
+    }
+
+    fn add(&mut self, boxes: &[TargetBox], with_a_old: Opening, without: Opening, g: f64) {
+        let u = boxes.iter().skip(1).fold(boxes[0], |a, b| TargetBox {
+            lo: a.lo.inf(&b.lo),
+            hi: a.hi.sup(&b.hi),
+            h_max: a.h_max.max(b.h_max),
+            a_min: a.a_min.min(b.a_min),
+            any_without_a_old: a.any_without_a_old || b.any_without_a_old,
+        });
+        let (theta2, crit) = u.criterion(with_a_old, without, g);
+        let k = self.nodes.len();
+        self.nodes.push((u, theta2, crit, 1, boxes.len() == 1));
+        if boxes.len() > 1 {
+            let mid = boxes.len() / 2;
+            self.add(&boxes[..mid], with_a_old, without, g);
+            self.add(&boxes[mid..], with_a_old, without, g);
+        }
+        self.nodes[k].3 = self.nodes.len() - k;
+    }
+
+    /// True when `node` is accepted for every box.
+    fn accept_everywhere(&self, node: &Node, mean_softening: bool) -> bool {
+        let mut i = 0;
+        while i < self.nodes.len() {
+            let (b, theta2, crit, skip, leaf) = &self.nodes[i];
+            if accept_for_box(node, b.lo, b.hi, b.h_max, *theta2, *crit, mean_softening) {
+                i += skip;
+            } else if *leaf {
+                return false;
+            } else {
+                i += 1;
+            }
+        }
+        true
     }
 }
 
@@ -330,11 +373,12 @@ mod tests {
         tree: Tree,
     }
 
+    /// A rank's tree, built in the cube of all particles as the ranks build theirs.
     fn rank_of(idx: Vec<usize>, pos: &[Vec3], mass: &[f64], h: &[f64]) -> Rank {
         let p: Vec<Vec3> = idx.iter().map(|&i| pos[i]).collect();
         let m: Vec<f64> = idx.iter().map(|&i| mass[i]).collect();
         let s: Vec<f64> = idx.iter().map(|&i| h[i]).collect();
-        Rank { tree: Tree::build(&p, &m, &s, &[], 16), idx }
+        Rank { tree: Tree::build_in_cube(&p, &m, &s, &[], 16, false, bounding_cube(pos)), idx }
     }
 
     /// Forces on every particle of `r` (by global index) from its tree and `imports`, and the
@@ -424,13 +468,15 @@ mod tests {
                 split.extend(res);
                 isolated.extend(forces(&ranks[me], &[], &h, ao, opening).0);
             }
-            // the two half-trees cut the cusp on other cells than the one tree does: the error
-            // distributions differ within the test's bound (p50 +3% to +19%, p99 -10% to +18% at 2e4 and 1e5)
+            // in the cube of all particles the ranks' trees hold the one tree's cells, except the
+            // cells the curve's split cuts (one per level), so the errors are nearly the same:
+            // here p99 +0.7% and p50 +7% for the geometric walk; `bench gravity` at 1e6
+            // particles finds the same p50 and p99 to three digits on two ranks as on one
             let (e_split, e_whole) = (errors(&split), errors(&forces(&whole, &[], &h, ao, opening).0));
             let (p_split, p_whole) = (p99(e_split.clone()), p99(e_whole.clone()));
             let (m_split, m_whole) = (median(e_split), median(e_whole));
-            assert!(p_split < 1.3 * p_whole && p_split < 2e-3, "{opening:?}: p99 {p_split:.3e} against {p_whole:.3e}");
-            assert!(m_split < 1.3 * m_whole, "{opening:?}: p50 {m_split:.3e} against {m_whole:.3e}");
+            assert!(p_split < 1.1 * p_whole && p_split < 2e-3, "{opening:?}: p99 {p_split:.3e} against {p_whole:.3e}");
+            assert!(m_split < 1.15 * m_whole, "{opening:?}: p50 {m_split:.3e} against {m_whole:.3e}");
             assert!(p99(errors(&isolated)) > 0.1, "without the imports the forces are wrong");
             // momentum: the split forces are as nearly symmetric as one tree's
             let net: Vec3 = split.iter().map(|(i, g)| g.acc * mass[*i]).sum();

@@ -5,6 +5,8 @@ use super::Tree;
 use crate::config::{GasSoftening, GravityConfig, GravitySolver, TreeConfig};
 use crate::error::{Result, SimError};
 use crate::kernel::softening::spline_support;
+use crate::parallel::domain::global_cube;
+use crate::particles::reorder::bounding_cube;
 use crate::physics::gas_prediction::kernel_radius_bounds;
 use crate::pipeline::{Stage, StageArrays, State, StepCtx};
 
@@ -77,6 +79,11 @@ impl Stage for TreeStage {
         let overdue = self.active_since_build as f64 > 4.0 * self.cfg.rebuild_fraction * n as f64;
         let busy_step = 20 * ctx.active.len() >= n;
         let stale = state.tree.len() != n || softenings_changed || (due && (busy_step || overdue));
+        // on several ranks every tree is built in the cube of all ranks' particles, so that
+        // the cells a rank holds whole are those of one tree over all (`tree::essential`);
+        // the ranks rebuild together, since the cube is a collective
+        let comm = crate::parallel::world();
+        let stale = if comm.size() > 1 { comm.any(stale) } else { stale };
         if stale {
             if self.adaptive() {
                 // the gas's supports are those of their last density solves
@@ -87,7 +94,12 @@ impl Stage for TreeStage {
             let geometry_only = self.gravity.solver == GravitySolver::None;
             // gas kernel radii as the bounds their predictions stay under until their steps end
             let h_gas = kernel_radius_bounds(p, ctx.timeline);
-            state.tree = Tree::build_with(&p.all.pos, &p.all.mass, h_soft, &h_gas, self.cfg.leaf_size, geometry_only);
+            let cube = match comm.size() {
+                1 => bounding_cube(&p.all.pos),
+                _ => global_cube(comm, &p.all.pos),
+            };
+            let leaf = self.cfg.leaf_size;
+            state.tree = Tree::build_in_cube(&p.all.pos, &p.all.mass, h_soft, &h_gas, leaf, geometry_only, cube);
             state.tree.mean_softening = self.adaptive();
             state.tree.far_field = self.far_field();
             // the forces of this step are computed at the positions the tree was built from
@@ -101,6 +113,10 @@ impl Stage for TreeStage {
             self.refreshes += 1;
         }
         Ok(())
+    }
+
+    fn travelling_arrays(&mut self) -> Vec<&mut Vec<f64>> {
+        vec![&mut self.h_soft]
     }
 
     fn save(&self, state: &State) -> StageArrays {
