@@ -676,7 +676,10 @@ impl Simulation {
         let grew = match (self.state.boundary, self.comm.size()) {
             (Boundary::Periodic, _) => false,
             (Boundary::Vacuum, 1) => self.frame.fit(pos),
-            (Boundary::Vacuum, _) => self.frame.fit(&global_extent(self.comm, pos)),
+            (Boundary::Vacuum, _) => {
+                let corners = crate::parallel::domain::global_bounds(self.comm, pos);
+                self.frame.fit(&corners.map_or_else(Vec::new, |(lo, hi)| vec![lo, hi]))
+            }
         };
         if grew {
             let msg = format!("note: particles left the output frame; BoxSize grown to {}", self.frame.box_size.x);
@@ -860,22 +863,4 @@ fn global_sums(comm: &Comm, c: diagnostics::Conserved) -> diagnostics::Conserved
         momentum: Vec3::new(v[6], v[7], v[8]),
         ang_mom: Vec3::new(v[9], v[10], v[11]),
     }
-}
-
-/// Two corners spanning every rank's positions (none when there are no particles).
-fn global_extent(comm: &Comm, pos: &[Vec3]) -> Vec<Vec3> {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in pos {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    comm.min_f64(&mut lo);
-    comm.max_f64(&mut hi);
-    if lo[0] > hi[0] {
-        return Vec::new();
-    }
-    vec![Vec3::from(lo), Vec3::from(hi)]
 }

@@ -35,8 +35,8 @@ impl Decomposition {
     }
 }
 
-/// The cube (lower corner, side) around every rank's positions.
-pub fn global_cube(comm: &Comm, pos: &[Vec3]) -> (Vec3, f64) {
+/// The corners of the box around every rank's positions (None when no rank has any).
+pub fn global_bounds(comm: &Comm, pos: &[Vec3]) -> Option<(Vec3, Vec3)> {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for p in pos {
@@ -47,10 +47,15 @@ pub fn global_cube(comm: &Comm, pos: &[Vec3]) -> (Vec3, f64) {
     }
     comm.min_f64(&mut lo);
     comm.max_f64(&mut hi);
-    if lo[0] > hi[0] {
-        return (Vec3::zeros(), 1.0);
+    (lo[0] <= hi[0]).then(|| (Vec3::from(lo), Vec3::from(hi)))
+}
+
+/// The cube (lower corner, side) around every rank's positions.
+pub fn global_cube(comm: &Comm, pos: &[Vec3]) -> (Vec3, f64) {
+    match global_bounds(comm, pos) {
+        Some((lo, hi)) => bounding_cube(&[lo, hi]),
+        None => (Vec3::zeros(), 1.0),
     }
-    bounding_cube(&[Vec3::from(lo), Vec3::from(hi)])
 }
 
 /// The decomposition of particles with keys `keys` (in the cube `lo`, `side`) and work
