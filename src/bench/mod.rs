@@ -4,11 +4,12 @@ pub mod steps;
 
 use crate::error::{Result, SimError};
 use crate::math::Vec3;
-use crate::parallel::domain::{decompose, exchange_rows, global_cube};
+use crate::parallel::domain::exchange_rows;
 use crate::parallel::gravity::{import_essential, ExchangeVolume};
+use crate::parallel::particles::first_owners;
 use crate::parallel::Comm;
 use crate::physics::gravity::direct_acc_pot;
-use crate::tree::essential::{Essential, TargetDomain};
+use crate::tree::essential::{Essential, TargetDomain, COVER_PARTICLES};
 use crate::tree::walk::Opening;
 use crate::tree::Tree;
 use rayon::prelude::*;
@@ -130,9 +131,6 @@ pub fn hernquist_positions(n: usize, seed: u64) -> Result<Vec<Vec3>> {
 /// and far nodes that reached it through its group's local expansion.
 type Counted = (Vec3, u32, u32, u32);
 
-/// Particles per cover box of a rank's target domain (`TargetDomain::cover`), at least.
-const COVER_PARTICLES: usize = 256;
-
 /// One rank's share of the benchmark sphere: every rank samples the same sphere (so that the
 /// direct sums can see every particle) and keeps the slice a parallel read would give it, then
 /// the particles move to the ranks of their Peano-Hilbert segments.
@@ -147,17 +145,11 @@ struct Share {
 
 fn share_of(comm: &Comm, all: &[Vec3]) -> Share {
     let t0 = Instant::now();
-    let (r, size, n) = (comm.rank(), comm.size(), all.len());
-    let (a, b) = (n * r / size, n * (r + 1) / size);
-    let slice = &all[a..b];
-    let (lo, side) = global_cube(comm, slice);
-    let keys = crate::particles::reorder::keys_in_cube(slice, lo, side);
-    let dec = decompose(comm, lo, side, &keys, &vec![1.0; slice.len()]);
-    let dest: Vec<usize> = keys.iter().map(|&k| dec.rank_of(k)).collect();
+    let (a, dest, dec) = first_owners(comm, all);
     let ids: Vec<usize> =
         exchange_rows(comm, &dest, 1, |i, buf| buf.push((a + i) as f64)).iter().map(|&x| x as usize).collect();
     let pos = ids.iter().map(|&i| all[i]).collect();
-    Share { ids, pos, cube: (lo, side), decompose_seconds: t0.elapsed().as_secs_f64() }
+    Share { ids, pos, cube: (dec.lo, dec.side), decompose_seconds: t0.elapsed().as_secs_f64() }
 }
 
 /// The largest value over the ranks.
@@ -191,11 +183,12 @@ pub fn gravity(p: &GravityBenchParams, comm: &Comm) -> Result<GravityBench> {
     tree.refresh(pos, mass, &h, &[]);
     let refresh_seconds = max_over(comm, t0.elapsed().as_secs_f64());
     let cover = COVER_PARTICLES.max(p.group_size);
+    let all_slots: Vec<u32> = (0..n_local as u32).collect();
     let walk = |a_old: &[f64], opening: Opening| -> Result<Walked> {
         let t0 = Instant::now();
-        let domain = TargetDomain::cover(&tree, cover, |k| {
+        let domain = TargetDomain::of_slots(&tree, cover, &all_slots, |k| {
             let i = tree.order[k as usize] as usize;
-            Some((h[i], a_old[i]))
+            (h[i], a_old[i])
         });
         let (imports, volume) = import_essential(comm, &tree, &domain, (opening, opening), 1.0)?;
         let exchange_seconds = t0.elapsed().as_secs_f64();
@@ -222,13 +215,13 @@ pub fn gravity(p: &GravityBenchParams, comm: &Comm) -> Result<GravityBench> {
     let second = walk(&a_old, Opening::Relative { alpha: p.error_tolerance, theta_max: p.theta_max })?;
     let check = check_subset(p, comm, &all, &share.ids, &[&first.r, &second.r])?;
     let threads = rayon::current_num_threads();
-    let mut sums = [0.0f64; 8];
+    let mut sums = [0.0f64; 7];
     for (r, &m) in second.r.iter().zip(mass) {
-        let v = [r.1 as f64, r.2 as f64, r.3 as f64, r.0.x * m, r.0.y * m, r.0.z * m, r.0.norm() * m, 0.0];
+        let v = [r.1 as f64, r.2 as f64, r.3 as f64, r.0.x * m, r.0.y * m, r.0.z * m, r.0.norm() * m];
         sums.iter_mut().zip(v).for_each(|(s, x)| *s += x);
     }
     comm.sum_f64(&mut sums);
-    let [nodes, parts, far, nx, ny, nz, scale, _] = sums.map(|x| x);
+    let [nodes, parts, far, nx, ny, nz, scale] = sums;
     let (nodes, parts, far) = (nodes / p.n as f64, parts / p.n as f64, far / p.n as f64);
     let peak = max_over(comm, crate::diagnostics::peak_rss_bytes() as f64) as u64;
     let n_max = max_over(comm, n_local as f64) as usize;
@@ -347,7 +340,6 @@ fn check_subset(
     let mass = vec![1.0 / p.n as f64; p.n];
     let h = vec![crate::kernel::softening::SPLINE_PER_PLUMMER * p.softening; p.n];
     let exact: Vec<Vec3> = local.par_iter().map(|&l| direct_acc_pot(all, &mass, &h, 1.0, ids[l]).0).collect();
-    drop((mass, h));
     Ok(sets
         .iter()
         .map(|set| {

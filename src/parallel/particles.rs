@@ -22,11 +22,18 @@ const ROW: usize = 15;
 /// decomposition.
 pub fn distribute(comm: &Comm, all: &Particles) -> Result<(Particles, Decomposition)> {
     refuse_gas(all)?;
-    let (r, size, n) = (comm.rank(), comm.size(), all.len());
+    let (first, dest, dec) = first_owners(comm, &all.all.pos);
+    Ok((exchange(comm, all, first, &dest, &mut []), dec))
+}
+
+/// The first decomposition of positions `all_pos` that every rank holds (as read from a file):
+/// this rank's slice of them (its first index), the rank each particle of the slice goes to
+/// under a decomposition with equal counts, and the decomposition. Collective.
+pub fn first_owners(comm: &Comm, all_pos: &[Vec3]) -> (usize, Vec<usize>, Decomposition) {
+    let (r, size, n) = (comm.rank(), comm.size(), all_pos.len());
     let (a, b) = (n * r / size, n * (r + 1) / size);
-    let dec = decomposition(comm, &all.all.pos[a..b], &vec![1.0; b - a]);
-    let dest = owners(&dec, &all.all.pos[a..b]);
-    Ok((exchange(comm, all, a, &dest, &mut []), dec))
+    let dec = decomposition(comm, &all_pos[a..b], &vec![1.0; b - a]);
+    (a, owners(&dec, &all_pos[a..b]), dec)
 }
 
 /// A new decomposition of every rank's particles `p` weighted by `weights` (the work per

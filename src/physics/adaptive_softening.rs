@@ -169,7 +169,7 @@ impl Tree {
         while i < self.nodes.len() {
             let n = &self.nodes[i];
             let lim = reach.max(n.h_soft_max).max(if kernel_radii { n.h_gas_max } else { 0.0 });
-            if self.box_gap2(n, lo, hi) >= lim * lim {
+            if crate::tree::walk::box_gap2(n, lo, hi) >= lim * lim {
                 i += n.skip as usize;
                 continue;
             }

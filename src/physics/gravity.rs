@@ -19,7 +19,7 @@ use crate::parallel::Comm;
 use crate::particles::{permute_vec, N_TYPES};
 use crate::physics::adaptive_softening::{corrections, zeta_of, SofteningGas};
 use crate::pipeline::{DtVotes, Stage, StageArrays, State, StepCtx};
-use crate::tree::essential::{Essential, TargetBox, TargetDomain};
+use crate::tree::essential::{Essential, TargetDomain, COVER_PARTICLES};
 use crate::tree::walk::{pair_kernels, GravityAt, InteractionList, Opening};
 use rayon::prelude::*;
 
@@ -85,9 +85,8 @@ pub struct Gravity {
     group_size: usize,
     /// SPH kernel of the correction force of adaptive gas softening.
     kernel: KernelKind,
-    /// On several ranks: seconds in the essential-tree exchange (the wait for the other ranks
-    /// included), bytes sent by all ranks, and this rank's interactions over the run.
-    exchange: (f64, u64, u64),
+    /// This rank's totals over the run, for the end-of-run report.
+    totals: RunTotals,
 }
 
 impl Gravity {
@@ -102,7 +101,7 @@ impl Gravity {
             acc_norm: vec![],
             last_interactions: 0,
             kernel: cfg.hydro.kernel,
-            exchange: (0.0, 0, 0),
+            totals: RunTotals::default(),
         }
     }
 
@@ -180,32 +179,28 @@ impl Gravity {
     /// the target domain is one box per cover node holding targets, found along the paths to
     /// them (O(active log N)). Collective: every rank calls it on every force computation.
     fn imports(&mut self, comm: &Comm, tree: &crate::tree::Tree, slots: &[u32], g: f64) -> Result<Vec<Essential>> {
+        let a_old = |k: u32| self.acc_norm.get(tree.order[k as usize] as usize).copied().unwrap_or(0.0);
         let cover = COVER_PARTICLES.max(self.group_size);
-        let mut domain = TargetDomain::empty();
-        tree.descend_to(
-            slots,
-            |n| n.count as usize <= cover,
-            |i, share| {
-                if let Some(share) = share {
-                    let ao = share
-                        .iter()
-                        .map(|&k| self.acc_norm.get(tree.order[k as usize] as usize).copied().unwrap_or(0.0));
-                    let hs = share.iter().map(|&k| tree.h_soft[k as usize]);
-                    domain.boxes.push(TargetBox::of(tree, &tree.nodes[i], hs.zip(ao)));
-                }
-            },
-        );
+        let domain = TargetDomain::of_slots(tree, cover, slots, |k| (tree.h_soft[k as usize], a_old(k)));
         let openings = (self.opening(1.0), self.opening(0.0));
         let t0 = std::time::Instant::now();
         let (imports, volume) = import_essential(comm, tree, &domain, openings, g)?;
-        self.exchange.0 += t0.elapsed().as_secs_f64();
-        self.exchange.1 += volume.bytes();
+        self.totals.exchange_seconds += t0.elapsed().as_secs_f64();
+        self.totals.bytes_sent += volume.bytes();
         Ok(imports)
     }
 }
 
-/// Particles per box of a rank's target domain, at least (`TargetDomain`).
-const COVER_PARTICLES: usize = 256;
+/// A gravity stage's totals over a run.
+#[derive(Debug, Clone, Copy, Default)]
+struct RunTotals {
+    /// Node and particle interactions summed at this rank's targets.
+    interactions: u64,
+    /// On several ranks: seconds in the essential-tree exchange (the wait for the other
+    /// ranks included) and bytes sent by all ranks.
+    exchange_seconds: f64,
+    bytes_sent: u64,
+}
 
 /// Targets per batch of the grouped walk: the results of a batch (48 bytes each) are applied
 /// before the next batch is walked, so their memory does not grow with the active count.
@@ -290,15 +285,16 @@ impl Stage for Gravity {
     }
 
     fn report(&self) -> Option<String> {
-        let interactions = format!("{} node and particle interactions", self.exchange.2);
-        if self.exchange.1 == 0 {
+        let t = &self.totals;
+        let interactions = format!("{} node and particle interactions", t.interactions);
+        if t.bytes_sent == 0 {
             return Some(interactions);
         }
         Some(format!(
             "{interactions} on rank 0; essential trees: {:.2} s on rank 0 (the wait for the others included), \
              {:.1} MiB sent by all ranks",
-            self.exchange.0,
-            self.exchange.1 as f64 / 1048576.0
+            t.exchange_seconds,
+            t.bytes_sent as f64 / 1048576.0
         ))
     }
 
@@ -340,7 +336,7 @@ impl Stage for Gravity {
         if adaptive {
             self.add_corrections(ctx, state, &walk_acc);
         }
-        self.exchange.2 += self.last_interactions;
+        self.totals.interactions += self.last_interactions;
         Ok(())
     }
 

@@ -19,23 +19,12 @@ impl Tree {
     /// radii `h_gas` (for particles `0..h_gas.len()`; may be empty), and at most `leaf_size`
     /// particles per leaf (more only where 21 levels run out).
     pub fn build(pos: &[Vec3], mass: &[f64], h_soft: &[f64], h_gas: &[f64], leaf_size: usize) -> Tree {
-        Self::build_with(pos, mass, h_soft, h_gas, leaf_size, false)
+        Self::build_in_cube(pos, mass, h_soft, h_gas, leaf_size, false, bounding_cube(pos))
     }
 
-    /// `build`, with only the neighbour search's node data when `geometry_only` (see the field).
-    pub fn build_with(
-        pos: &[Vec3],
-        mass: &[f64],
-        h_soft: &[f64],
-        h_gas: &[f64],
-        leaf_size: usize,
-        geometry_only: bool,
-    ) -> Tree {
-        Self::build_in_cube(pos, mass, h_soft, h_gas, leaf_size, geometry_only, bounding_cube(pos))
-    }
-
-    /// `build_with` on the cells of the cube (lower corner, side) `cube`, which must hold every
-    /// position: on MPI ranks the cube of all ranks' particles, so that every cell a rank holds
+    /// `build` on the cells of the cube (lower corner, side) `cube`, which must hold every
+    /// position, with only the neighbour search's node data when `geometry_only` (see the
+    /// field): on MPI ranks the cube of all ranks' particles, so that every cell a rank holds
     /// whole is the node a tree of all particles would have (`parallel::domain`).
     #[allow(clippy::too_many_arguments)]
     pub fn build_in_cube(

@@ -37,6 +37,9 @@ pub struct TargetBox {
     pub any_without_a_old: bool,
 }
 
+/// Particles per box of a rank's target domain (`TargetDomain::of_slots`), at least.
+pub const COVER_PARTICLES: usize = 256;
+
 /// f64 values per `TargetBox` in `TargetDomain::to_f64s`.
 pub const BOX_WIDTH: usize = 9;
 
@@ -85,19 +88,22 @@ impl TargetDomain {
         TargetDomain::default()
     }
 
-    /// The domain of the targets of `tree`: one box per cover node (the largest nodes with at
-    /// most `cover` particles, which hold every walk group of at most `cover` particles) that
-    /// holds a target, the bounding box of the node's particles. `target(slot)` gives a tree
-    /// slot's softening support and |a_old|, or None when it is not a target.
-    pub fn cover(tree: &Tree, cover: usize, target: impl Fn(u32) -> Option<(f64, f64)>) -> Self {
+    /// The domain of the targets at the tree slots `slots` (increasing) of `tree`: one box per
+    /// cover node (the largest nodes with at most `cover` particles, which hold every walk
+    /// group of at most `cover` particles) that holds targets, the bounding box of the node's
+    /// particles, found along the paths to the targets (O(targets log N)). `target(slot)`
+    /// gives a target's softening support and |a_old|.
+    pub fn of_slots(tree: &Tree, cover: usize, slots: &[u32], target: impl Fn(u32) -> (f64, f64)) -> Self {
         let mut boxes = Vec::new();
-        for c in tree.groups(cover) {
-            let n = tree.nodes[c.node as usize];
-            let mut targets = (n.start..n.start + n.count).filter_map(&target).peekable();
-            if targets.peek().is_some() {
-                boxes.push(TargetBox::of(tree, &n, targets));
-            }
-        }
+        tree.descend_to(
+            slots,
+            |n| n.count as usize <= cover,
+            |i, share| {
+                if let Some(share) = share {
+                    boxes.push(TargetBox::of(tree, &tree.nodes[i], share.iter().map(|&k| target(k))));
+                }
+            },
+        );
         TargetDomain { boxes }
     }
 
@@ -406,7 +412,8 @@ mod tests {
 
     fn domain_of(r: &Rank, h: &[f64], a_old: &[f64]) -> TargetDomain {
         let global = |k: u32| r.idx[r.tree.order[k as usize] as usize];
-        TargetDomain::cover(&r.tree, 256, |k| Some((h[global(k)], a_old[global(k)])))
+        let all: Vec<u32> = (0..r.tree.len() as u32).collect();
+        TargetDomain::of_slots(&r.tree, COVER_PARTICLES, &all, |k| (h[global(k)], a_old[global(k)]))
     }
 
     fn median(mut e: Vec<f64>) -> f64 {

@@ -79,10 +79,9 @@ impl Tree {
         };
         while i < n_nodes {
             let node = &self.nodes[i];
-            let d = x - node.com;
-            let r2 = d.norm_squared();
-            let accept = self.accept(node, x, r2, h_i, theta2, crit);
-            if accept {
+            // the group test of a box shrunk to the point x
+            if accept_for_box(node, x, x, h_i, theta2, crit, self.mean_softening) {
+                let d = x - node.com;
                 let (a, p) = multipole(node, d);
                 out.acc += a;
                 out.pot += p;
@@ -100,25 +99,6 @@ impl Tree {
         out.pot *= g;
         out.dpot_dh *= g;
         out
-    }
-
-    #[inline]
-    #[allow(clippy::too_many_arguments)]
-    fn accept(&self, node: &Node, x: Vec3, r2: f64, h_i: f64, theta2: f64, crit: f64) -> bool {
-        if node.leaf && node.count <= 1 {
-            return false; // a single particle is cheaper and exact as a particle
-        }
-        let h = h_i.max(node.h_soft_max);
-        if r2 < h * h || (self.mean_softening && self.box_gap2(node, x, x) < h * h) {
-            return false;
-        }
-        let lim = 0.6 * node.side;
-        let c = x - node.centre;
-        if c.x.abs() < lim && c.y.abs() < lim && c.z.abs() < lim {
-            return false;
-        }
-        let s2 = node.side * node.side;
-        s2 < theta2 * r2 && (crit == 0.0 || node.mass * s2 <= crit * r2 * r2)
     }
 
     /// Softened particle-particle sum over tree slots `range` at `x`, skipping slot `skip`:
@@ -512,9 +492,7 @@ impl InteractionList {
 
     /// Append particles of an imported essential tree (after every local range).
     pub(crate) fn push_foreign(&mut self, pos: &[Vec3], mass: &[f64], h_soft: &[f64]) {
-        for (p, (&m, &h)) in pos.iter().zip(mass.iter().zip(h_soft)) {
-            self.pp.push(*p, m, h);
-        }
+        self.pp.extend(pos, mass, h_soft);
     }
 
     fn push_range(&mut self, tree: &Tree, n: &Node) {
@@ -757,12 +735,6 @@ impl Tree {
         (lo, hi)
     }
 
-    /// Squared smallest distance between the cube of `node` and the box [lo, hi].
-    #[inline]
-    pub(crate) fn box_gap2(&self, node: &Node, lo: Vec3, hi: Vec3) -> f64 {
-        box_gap2(node, lo, hi)
-    }
-
     /// Sum an interaction list at tree slot `slot` (G = 1): the multipoles four nodes at a time
     /// (`multipole_sum`), then the leaves' particles in lanes (`pp_sum`), each a kernel
     /// dispatched at run time to the best instruction set of the CPU. Lanes are added in a
@@ -934,13 +906,18 @@ impl ParticleLanes {
 
     /// Append the particles of tree slots `a..b`.
     fn push_range(&mut self, tree: &Tree, a: usize, b: usize) {
-        for p in &tree.pos[a..b] {
+        self.extend(&tree.pos[a..b], &tree.mass[a..b], &tree.h_soft[a..b]);
+    }
+
+    /// Append particles given by position, mass and softening support.
+    fn extend(&mut self, pos: &[Vec3], mass: &[f64], h_soft: &[f64]) {
+        for p in pos {
             self.x.push(p.x);
             self.y.push(p.y);
             self.z.push(p.z);
         }
-        self.mass.extend_from_slice(&tree.mass[a..b]);
-        self.h_soft.extend_from_slice(&tree.h_soft[a..b]);
+        self.mass.extend_from_slice(mass);
+        self.h_soft.extend_from_slice(h_soft);
     }
 }
 
