@@ -10,6 +10,7 @@ use crate::parallel::particles::first_owners;
 use crate::parallel::Comm;
 use crate::physics::gravity::direct_acc_pot;
 use crate::tree::essential::{Essential, TargetDomain, COVER_PARTICLES};
+use crate::tree::inherited::{GroupInputs, GroupOutput};
 use crate::tree::walk::Opening;
 use crate::tree::Tree;
 use rayon::prelude::*;
@@ -44,12 +45,26 @@ pub struct GravityBenchParams {
     /// away (gravity.far_field_radii's default; 0 = off).
     #[arg(long, default_value_t = crate::config::GravityConfig::default().far_field_radii)]
     pub far_field_radii: f64,
+    /// The grouped walk: one walk shared down the tree (as runs use it) or, its slow twin,
+    /// every group walked from the root.
+    #[arg(long, value_enum, default_value_t = WalkKind::Shared)]
+    pub walk: WalkKind,
     /// Particles compared with direct summation.
     #[arg(long = "check", default_value_t = 1000)]
     pub n_check: usize,
     /// Seed of the sphere and of the checked subset.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+}
+
+/// How the grouped gravity walk visits the tree (`galforge bench gravity --walk`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WalkKind {
+    /// One walk shared down the tree (`Tree::gravity_groups`).
+    Shared,
+    /// Every group walked from the root (`Tree::gravity_group_with`).
+    PerGroup,
 }
 
 /// What `galforge bench gravity` measures.
@@ -65,6 +80,7 @@ pub struct GravityBench {
     pub theta_max: f64,
     pub leaf_size: usize,
     pub group_size: usize,
+    pub walk: WalkKind,
     pub softening: f64,
     /// The domain decomposition and particle exchange (0 work on one rank).
     pub decompose_seconds: f64,
@@ -202,7 +218,7 @@ pub fn gravity(p: &GravityBenchParams, comm: &Comm) -> Result<GravityBench> {
                 .collect();
             (r, 0)
         } else {
-            grouped_walk(&tree, &imports, &h, a_old, opening, p.group_size)
+            grouped_walk(&tree, &imports, &h, a_old, opening, p.group_size, p.walk)
         };
         let seconds = max_over(comm, t0.elapsed().as_secs_f64());
         let mut forced = [forced];
@@ -233,6 +249,7 @@ pub fn gravity(p: &GravityBenchParams, comm: &Comm) -> Result<GravityBench> {
         theta_first: p.theta,
         theta_max: p.theta_max,
         leaf_size: p.leaf_size,
+        walk: p.walk,
         group_size: p.group_size,
         softening: p.softening,
         decompose_seconds: max_over(comm, share.decompose_seconds),
@@ -284,31 +301,44 @@ fn grouped_walk(
     a_old: &[f64],
     opening: Opening,
     group_size: usize,
+    kind: WalkKind,
 ) -> (Vec<Counted>, u64) {
     let groups = tree.groups(group_size);
-    let per_group: Vec<(Vec<(u32, Counted)>, u64)> = groups
-        .par_iter()
-        .map_init(crate::tree::walk::InteractionList::default, |list, gr| {
+    let slots: Vec<Vec<u32>> = groups
+        .iter()
+        .map(|gr| {
             let node = &tree.nodes[gr.node as usize];
-            let slots: Vec<u32> = (node.start..node.start + node.count).collect();
-            let hs: Vec<f64> = slots.iter().map(|&k| h[tree.order[k as usize] as usize]).collect();
-            let ao: Vec<f64> = slots.iter().map(|&k| a_old[tree.order[k as usize] as usize]).collect();
-            list.forced_terminals = 0;
-            let res = tree.gravity_group_with(imports, gr.node, &slots, &hs, &ao, opening, 1.0, list);
-            let r = slots
-                .iter()
-                .zip(res)
-                .map(|(&k, r)| (tree.order[k as usize], (r.acc, r.nodes, r.particles, r.far_nodes)))
-                .collect();
-            (r, list.forced_terminals)
+            (node.start..node.start + node.count).collect()
         })
         .collect();
+    let work: Vec<(u32, &[u32])> = groups.iter().zip(&slots).map(|(gr, s)| (gr.node, s.as_slice())).collect();
+    let of = |k: &u32, v: &[f64]| v[tree.order[*k as usize] as usize];
+    let inputs: Vec<GroupInputs> = slots
+        .iter()
+        .map(|s| GroupInputs {
+            h: s.iter().map(|k| of(k, h)).collect(),
+            a_old: s.iter().map(|k| of(k, a_old)).collect(),
+            opening,
+        })
+        .collect();
+    let per_group: Vec<GroupOutput> = match kind {
+        WalkKind::Shared => tree.gravity_groups(imports, &work, &inputs, 1.0),
+        WalkKind::PerGroup => work
+            .par_iter()
+            .zip(&inputs)
+            .map_init(crate::tree::walk::InteractionList::default, |list, (&(node, s), inp)| {
+                list.forced_terminals = 0;
+                let results = tree.gravity_group_with(imports, node, s, &inp.h, &inp.a_old, opening, 1.0, list);
+                GroupOutput { results, forced_terminals: list.forced_terminals }
+            })
+            .collect(),
+    };
     let mut out = vec![(Vec3::zeros(), 0, 0, 0); tree.len()];
     let mut forced = 0;
-    for (rs, f) in per_group {
-        forced += f;
-        for (i, r) in rs {
-            out[i as usize] = r;
+    for (s, o) in slots.iter().zip(per_group) {
+        forced += o.forced_terminals;
+        for (&k, r) in s.iter().zip(o.results) {
+            out[tree.order[k as usize] as usize] = (r.acc, r.nodes, r.particles, r.far_nodes);
         }
     }
     (out, forced)
@@ -355,7 +385,7 @@ impl GravityBench {
     /// Human-readable lines.
     pub fn text(&self) -> String {
         format!(
-            "gravity bench: N = {}, {} ranks x {} threads, alpha = {}, theta_max = {}, theta(first) = {}, leaf {}, group {}, eps = {}\n\
+            "gravity bench: N = {}, {} ranks x {} threads, alpha = {}, theta_max = {}, theta(first) = {}, leaf {}, group {} ({:?} walk), eps = {}\n\
              build {:.3} s, refresh {:.3} s, walk {:.3} s (first, geometric {:.3} s)\n\
              ranks: decomposition {:.3} s, at most {} particles per rank; essential trees {:.3} s of the walk, {} nodes + {} particles = {:.2} MiB sent, {} terminal nodes forced\n\
              interactions per particle {:.1} ({:.1} nodes), {:.3e} forces / s / core; far field beyond {} group radii: {:.1} nodes per particle by local expansion\n\
@@ -370,6 +400,7 @@ impl GravityBench {
             self.theta_first,
             self.leaf_size,
             self.group_size,
+            self.walk,
             self.softening,
             self.build_seconds,
             self.refresh_seconds,

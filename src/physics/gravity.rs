@@ -20,7 +20,8 @@ use crate::particles::{permute_vec, N_TYPES};
 use crate::physics::adaptive_softening::{corrections, zeta_of, SofteningGas};
 use crate::pipeline::{DtVotes, Stage, StageArrays, State, StepCtx};
 use crate::tree::essential::{Essential, TargetDomain, COVER_PARTICLES};
-use crate::tree::walk::{pair_kernels, GravityAt, InteractionList, Opening};
+use crate::tree::inherited::GroupInputs;
+use crate::tree::walk::{pair_kernels, GravityAt, Opening};
 use rayon::prelude::*;
 
 /// Softened acceleration, potential and (with `mean`) d pot / d h_i at particle `i` from every
@@ -163,14 +164,23 @@ impl Gravity {
     /// ranks' particles (none on one rank).
     fn grouped_forces(&self, state: &State, work: &[(u32, &[u32])], g: f64, imports: &[Essential]) -> ForceList {
         let tree = &state.tree;
+        let inputs: Vec<GroupInputs> = work
+            .par_iter()
+            .map(|&(_, targets)| {
+                let h = targets.iter().map(|&k| tree.h_soft[k as usize]).collect();
+                let a_old: Vec<f64> = targets
+                    .iter()
+                    .map(|&k| self.acc_norm.get(tree.order[k as usize] as usize).copied().unwrap_or(0.0))
+                    .collect();
+                let opening = self.opening(a_old.iter().cloned().fold(f64::INFINITY, f64::min));
+                GroupInputs { h, a_old, opening }
+            })
+            .collect();
+        let outputs = tree.gravity_groups(imports, work, &inputs, g);
         work.par_iter()
-            .map_init(InteractionList::default, |ilist, &(node, targets)| {
-                let idx: Vec<usize> = targets.iter().map(|&k| tree.order[k as usize] as usize).collect();
-                let hs: Vec<f64> = targets.iter().map(|&k| tree.h_soft[k as usize]).collect();
-                let ao: Vec<f64> = idx.iter().map(|&i| self.acc_norm.get(i).copied().unwrap_or(0.0)).collect();
-                let opening = self.opening(ao.iter().cloned().fold(f64::INFINITY, f64::min));
-                let res = tree.gravity_group_with(imports, node, targets, &hs, &ao, opening, g, ilist);
-                idx.into_iter().zip(res).map(|(i, r)| Force::of(i, r)).collect()
+            .zip(outputs)
+            .map(|(&(_, targets), out)| {
+                targets.iter().zip(out.results).map(|(&k, r)| Force::of(tree.order[k as usize] as usize, r)).collect()
             })
             .collect()
     }

@@ -121,6 +121,40 @@ impl LocalExpansion {
         }
     }
 
+    /// Add the coefficients of `other`, an expansion about the same centre.
+    pub fn absorb(&mut self, other: &LocalExpansion) {
+        debug_assert_eq!(self.centre, other.centre);
+        self.phi += other.phi;
+        for a in 0..3 {
+            self.grad[a] += other.grad[a];
+        }
+        for k in 0..6 {
+            self.hess[k] += other.hess[k];
+        }
+        for k in 0..10 {
+            self.third[k] += other.third[k];
+        }
+        self.nodes += other.nodes;
+    }
+
+    /// The same cubic polynomial re-expanded about `centre` (the L2L translation of the fast
+    /// multipole method; Dehnen 2000, ApJ 536, L39, eq. 3 with the expansion point moved): with
+    /// s = centre - self.centre, phi' = Phi(s), g' = g + T s + D(s, s) / 2, T'_ab = T_ab +
+    /// D_abc s_c, D' = D. A cubic's Taylor series of third order is the cubic itself, so the
+    /// shifted expansion gives the same field everywhere, to rounding.
+    pub fn shifted_to(&self, centre: Vec3) -> LocalExpansion {
+        if self.nodes == 0 {
+            return Self::about(centre);
+        }
+        let s = centre - self.centre;
+        let (acc, phi) = self.at(centre);
+        let mut hess = self.hess;
+        for (k, &(a, b)) in PAIRS.iter().enumerate() {
+            hess[k] += (0..3).map(|c| self.third[triple_index(a, b, c)] * s[c]).sum::<f64>();
+        }
+        LocalExpansion { centre, phi, grad: [-acc.x, -acc.y, -acc.z], hess, third: self.third, nodes: self.nodes }
+    }
+
     /// Acceleration and potential (G = 1) of the added nodes at `x`.
     pub fn at(&self, x: Vec3) -> (Vec3, f64) {
         if self.nodes == 0 {
@@ -157,6 +191,13 @@ impl LocalExpansion {
         let d_ddd = d_dd[0] * d.x + d_dd[1] * d.y + d_dd[2] * d.z;
         (acc, self.phi + g_d + 0.5 * d_t_d + d_ddd / 6.0)
     }
+}
+
+/// Index in `TRIPLES` of the entry (a, b, c) in any order.
+fn triple_index(a: usize, b: usize, c: usize) -> usize {
+    let mut t = [a, b, c];
+    t.sort_unstable();
+    TRIPLES.iter().position(|&e| e == (t[0], t[1], t[2])).unwrap_or(0)
 }
 
 /// Number of Taylor coefficients: the potential, 3 first, 6 second and 10 third derivatives.
@@ -335,5 +376,49 @@ mod tests {
                 assert!((a - b).norm() <= 1e-14 * b.norm().max(1e-300) && (p - q).abs() <= 1e-14 * q.abs());
             }
         }
+    }
+
+    /// A translated expansion (`shifted_to`) is the same cubic: at points around the new
+    /// centre it gives the original expansion's field to round-off, and `absorb` adds two
+    /// expansions about one centre as the sum of their nodes.
+    #[test]
+    fn a_shifted_expansion_is_the_same_polynomial() {
+        let node = |k: usize| {
+            let f = |s: f64| ((k as f64 + 0.5) * s).fract() - 0.5;
+            (
+                1.0 + f(0.31),
+                Vec3::new(10.0 + f(0.618), f(0.755), -8.0 + f(0.57)),
+                [f(0.11), f(0.23), -f(0.11) - f(0.23), f(0.37), f(0.41), f(0.53)],
+            )
+        };
+        let (c1, c2) = (Vec3::new(0.3, -0.2, 0.1), Vec3::new(-0.4, 0.5, 0.25));
+        let mut e1 = LocalExpansion::about(c1);
+        let (mut first, mut second) = (LocalExpansion::about(c2), LocalExpansion::about(c2));
+        for k in 0..7 {
+            let (m, c, q) = node(k);
+            e1.add(m, c, q);
+            if k < 3 {
+                first.add(m, c, q)
+            } else {
+                second.add(m, c, q)
+            }
+        }
+        let moved = e1.shifted_to(c2);
+        assert_eq!((moved.centre, moved.nodes), (c2, 7));
+        for k in 0..10 {
+            let f = |s: f64| ((k as f64 + 0.5) * s).fract() - 0.5;
+            let x = c2 + Vec3::new(f(0.618), f(0.755), f(0.57)) * 0.8;
+            let ((a, p), (b, q)) = (moved.at(x), e1.at(x));
+            assert!((a - b).norm() <= 1e-13 * b.norm() && (p - q).abs() <= 1e-13 * q.abs(), "{a} {b}");
+        }
+        first.absorb(&second);
+        let mut all = LocalExpansion::about(c2);
+        for k in 0..7 {
+            let (m, c, q) = node(k);
+            all.add(m, c, q);
+        }
+        let x = c2 + Vec3::new(0.1, 0.2, -0.3);
+        let ((a, p), (b, q)) = (first.at(x), all.at(x));
+        assert!((a - b).norm() <= 1e-14 * b.norm() && (p - q).abs() <= 1e-14 * q.abs() && first.nodes == 7);
     }
 }

@@ -16,6 +16,7 @@
 pub mod build;
 pub mod essential;
 pub mod groups;
+pub mod inherited;
 pub mod local;
 pub mod moments;
 pub mod neighbours;

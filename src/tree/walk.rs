@@ -7,6 +7,7 @@
 //! are always Newtonian.
 
 use super::essential::Essential;
+use super::inherited::Inherited;
 use super::local::LocalExpansion;
 use super::{Node, Tree};
 use crate::kernel::softening::{dpot_dh, force_kernel, pot_kernel};
@@ -527,7 +528,7 @@ pub struct NodeLanes {
 }
 
 impl NodeLanes {
-    fn clear(&mut self) {
+    pub(crate) fn clear(&mut self) {
         self.mass.clear();
         self.com.iter_mut().for_each(Vec::clear);
         self.quad.iter_mut().for_each(Vec::clear);
@@ -666,6 +667,28 @@ impl Tree {
         g: f64,
         list: &mut InteractionList,
     ) -> Vec<GravityAt> {
+        let from_root = Inherited::root();
+        self.gravity_group_inheriting(imports, &from_root, group, targets, h, a_old, opening, g, list)
+    }
+
+    /// `gravity_group_with` continuing a walk shared down the tree (`tree::inherited`): the
+    /// nodes `inherited` accepted for an ancestor are filed for this group without a test, its
+    /// deferred nodes' subtrees are walked, and its local expansion, moved to the group's
+    /// centre, joins the group's own. From `Inherited::root()` this is the walk of the whole
+    /// tree.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn gravity_group_inheriting(
+        &self,
+        imports: &[Essential],
+        inherited: &Inherited,
+        group: u32,
+        targets: &[u32],
+        h: &[f64],
+        a_old: &[f64],
+        opening: Opening,
+        g: f64,
+        list: &mut InteractionList,
+    ) -> Vec<GravityAt> {
         let gn = &self.nodes[group as usize];
         let (glo, ghi) = self.slot_bounds(gn);
         let h_max = h.iter().cloned().fold(0.0, f64::max);
@@ -684,29 +707,19 @@ impl Tree {
             r_group,
             far_field: self.far_field.and_then(|f| f.for_targets(targets.len())),
         };
-        let mut i = 0usize;
-        while i < self.nodes.len() {
-            let node = &self.nodes[i];
-            if i == group as usize {
-                // the group itself: its own particles directly
-                list.push_range(self, node);
-                i += node.skip as usize;
-                continue;
-            }
-            if walk.accepts(node) {
-                walk.file(node, list);
-                i += node.skip as usize;
-            } else if node.leaf {
-                list.push_range(self, node);
-                i += 1;
-            } else {
-                i += 1;
-            }
+        for &s in &inherited.accepted {
+            walk.file(&self.nodes[s as usize], list);
+        }
+        for &s in &inherited.deferred {
+            self.walk_subtree(s as usize, group as usize, &walk, list);
         }
         for e in imports {
             e.collect(&walk, list);
         }
-        let far = LocalExpansion::of_nodes(centre, &list.far);
+        let mut far = LocalExpansion::of_nodes(centre, &list.far);
+        if inherited.far.nodes > 0 {
+            far.absorb(&inherited.far.shifted_to(centre));
+        }
         targets
             .iter()
             .zip(h)
@@ -722,6 +735,31 @@ impl Tree {
                 r
             })
             .collect()
+    }
+
+    /// The group walk over the subtree of node `top`: accepted nodes filed, opened leaves'
+    /// particles listed, the group's own node's particles listed directly.
+    fn walk_subtree(&self, top: usize, group: usize, walk: &GroupWalk, list: &mut InteractionList) {
+        let end = top + self.nodes[top].skip as usize;
+        let mut i = top;
+        while i < end {
+            let node = &self.nodes[i];
+            if i == group {
+                // the group itself: its own particles directly
+                list.push_range(self, node);
+                i += node.skip as usize;
+                continue;
+            }
+            if walk.accepts(node) {
+                walk.file(node, list);
+                i += node.skip as usize;
+            } else if node.leaf {
+                list.push_range(self, node);
+                i += 1;
+            } else {
+                i += 1;
+            }
+        }
     }
 
     pub(crate) fn slot_bounds(&self, n: &Node) -> (Vec3, Vec3) {
