@@ -1127,6 +1127,24 @@ fn pp_chunk<const L: usize, const MEAN: bool>(
     n: usize,
     acc: &mut [[f64; L]; 5],
 ) {
+    if !MEAN {
+        let (d, r) = separations(x, &p);
+        if newtonian(&r, h_i, &hs) {
+            // every pair beyond its softening: the Newtonian lanes of `spline_lane` alone, the
+            // same operations and so the same bits, without the spline polynomials
+            for l in 0..L {
+                let r_inv = 1.0 / r[l];
+                let j = base + l;
+                let mk = if j != skip && j < n { m[l] } else { 0.0 };
+                let mg = mk * (r_inv * r_inv * r_inv);
+                acc[0][l] -= d[0][l] * mg;
+                acc[1][l] -= d[1][l] * mg;
+                acc[2][l] -= d[2][l] * mg;
+                acc[3][l] += mk * -r_inv;
+            }
+            return;
+        }
+    }
     for l in 0..L {
         let dx = x[0] - p[0][l];
         let dy = x[1] - p[1][l];
@@ -1150,6 +1168,32 @@ fn pp_chunk<const L: usize, const MEAN: bool>(
         acc[2][l] -= dz * mg;
         acc[3][l] += mk * phi;
     }
+}
+
+/// Separations x - p and distances of a chunk's lanes, in the operations `pp_chunk` uses.
+#[inline(always)]
+fn separations<const L: usize>(x: [f64; 3], p: &[[f64; L]; 3]) -> ([[f64; L]; 3], [f64; L]) {
+    let mut d = [[0.0; L]; 3];
+    let mut r = [0.0; L];
+    for l in 0..L {
+        for k in 0..3 {
+            d[k][l] = x[k] - p[k][l];
+        }
+        r[l] = (d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l]).sqrt();
+    }
+    (d, r)
+}
+
+/// True when every lane lies at or beyond the larger of the two softening supports (the test
+/// `spline_lane` makes on each lane), so that every pair of the chunk is Newtonian.
+#[inline(always)]
+fn newtonian<const L: usize>(r: &[f64; L], h_i: f64, hs: &[f64; L]) -> bool {
+    let mut soft = 0u32;
+    for l in 0..L {
+        let h = if hs[l] > h_i { hs[l] } else { h_i };
+        soft |= u32::from(r[l] < h);
+    }
+    soft == 0
 }
 
 /// One node's monopole + quadrupole contribution (G = 1) at separation `d` = x - c from its
