@@ -17,6 +17,8 @@ pub struct ExchangeVolume {
     pub particles: u64,
     /// f64 values sent, headers included.
     pub values: u64,
+    /// Target boxes of all ranks' domains, each gathered by every rank (`BOX_WIDTH` values).
+    pub domain_boxes: u64,
 }
 
 impl ExchangeVolume {
@@ -38,9 +40,10 @@ pub fn import_essential(
     g: f64,
 ) -> Result<(Vec<Essential>, ExchangeVolume)> {
     let me = comm.rank();
-    let domains = comm.all_gather_f64(&mine.to_f64s());
+    let published = mine.to_f64s();
+    let domains = comm.all_gather_f64(&published);
     let mut send = Vec::with_capacity(comm.size());
-    let mut sent = [0u64; 3];
+    let mut sent = [0u64, 0, 0, (published.len() / BOX_WIDTH) as u64];
     for (r, d) in domains.iter().enumerate() {
         if r == me {
             send.push(Vec::new());
@@ -63,7 +66,7 @@ pub fn import_essential(
         }
         imports.push(Essential::from_f64s(v).ok_or_else(|| malformed("an essential tree", r, v.len()))?);
     }
-    Ok((imports, ExchangeVolume { nodes: sent[0], particles: sent[1], values: sent[2] }))
+    Ok((imports, ExchangeVolume { nodes: sent[0], particles: sent[1], values: sent[2], domain_boxes: sent[3] }))
 }
 
 fn malformed(what: &str, rank: usize, len: usize) -> SimError {
