@@ -378,7 +378,13 @@ mod tests {
                         "{far_field:?} {opening:?} {} targets: worst relative difference {worst:.2e}, far nodes {shared_far} shared against {twin_far}",
                         targets.len()
                     );
-                    let bound = if far_field.is_none() { 1e-12 } else { 2e-3 };
+                    // the expansions' truncation, (group radius / distance)^3 per node: 3.3e-6 was
+                    // measured at 12 radii, 5.7e-4 at 4
+                    let bound = match far_field.map(|f| f.radii) {
+                        None => 1e-12,
+                        Some(r) if r >= 12.0 => 1e-5,
+                        Some(_) => 2e-3,
+                    };
                     assert!(worst < bound, "{worst:.3e}");
                 }
             }
