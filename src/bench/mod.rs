@@ -10,7 +10,7 @@ use crate::parallel::particles::first_owners;
 use crate::parallel::Comm;
 use crate::physics::gravity::direct_acc_pot;
 use crate::tree::essential::{Essential, TargetDomain, COVER_PARTICLES};
-use crate::tree::inherited::{GroupInputs, GroupOutput};
+use crate::tree::inherited::{GroupInputs, GroupOutput, Inherited};
 use crate::tree::walk::Opening;
 use crate::tree::Tree;
 use rayon::prelude::*;
@@ -315,15 +315,11 @@ fn grouped_walk(
         })
         .collect();
     let work: Vec<(u32, &[u32])> = groups.iter().zip(&slots).map(|(gr, s)| (gr.node, s.as_slice())).collect();
-    let of = |k: &u32, v: &[f64]| v[tree.order[*k as usize] as usize];
-    let inputs: Vec<GroupInputs> = slots
-        .iter()
-        .map(|s| GroupInputs {
-            h: s.iter().map(|k| of(k, h)).collect(),
-            a_old: s.iter().map(|k| of(k, a_old)).collect(),
-            opening,
-        })
-        .collect();
+    let target = |k: u32| {
+        let i = tree.order[k as usize] as usize;
+        (h[i], a_old[i])
+    };
+    let inputs: Vec<GroupInputs> = slots.iter().map(|s| GroupInputs::of(s, target, |_| opening)).collect();
     let per_group: Vec<GroupOutput> = match kind {
         WalkKind::Shared => tree.gravity_groups(imports, &work, &inputs, 1.0),
         WalkKind::PerGroup => work
@@ -331,7 +327,7 @@ fn grouped_walk(
             .zip(&inputs)
             .map_init(crate::tree::walk::InteractionList::default, |list, (&(node, s), inp)| {
                 list.forced_terminals = 0;
-                let results = tree.gravity_group_with(imports, node, s, &inp.h, &inp.a_old, opening, 1.0, list);
+                let results = tree.gravity_group_with(imports, &Inherited::root(), node, s, inp, 1.0, list);
                 GroupOutput { results, forced_terminals: list.forced_terminals }
             })
             .collect(),

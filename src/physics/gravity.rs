@@ -164,18 +164,12 @@ impl Gravity {
     /// ranks' particles (none on one rank).
     fn grouped_forces(&self, state: &State, work: &[(u32, &[u32])], g: f64, imports: &[Essential]) -> ForceList {
         let tree = &state.tree;
-        let inputs: Vec<GroupInputs> = work
-            .par_iter()
-            .map(|&(_, targets)| {
-                let h = targets.iter().map(|&k| tree.h_soft[k as usize]).collect();
-                let a_old: Vec<f64> = targets
-                    .iter()
-                    .map(|&k| self.acc_norm.get(tree.order[k as usize] as usize).copied().unwrap_or(0.0))
-                    .collect();
-                let opening = self.opening(a_old.iter().cloned().fold(f64::INFINITY, f64::min));
-                GroupInputs { h, a_old, opening }
-            })
-            .collect();
+        let target = |k: u32| {
+            let a_old = self.acc_norm.get(tree.order[k as usize] as usize).copied().unwrap_or(0.0);
+            (tree.h_soft[k as usize], a_old)
+        };
+        let inputs: Vec<GroupInputs> =
+            work.par_iter().map(|&(_, targets)| GroupInputs::of(targets, target, |a| self.opening(a))).collect();
         let outputs = tree.gravity_groups(imports, work, &inputs, g);
         work.par_iter()
             .zip(outputs)

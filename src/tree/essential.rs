@@ -371,6 +371,7 @@ mod tests {
     use super::*;
     use crate::particles::reorder::{bounding_cube, keys_in_cube};
     use crate::physics::gravity::direct_acc_pot;
+    use crate::tree::inherited::{GroupInputs, Inherited};
     use crate::tree::walk::GravityAt;
 
     /// One simulated rank: its particles' global indices and its tree.
@@ -402,9 +403,12 @@ mod tests {
             let n = r.tree.nodes[gr.node as usize];
             let slots: Vec<u32> = (n.start..n.start + n.count).collect();
             let glob: Vec<usize> = slots.iter().map(|&k| r.idx[r.tree.order[k as usize] as usize]).collect();
-            let hs: Vec<f64> = glob.iter().map(|&i| h[i]).collect();
-            let ao: Vec<f64> = glob.iter().map(|&i| a_old[i]).collect();
-            let res = r.tree.gravity_group_with(imports, gr.node, &slots, &hs, &ao, opening, 1.0, &mut list);
+            let inputs = GroupInputs {
+                h: glob.iter().map(|&i| h[i]).collect(),
+                a_old: glob.iter().map(|&i| a_old[i]).collect(),
+                opening,
+            };
+            let res = r.tree.gravity_group_with(imports, &Inherited::root(), gr.node, &slots, &inputs, 1.0, &mut list);
             out.extend(glob.into_iter().zip(res));
         }
         (out, list.forced_terminals)

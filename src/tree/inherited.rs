@@ -14,7 +14,7 @@
 //! - *deferred*: neither; handed down to be sorted again by the cells below.
 //!
 //! A group then files the accepted nodes by its own far-field rule, walks the deferred nodes'
-//! subtrees with its own criterion (`Tree::gravity_group_inheriting`), and so sees exactly the
+//! subtrees with its own criterion (`Tree::gravity_group_with`), and so sees exactly the
 //! nodes and particles its walk from the root would have seen. Accepted nodes far enough from
 //! a cell with enough targets (`local::FarField`, with T's cube) go into the cell's local
 //! expansion, which is moved down to each child's centre (`LocalExpansion::shifted_to`) and
@@ -55,6 +55,25 @@ pub struct GroupInputs {
     pub opening: Opening,
 }
 
+impl GroupInputs {
+    /// The inputs of a group whose target slots are `slots`: `target(slot)` gives a target's
+    /// softening support and |a_old|, `opening(a_min)` the criterion for the smallest |a_old|.
+    pub fn of(slots: &[u32], target: impl Fn(u32) -> (f64, f64), opening: impl Fn(f64) -> Opening) -> Self {
+        let (h, a_old): (Vec<f64>, Vec<f64>) = slots.iter().map(|&k| target(k)).unzip();
+        let opening = opening(a_old.iter().cloned().fold(f64::INFINITY, f64::min));
+        Self { h, a_old, opening }
+    }
+
+    /// The group's largest softening support and its (theta^2, alpha |a_old|_min / G) from
+    /// `walk::group_criterion`.
+    pub fn criterion(&self, g: f64) -> (f64, f64, f64) {
+        let h_max = self.h.iter().cloned().fold(0.0, f64::max);
+        let a_min = self.a_old.iter().cloned().fold(f64::INFINITY, f64::min);
+        let (theta2, crit) = group_criterion(self.opening, a_min, g);
+        (h_max, theta2, crit)
+    }
+}
+
 /// One group's results (in the order of its target slots) and the imported terminal nodes its
 /// criterion would have opened (`InteractionList::forced_terminals`).
 #[derive(Debug, Clone)]
@@ -90,9 +109,7 @@ struct Reach {
 
 impl Reach {
     fn of_group(inputs: &GroupInputs, g: f64) -> Self {
-        let h_max = inputs.h.iter().cloned().fold(0.0, f64::max);
-        let a_min = inputs.a_old.iter().cloned().fold(f64::INFINITY, f64::min);
-        let (theta2, crit) = group_criterion(inputs.opening, a_min, g);
+        let (h_max, theta2, crit) = inputs.criterion(g);
         let crit = if crit > 0.0 { crit } else { f64::INFINITY };
         Self { h_max, theta2_min: theta2, theta2_max: theta2, crit_min: crit, crit_max: crit, targets: inputs.h.len() }
     }
@@ -263,17 +280,7 @@ impl Shared<'_> {
             let inp = &inputs[0];
             let list = &mut scratch.list;
             list.forced_terminals = 0;
-            let results = tree.gravity_group_inheriting(
-                self.imports,
-                parent,
-                t as u32,
-                work[0].1,
-                &inp.h,
-                &inp.a_old,
-                inp.opening,
-                self.g,
-                list,
-            );
+            let results = tree.gravity_group_with(self.imports, parent, t as u32, work[0].1, inp, self.g, list);
             out.push(GroupOutput { results, forced_terminals: list.forced_terminals });
             return;
         }
@@ -317,13 +324,11 @@ mod tests {
 
     /// Inputs of the groups of `tree` for targets `slots` (all or some of the particles).
     fn inputs_of(tree: &Tree, work: &[(u32, &[u32])], h: &[f64], a_old: &[f64], opening: Opening) -> Vec<GroupInputs> {
-        work.iter()
-            .map(|&(_, slots)| GroupInputs {
-                h: slots.iter().map(|&k| h[tree.order[k as usize] as usize]).collect(),
-                a_old: slots.iter().map(|&k| a_old[tree.order[k as usize] as usize]).collect(),
-                opening,
-            })
-            .collect()
+        let of = |k: u32| {
+            let i = tree.order[k as usize] as usize;
+            (h[i], a_old[i])
+        };
+        work.iter().map(|&(_, slots)| GroupInputs::of(slots, of, |_| opening)).collect()
     }
 
     /// The shared walk against its slow twin, every group walked from the root
@@ -361,8 +366,7 @@ mod tests {
                     let mut list = InteractionList::default();
                     let (mut worst, mut shared_far, mut twin_far) = (0.0f64, 0u64, 0u64);
                     for ((&(node, slots), inp), out) in work.iter().zip(&inputs).zip(&shared) {
-                        let twin =
-                            tree.gravity_group_with(&[], node, slots, &inp.h, &inp.a_old, opening, 1.0, &mut list);
+                        let twin = tree.gravity_group_with(&[], &Inherited::root(), node, slots, inp, 1.0, &mut list);
                         for (a, b) in out.results.iter().zip(&twin) {
                             assert_eq!(a.particles, b.particles);
                             assert_eq!(a.nodes + a.far_nodes, b.nodes + b.far_nodes);

@@ -6,7 +6,6 @@ use crate::config::{GasSoftening, GravityConfig, GravitySolver, TreeConfig};
 use crate::error::{Result, SimError};
 use crate::kernel::softening::spline_support;
 use crate::parallel::domain::global_cube;
-use crate::particles::reorder::bounding_cube;
 use crate::physics::gas_prediction::kernel_radius_bounds;
 use crate::pipeline::{Stage, StageArrays, State, StepCtx};
 
@@ -83,7 +82,7 @@ impl Stage for TreeStage {
         // the cells a rank holds whole are those of one tree over all (`tree::essential`);
         // the ranks rebuild together, since the cube is a collective
         let comm = crate::parallel::world();
-        let stale = if comm.size() > 1 { comm.any(stale) } else { stale };
+        let stale = comm.any(stale);
         if stale {
             if self.adaptive() {
                 // the gas's supports are those of their last density solves
@@ -94,10 +93,8 @@ impl Stage for TreeStage {
             let geometry_only = self.gravity.solver == GravitySolver::None;
             // gas kernel radii as the bounds their predictions stay under until their steps end
             let h_gas = kernel_radius_bounds(p, ctx.timeline);
-            let cube = match comm.size() {
-                1 => bounding_cube(&p.all.pos),
-                _ => global_cube(comm, &p.all.pos),
-            };
+            // on one rank the cube of `particles::reorder::bounding_cube`
+            let cube = global_cube(comm, &p.all.pos);
             let leaf = self.cfg.leaf_size;
             state.tree = Tree::build_in_cube(&p.all.pos, &p.all.mass, h_soft, &h_gas, leaf, geometry_only, cube);
             state.tree.mean_softening = self.adaptive();

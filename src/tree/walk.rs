@@ -7,7 +7,7 @@
 //! are always Newtonian.
 
 use super::essential::Essential;
-use super::inherited::Inherited;
+use super::inherited::{GroupInputs, Inherited};
 use super::local::LocalExpansion;
 use super::{Node, Tree};
 use crate::kernel::softening::{dpot_dh, force_kernel, pot_kernel};
@@ -649,51 +649,31 @@ impl Tree {
         g: f64,
         list: &mut InteractionList,
     ) -> Vec<GravityAt> {
-        self.gravity_group_with(&[], group, targets, h, a_old, opening, g, list)
+        let inputs = GroupInputs { h: h.to_vec(), a_old: a_old.to_vec(), opening };
+        self.gravity_group_with(&[], &Inherited::root(), group, targets, &inputs, g, list)
     }
 
-    /// `gravity_group` with the particles of other ranks too, through the essential trees they
-    /// exported for this rank's targets (`tree::essential`): each is walked after this tree,
-    /// with the same criterion, into the same interaction list.
+    /// `gravity_group` for the group's `inputs`, with the particles of other ranks too, through
+    /// the essential trees they exported for this rank's targets (`tree::essential`; each is
+    /// walked after this tree, with the same criterion, into the same interaction list), and
+    /// continuing a walk shared down the tree (`tree::inherited`): the nodes `inherited`
+    /// accepted for an ancestor are filed for this group without a test, its deferred nodes'
+    /// subtrees are walked, and its local expansion, moved to the group's centre, joins the
+    /// group's own. From `Inherited::root()` this is the group's walk of the whole tree.
     #[allow(clippy::too_many_arguments)]
     pub fn gravity_group_with(
-        &self,
-        imports: &[Essential],
-        group: u32,
-        targets: &[u32],
-        h: &[f64],
-        a_old: &[f64],
-        opening: Opening,
-        g: f64,
-        list: &mut InteractionList,
-    ) -> Vec<GravityAt> {
-        let from_root = Inherited::root();
-        self.gravity_group_inheriting(imports, &from_root, group, targets, h, a_old, opening, g, list)
-    }
-
-    /// `gravity_group_with` continuing a walk shared down the tree (`tree::inherited`): the
-    /// nodes `inherited` accepted for an ancestor are filed for this group without a test, its
-    /// deferred nodes' subtrees are walked, and its local expansion, moved to the group's
-    /// centre, joins the group's own. From `Inherited::root()` this is the walk of the whole
-    /// tree.
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn gravity_group_inheriting(
         &self,
         imports: &[Essential],
         inherited: &Inherited,
         group: u32,
         targets: &[u32],
-        h: &[f64],
-        a_old: &[f64],
-        opening: Opening,
+        inputs: &GroupInputs,
         g: f64,
         list: &mut InteractionList,
     ) -> Vec<GravityAt> {
         let gn = &self.nodes[group as usize];
         let (glo, ghi) = self.slot_bounds(gn);
-        let h_max = h.iter().cloned().fold(0.0, f64::max);
-        let a_min = a_old.iter().cloned().fold(f64::INFINITY, f64::min);
-        let (theta2, crit) = group_criterion(opening, a_min, g);
+        let (h_max, theta2, crit) = inputs.criterion(g);
         list.clear();
         let (centre, r_group) = ((glo + ghi) * 0.5, 0.5 * (ghi - glo).norm());
         let walk = GroupWalk {
@@ -722,7 +702,7 @@ impl Tree {
         }
         targets
             .iter()
-            .zip(h)
+            .zip(&inputs.h)
             .map(|(&slot, &hi)| {
                 let mut r = self.evaluate(list, slot, hi);
                 let (a_far, p_far) = far.at(self.pos[slot as usize]);
