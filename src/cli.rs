@@ -21,7 +21,8 @@ pub enum Command {
         /// Override a key: --set section.key=value (repeatable).
         #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
         set: Vec<String>,
-        /// Continue from a checkpoint (default: the newest one, output.dir/restart.hdf5).
+        /// Continue from a checkpoint, or any file of a set written on several ranks (default: the
+        /// newer of output.dir/restart.hdf5 and the set output.dir/restart.0.hdf5 ...).
         #[arg(long, value_name = "FILE")]
         restart: Option<Option<PathBuf>>,
         /// Worker threads (overrides run.threads; 0 = one per core).

@@ -72,12 +72,11 @@ fn return_large_blocks_to_the_system() {
 }
 
 fn dispatch(cli: Cli, comm: &galforge::parallel::Comm) -> Result<()> {
-    let distributed =
-        matches!(cli.command, Command::Run { restart: None, .. } | Command::Bench { kind: BenchKind::Gravity { .. } });
+    let distributed = matches!(cli.command, Command::Run { .. } | Command::Bench { kind: BenchKind::Gravity { .. } });
     if comm.size() > 1 && !distributed {
         return Err(SimError::Usage(format!(
             "this command runs on one rank: on {} MPI ranks galforge runs `run CONFIG` (collisionless \
-             particles, no restart yet) and `bench gravity` (issue 19 is in progress); start it without mpirun",
+             particles, with --restart) and `bench gravity` (issue 19 is in progress); start it without mpirun",
             comm.size()
         )));
     }
@@ -124,7 +123,7 @@ fn run(config: &Path, set: &[String], restart: Option<Option<PathBuf>>, threads:
     }
     let mut sim = match restart {
         Some(p) => {
-            let path = p.unwrap_or_else(|| galforge::io::restart::path_in(&cfg.output.dir));
+            let path = p.unwrap_or_else(|| galforge::io::restart::newest_in(&cfg.output.dir));
             Simulation::from_checkpoint(cfg, &path)?
         }
         None => Simulation::new(cfg)?,

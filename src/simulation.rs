@@ -162,18 +162,54 @@ impl Simulation {
         })
     }
 
-    /// Resume from a checkpoint written by `checkpoint`.
+    /// Resume from a checkpoint written by `checkpoint` (any file of a set written on several
+    /// ranks), on any number of ranks. On the number that wrote it the run continues bit for
+    /// bit; on another the particles are decomposed anew (weighted by their force
+    /// computations per unit time, as `maybe_rebalance` does) with the stages' per-particle
+    /// arrays, and the trees are rebuilt at the first step.
     pub fn from_checkpoint(config: Config, path: &Path) -> Result<Self> {
-        let ck = restart::read(path)?;
-        ck.check_compatible(&config, path)?;
-        let state = State::new(ck.particles, config.run.boundary, ck.period);
+        let comm = crate::parallel::world();
+        if comm.size() > 1 {
+            check_distributable(&config, comm.size())?;
+        }
+        let per_particle = crate::stages::from_config(&config)?.travelling_names();
+        let ck = restart::read_for_ranks(path, comm.rank(), comm.size(), &per_particle)
+            .and_then(|ck| ck.check_compatible(&config, path).map(|_| ck));
+        // each rank reads its own files: a bad one ends every rank with its error
+        if let Some((_, msg)) = comm.first_message(ck.as_ref().err().map(|e| e.to_string()).as_deref()) {
+            return Err(ck.err().unwrap_or(SimError::Usage(msg)));
+        }
+        let ck = ck?;
+        let (mut particles, mut decomposition) = (ck.particles, ck.decomposition);
+        let mut stages = ck.stages;
+        if !ck.as_written && comm.size() > 1 {
+            let weights = work_weights(&particles);
+            stages = held_everywhere(comm, stages, &per_particle, particles.len())?;
+            let mut arrays: Vec<&mut Vec<f64>> =
+                stages.iter_mut().flat_map(|(_, a)| a.iter_mut()).map(|(_, v)| v).collect();
+            let (q, dec) = crate::parallel::particles::rebalance(comm, &particles, &weights, &mut arrays)?;
+            (particles, decomposition) = (q, Some(dec));
+        }
+        let state = State::new(particles, config.run.boundary, ck.period);
         let mut sim = Self::assemble(config, state, ck.frame)?;
         sim.clock = ck.clock;
-        sim.pipeline.restore(ck.stages, &mut sim.state)?;
-        let dir = sim.config.output.dir.clone();
-        sim.diag = Some(DiagnosticsFile::resume(&dir.join("diagnostics.csv"), ck.diagnostics_len)?);
-        sim.open_log(true)?;
-        sim.log_info(&format!("restarted from {} at step {} t = {}", path.display(), sim.clock.step, sim.time()));
+        sim.decomposition = decomposition;
+        if ck.as_written {
+            sim.pipeline.restore(stages, &mut sim.state)?;
+        } else {
+            sim.pipeline.restore_travelling(stages);
+        }
+        if comm.rank() == 0 {
+            let dir = sim.config.output.dir.clone();
+            sim.diag = Some(DiagnosticsFile::resume(&dir.join("diagnostics.csv"), ck.diagnostics_len)?);
+            sim.open_log(true)?;
+        }
+        let how = if ck.as_written {
+            String::new()
+        } else {
+            format!(" (written by {} ranks, decomposed anew for {}, trees rebuilt)", ck.set_ranks, comm.size())
+        };
+        sim.log_info(&format!("restarted from {}{how} at step {} t = {}", path.display(), sim.clock.step, sim.time()));
         Ok(sim)
     }
 
@@ -260,7 +296,7 @@ impl Simulation {
             if self.comm.size() > 1 {
                 let msg = format!(
                     "{} MPI ranks along the Peano-Hilbert curve; rank 0 holds {} particles; snapshots are multi-file \
-                     sets (one file per rank); no checkpoints on several ranks yet (output.checkpoint_minutes unused)",
+                     sets and checkpoints sets of one file per rank",
                     self.comm.size(),
                     self.state.particles.len()
                 );
@@ -321,7 +357,9 @@ impl Simulation {
     }
 
     fn stop_reason(&self, steps_this_run: u64) -> Option<&'static str> {
-        if self.stop_flag.load(Ordering::Relaxed) {
+        // a signal may reach the ranks at different steps: they stop together at the first
+        // step after any of them got it
+        if self.comm.any(self.stop_flag.load(Ordering::Relaxed)) {
             return Some("stopped by signal");
         }
         let n = self.config.run.stop_after_steps;
@@ -333,7 +371,9 @@ impl Simulation {
 
     fn periodic_checkpoint(&mut self) -> Result<()> {
         let minutes = self.config.output.checkpoint_minutes;
-        if minutes > 0.0 && self.comm.size() == 1 && self.last_checkpoint.elapsed().as_secs_f64() >= 60.0 * minutes {
+        // rank 0's clock decides, so that every rank writes its file at the same step
+        let due = self.comm.rank() == 0 && self.last_checkpoint.elapsed().as_secs_f64() >= 60.0 * minutes;
+        if minutes > 0.0 && self.comm.any(due) {
             let p = self.checkpoint()?;
             self.log_info(&format!("checkpoint {} written at step {}", p.display(), self.clock.step));
         }
@@ -563,7 +603,7 @@ impl Simulation {
                 crate::parallel::particles::migrate(self.comm, p, dec, MIGRATE_ABOVE, &mut travelling)?
             }
             _ => {
-                let weights: Vec<f64> = p.all.time_bin.iter().map(|&b| 0.5f64.powi(i32::from(b))).collect();
+                let weights = work_weights(p);
                 let mine: f64 = weights.iter().sum();
                 let (mut most, mut total) = ([mine], [mine]);
                 self.comm.max_f64(&mut most);
@@ -738,29 +778,43 @@ impl Simulation {
         c
     }
 
-    /// Write the checkpoint (output.dir/restart.hdf5) and return its path.
+    /// Write the checkpoint (output.dir/restart.hdf5, or on several ranks each rank its file
+    /// of the set restart.R.hdf5) and return the path of this rank's file. Collective: the
+    /// files get their names only once every rank has written its own, so a failure on any
+    /// rank leaves the previous checkpoint whole.
     pub fn checkpoint(&mut self) -> Result<PathBuf> {
-        if self.comm.size() > 1 {
-            return Err(SimError::Usage(
-                "checkpoints are not written on several MPI ranks yet (issue 19); the snapshots so far are kept".into(),
-            ));
-        }
         let t0 = Instant::now();
-        let diagnostics_len = match &mut self.diag {
-            Some(d) => d.flush_len()?,
-            None => 0,
+        let (rank, ranks) = (self.comm.rank(), self.comm.size());
+        let flushed = match &mut self.diag {
+            Some(d) => d.flush_len().map(|n| [n]),
+            None => Ok([0]),
         };
-        let path = restart::path_in(&self.config.output.dir);
+        let mut diagnostics_len = *flushed.as_ref().unwrap_or(&[0]);
+        self.comm.sum_u64(&mut diagnostics_len); // rank 0 writes the diagnostics
+        let path = restart::path_of_rank(&self.config.output.dir, rank, ranks);
         let ck = restart::CheckpointRef {
             config: &self.config,
             particles: &self.state.particles,
             period: self.state.period,
             frame: self.frame,
             clock: self.clock,
-            diagnostics_len,
+            diagnostics_len: diagnostics_len[0],
             stages: self.pipeline.save(&self.state),
+            part: (ranks > 1).then_some(restart::SetPart { rank, ranks, decomposition: self.decomposition.as_ref() }),
         };
-        restart::write(&path, &ck)?;
+        let written = flushed.and_then(|_| restart::write_unpublished(&path, &ck));
+        if self.comm.any(written.is_err()) {
+            if let Ok(tmp) = &written {
+                let _ = std::fs::remove_file(tmp);
+            }
+            return Err(written.err().unwrap_or_else(|| SimError::Physics {
+                stage: "checkpoint",
+                msg: "another rank could not write its checkpoint file; the previous checkpoint and the snapshots so far are kept".into(),
+            }));
+        }
+        if let Ok(tmp) = written {
+            restart::publish(&tmp, &path)?;
+        }
         self.last_checkpoint = Instant::now();
         self.timers.add("checkpoint", t0.elapsed());
         Ok(path)
@@ -824,13 +878,51 @@ fn check_distributable(config: &Config, ranks: usize) -> Result<()> {
             "gravity needs the grouped tree walk (solver \"tree\", group_size > 0)",
         );
     }
-    if config.run.stop_after_steps > 0 {
-        return refuse("run.stop_after_steps", "a run cannot stop with a checkpoint yet");
-    }
     if config.run.boundary == Boundary::Periodic {
         return refuse("run.boundary", "periodic boxes are not decomposed yet");
     }
     Ok(())
+}
+
+/// Each particle's work weight for a decomposition: its force computations per unit time
+/// (2^-bin).
+fn work_weights(p: &crate::particles::Particles) -> Vec<f64> {
+    p.all.time_bin.iter().map(|&b| 0.5f64.powi(i32::from(b))).collect()
+}
+
+/// The per-particle arrays `names` (stage, array) of a checkpoint read on another number of
+/// ranks, the same list in the same order on every rank, so that they can travel with the
+/// particles: those that any rank read, empty on ranks that read no file (`n` = 0). A rank
+/// that holds particles but not one of the arrays is an error. Collective.
+fn held_everywhere(
+    comm: &Comm,
+    stages: Vec<(String, crate::pipeline::StageArrays)>,
+    names: &[(&str, &str)],
+    n: usize,
+) -> Result<Vec<(String, crate::pipeline::StageArrays)>> {
+    let find = |stage: &str, name: &str| {
+        stages.iter().find(|(s, _)| s == stage).and_then(|(_, a)| a.iter().find(|(k, _)| k == name)).map(|(_, v)| v)
+    };
+    let mut held: Vec<f64> = names.iter().map(|(s, k)| f64::from(u8::from(find(s, k).is_some()))).collect();
+    comm.max_f64(&mut held);
+    let mut out: Vec<(String, crate::pipeline::StageArrays)> = Vec::new();
+    for (&(stage, name), _) in names.iter().zip(&held).filter(|(_, &h)| h > 0.0) {
+        let v = match find(stage, name) {
+            Some(v) => v.clone(),
+            None if n == 0 => Vec::new(),
+            None => {
+                return Err(SimError::Physics {
+                    stage: "checkpoint",
+                    msg: format!("array {stage}/{name} is missing from this rank's files of the checkpoint set"),
+                })
+            }
+        };
+        match out.iter_mut().find(|(s, _)| s == stage) {
+            Some((_, a)) => a.push((name.to_string(), v)),
+            None => out.push((stage.to_string(), vec![(name.to_string(), v)])),
+        }
+    }
+    Ok(out)
 }
 
 /// The conserved sums of every rank.

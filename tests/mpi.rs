@@ -100,28 +100,10 @@ fn a_run_on_two_ranks_follows_the_run_on_one() {
     let tmp = scratch();
     let ics = tmp.path().join("ics.hdf5");
     galforge_ok(&["ic", "hernquist", "--n", "4000", "--seed", "5", "--out", ics.to_str().unwrap()]);
-    let run_args = |out: &std::path::Path| -> Vec<String> {
-        ["run", "configs/hernquist.toml", "--threads", "1"]
-            .iter()
-            .map(|s| s.to_string())
-            .chain(
-                [
-                    format!("ics.file={}", ics.display()),
-                    format!("output.dir={}", out.display()),
-                    "time.t_end=2.6525".into(),
-                    "output.interval=1.32625".into(),
-                ]
-                .into_iter()
-                .flat_map(|kv| ["--set".to_string(), kv]),
-            )
-            .collect()
-    };
     let (one, two) = (tmp.path().join("one"), tmp.path().join("two"));
-    let a1 = run_args(&one);
+    let a1 = hernquist_run(&ics, &one, &[]);
     galforge_ok(&a1.iter().map(|s| s.as_str()).collect::<Vec<_>>());
-    let a2 = run_args(&two);
-    let out = mpirun(2, &a2.iter().map(|s| s.as_str()).collect::<Vec<_>>());
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    mpirun_ok(2, &hernquist_run(&ics, &two, &[]));
     let (r1, r2) = (last_row(&one.join("diagnostics.csv")), last_row(&two.join("diagnostics.csv")));
     assert_eq!((r1[0], r1[1], r1[3]), (r2[0], r2[1], r2[3]), "same last step, time and active count");
     let e = |r: &[f64]| (r[9], r[r.len() - 1]);
@@ -160,4 +142,104 @@ fn a_run_on_two_ranks_follows_the_run_on_one() {
     let o = Command::new(python()).args(["-c", &script]).output().expect("python");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stdout).contains("ok 4000 4000"));
+}
+
+/// The arguments of a 4,000-particle Hernquist run to t = 2.6525 from `ics` into `out`.
+fn hernquist_run(ics: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> Vec<String> {
+    let mut args: Vec<String> =
+        ["run", "configs/hernquist.toml", "--threads", "1"].iter().map(|s| s.to_string()).collect();
+    for kv in [
+        format!("ics.file={}", ics.display()),
+        format!("output.dir={}", out.display()),
+        "time.t_end=2.6525".into(),
+        "output.interval=1.32625".into(),
+    ] {
+        args.extend(["--set".to_string(), kv]);
+    }
+    args.extend(extra.iter().map(|s| s.to_string()));
+    args
+}
+
+fn mpirun_ok(np: usize, args: &[String]) {
+    let out = mpirun(np, &args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(out.status.success(), "np {np} {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// Every snapshot file of `a` and its namesake in `b` hold the same particle data bit for bit,
+/// and the diagnostics are the same bytes; the number of snapshot files compared.
+fn same_snapshots(a: &std::path::Path, b: &std::path::Path) -> usize {
+    let mut names: Vec<String> = std::fs::read_dir(a)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("snapshot_"))
+        .collect();
+    names.sort();
+    for name in &names {
+        let (fa, fb) = (
+            galforge::io::ics::open_hdf5(&a.join(name)).unwrap(),
+            galforge::io::ics::open_hdf5(&b.join(name)).unwrap(),
+        );
+        let (ga, gb) = (fa.group("PartType1").unwrap(), fb.group("PartType1").unwrap());
+        for ds in ga.member_names().unwrap() {
+            let x: Vec<f64> = ga.dataset(&ds).unwrap().read_raw().unwrap();
+            let y: Vec<f64> = gb.dataset(&ds).unwrap().read_raw().unwrap();
+            assert!(
+                x.len() == y.len() && x.iter().zip(&y).all(|(p, q)| p.to_bits() == q.to_bits()),
+                "{name}: {ds} differs"
+            );
+        }
+    }
+    assert!(std::fs::read(a.join("diagnostics.csv")).unwrap() == std::fs::read(b.join("diagnostics.csv")).unwrap());
+    names.len()
+}
+
+/// Checkpoints on two ranks are sets of one file per rank. Restarted on two ranks the run
+/// continues bit for bit; restarted on one, and a one-rank checkpoint restarted on two, the
+/// particles are decomposed anew and the trees rebuilt, and the run ends on the same step,
+/// time and active count with the total energy of the uninterrupted run to 1e-5 (the tree's
+/// round-off: the runs on one and two ranks differ by 1e-6). A set mixed from two checkpoints
+/// ends every rank with one error line.
+#[test]
+fn checkpoints_restart_on_any_number_of_ranks() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ics.hdf5");
+    galforge_ok(&["ic", "hernquist", "--n", "4000", "--seed", "5", "--out", ics.to_str().unwrap()]);
+    let dir = |n: &str| tmp.path().join(n);
+    let stop = ["--set", "run.stop_after_steps=50"];
+    mpirun_ok(2, &hernquist_run(&ics, &dir("full"), &[]));
+    // two ranks -> two ranks: bit for bit
+    mpirun_ok(2, &hernquist_run(&ics, &dir("same"), &stop));
+    for f in ["restart.0.hdf5", "restart.1.hdf5"] {
+        assert!(dir("same").join(f).exists(), "{f}");
+    }
+    mpirun_ok(2, &hernquist_run(&ics, &dir("same"), &["--restart"]));
+    assert_eq!(same_snapshots(&dir("full"), &dir("same")), 6, "three snapshots of two files each");
+    // two ranks -> one, one -> two
+    mpirun_ok(2, &hernquist_run(&ics, &dir("two_one"), &stop));
+    let a = hernquist_run(&ics, &dir("two_one"), &["--restart"]);
+    galforge_ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let a = hernquist_run(&ics, &dir("one_two"), &stop);
+    galforge_ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(dir("one_two").join("restart.hdf5").exists());
+    mpirun_ok(2, &hernquist_run(&ics, &dir("one_two"), &["--restart"]));
+    let full = last_row(&dir("full").join("diagnostics.csv"));
+    for d in ["two_one", "one_two"] {
+        let r = last_row(&dir(d).join("diagnostics.csv"));
+        assert_eq!((r[0], r[1], r[3]), (full[0], full[1], full[3]), "{d}: last step, time and active count");
+        assert!(((r[9] - full[9]) / full[9]).abs() < 1e-5, "{d}: E {} against {}", r[9], full[9]);
+    }
+    assert!(std::fs::read_to_string(dir("one_two").join("galforge.log")).unwrap().contains("decomposed anew for 2"));
+    let o = galforge_ok(&["info", "--json", dir("two_one").join("snapshot_0002.hdf5").to_str().unwrap()]);
+    let info: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(info["n_dm"], 4000, "every particle once (IDs checked unique)");
+    // a set of files from two checkpoints
+    mpirun_ok(2, &hernquist_run(&ics, &dir("mixed"), &["--set", "run.stop_after_steps=30"]));
+    std::fs::copy(dir("same").join("restart.1.hdf5"), dir("mixed").join("restart.1.hdf5")).unwrap();
+    let out =
+        mpirun(2, &hernquist_run(&ics, &dir("mixed"), &["--restart"]).iter().map(String::as_str).collect::<Vec<_>>());
+    let err = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(lines[0].contains("restart.1.hdf5") && lines[0].contains("mixed"), "{err}");
 }

@@ -202,7 +202,7 @@ pub fn snapshot_files(path: &Path) -> Result<Vec<std::path::PathBuf>> {
 }
 
 /// The files `BASE.0.hdf5` ... `BASE.{n-1}.hdf5` of the set `path` belongs to.
-fn multi_file_parts(path: &Path, n: usize) -> Result<Vec<std::path::PathBuf>> {
+pub(crate) fn multi_file_parts(path: &Path, n: usize) -> Result<Vec<std::path::PathBuf>> {
     let name = path.file_name().and_then(|s| s.to_str()).unwrap_or_default();
     let base = name
         .strip_suffix(".hdf5")

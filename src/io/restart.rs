@@ -1,8 +1,14 @@
-//! Checkpoints: the complete state of a run in one HDF5 file, so that a restarted run
-//! continues bit for bit as if it had never stopped.
+//! Checkpoints: the complete state of a run in one HDF5 file per rank, so that a restarted
+//! run continues bit for bit as if it had never stopped.
 //!
-//! Written to `output.dir/restart.hdf5` through a temporary name and a rename, so the previous
-//! checkpoint survives a crash during writing.
+//! One rank writes `output.dir/restart.hdf5`; P MPI ranks write the set `restart.0.hdf5` ...
+//! `restart.{P-1}.hdf5`, each file with its rank's particles, its stages' data and the
+//! decomposition. Every file is written under a temporary name and renamed once every rank has
+//! written its own (`write_unpublished`, `publish`), so the previous checkpoint survives a
+//! crash during writing. A set is read back on any number of ranks (`read_for_ranks`): on the
+//! same number each rank reads its own file and the run continues bit for bit; on another
+//! number each rank reads every file k with k mod (ranks) = rank, keeps the particles and the
+//! stages' per-particle arrays, and the run decomposes them anew and rebuilds its trees.
 
 use crate::config::Config;
 use crate::error::{Result, SimError};
@@ -11,15 +17,50 @@ use crate::io::frame::OutputFrame;
 use crate::io::h5;
 use crate::io::ics::open_hdf5;
 use crate::math::Vec3;
+use crate::parallel::domain::Decomposition;
 use crate::particles::gas::SPH_ARRAY_NAMES;
 use crate::particles::{Common, Gas, Particles, N_TYPES};
 use crate::pipeline::StageArrays;
 use hdf5::{File, Group};
 use std::path::{Path, PathBuf};
 
-/// The checkpoint of a run in `dir`.
+/// The checkpoint of a one-rank run in `dir`.
 pub fn path_in(dir: &Path) -> PathBuf {
     dir.join("restart.hdf5")
+}
+
+/// The checkpoint file of `rank` in a run on `ranks` ranks in `dir`: `restart.hdf5` on one
+/// rank, `restart.{rank}.hdf5` of a set on several.
+pub fn path_of_rank(dir: &Path, rank: usize, ranks: usize) -> PathBuf {
+    if ranks == 1 {
+        path_in(dir)
+    } else {
+        dir.join(format!("restart.{rank}.hdf5"))
+    }
+}
+
+/// The checkpoint `--restart` takes without a path: `restart.hdf5` or the set of
+/// `restart.0.hdf5` in `dir`, whichever was written last (`restart.hdf5` when neither exists,
+/// which the reader then reports as missing).
+pub fn newest_in(dir: &Path) -> PathBuf {
+    let (one, set) = (path_in(dir), path_of_rank(dir, 0, 2));
+    let written = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    match (written(&one), written(&set)) {
+        (Some(a), Some(b)) if b > a => set,
+        (None, Some(_)) => set,
+        _ => one,
+    }
+}
+
+/// Where a checkpoint file sits in a set written by several ranks.
+#[derive(Debug, Clone, Copy)]
+pub struct SetPart<'a> {
+    /// The writing rank.
+    pub rank: usize,
+    /// Ranks of the run (files of the set).
+    pub ranks: usize,
+    /// The decomposition the particles were last moved by.
+    pub decomposition: Option<&'a Decomposition>,
 }
 
 /// What a checkpoint holds, borrowed from the running simulation.
@@ -31,6 +72,8 @@ pub struct CheckpointRef<'a> {
     pub clock: Clock,
     pub diagnostics_len: u64,
     pub stages: Vec<(&'static str, StageArrays)>,
+    /// On several ranks, this file's place in the set.
+    pub part: Option<SetPart<'a>>,
 }
 
 /// A checkpoint read back.
@@ -42,16 +85,35 @@ pub struct Checkpoint {
     pub clock: Clock,
     pub diagnostics_len: u64,
     pub stages: Vec<(String, StageArrays)>,
+    /// Files of the set that was written (1 for a one-rank checkpoint).
+    pub set_ranks: usize,
+    /// The decomposition of the writing run, when this rank's file was read as written.
+    pub decomposition: Option<Decomposition>,
+    /// False when a set was read on another number of ranks than wrote it: then `stages`
+    /// holds only the per-particle arrays, and the particles need a new decomposition.
+    pub as_written: bool,
 }
 
 /// Write `ck` to `path` atomically.
 pub fn write(path: &Path, ck: &CheckpointRef) -> Result<()> {
+    let tmp = write_unpublished(path, ck)?;
+    publish(&tmp, path)
+}
+
+/// Write `ck` under the temporary name of `path`, which `publish` then gives it (on several
+/// ranks once every rank has written its file); returns the temporary name.
+pub fn write_unpublished(path: &Path, ck: &CheckpointRef) -> Result<PathBuf> {
     let tmp = crate::io::snapshot::temp_name(path);
     if let Err(e) = write_file(&tmp, ck) {
         let _ = std::fs::remove_file(&tmp);
         return Err(SimError::output(path, e));
     }
-    std::fs::rename(&tmp, path).map_err(|e| SimError::output(path, e))
+    Ok(tmp)
+}
+
+/// Give the file `write_unpublished` wrote at `tmp` its name `path`.
+pub fn publish(tmp: &Path, path: &Path) -> Result<()> {
+    std::fs::rename(tmp, path).map_err(|e| SimError::output(path, e))
 }
 
 fn write_file(tmp: &Path, ck: &CheckpointRef) -> hdf5::Result<()> {
@@ -69,6 +131,13 @@ fn write_file(tmp: &Path, ck: &CheckpointRef) -> hdf5::Result<()> {
     h5::attr_u64s(&m, "diagnostics_len", &[ck.diagnostics_len])?;
     let (b, s, l) = (ck.frame.box_size, ck.frame.shift, ck.period);
     h5::attr_f64s(&m, "frame", &[b.x, b.y, b.z, s.x, s.y, s.z, l.x, l.y, l.z])?;
+    if let Some(part) = ck.part {
+        h5::attr_u64s(&m, "set", &[part.rank as u64, part.ranks as u64])?;
+        if let Some(d) = part.decomposition {
+            h5::attr_f64s(&m, "decomposition_cube", &[d.lo.x, d.lo.y, d.lo.z, d.side])?;
+            h5::attr_u64s(&m, "decomposition_splits", &d.splits)?;
+        }
+    }
     let p = h5::group(&f, "Particles")?;
     let a = &ck.particles.all;
     h5::dataset_vec3(&p, "pos", &a.pos, true)?;
@@ -122,6 +191,7 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     let p = f.group("Particles").map_err(|e| bad("/Particles", e))?;
     let particles = read_particles(&p, path, n_gas[0] as usize, per_type)?;
     let stages = read_stages(&f, path)?;
+    let (set_ranks, decomposition) = read_set(&m, path)?;
     Ok(Checkpoint {
         config_toml,
         particles,
@@ -138,7 +208,142 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         },
         diagnostics_len: dlen[0],
         stages,
+        set_ranks,
+        decomposition,
+        as_written: true,
     })
+}
+
+/// The number of files of the set a checkpoint's /Meta belongs to (1 without `set`) and the
+/// decomposition it holds.
+fn read_set(m: &Group, path: &Path) -> Result<(usize, Option<Decomposition>)> {
+    let bad = |what: &str, e: hdf5::Error| SimError::input(path, format!("checkpoint Meta/{what}: {e}"));
+    if !m.attr_names().map_err(|e| bad("attributes", e))?.iter().any(|n| n == "set") {
+        return Ok((1, None));
+    }
+    let set: Vec<u64> = m.attr("set").and_then(|a| a.read_raw()).map_err(|e| bad("set", e))?;
+    let [rank, ranks] = set[..] else {
+        return Err(SimError::input(path, "checkpoint Meta/set: expected (rank, ranks)"));
+    };
+    if ranks == 0 || rank >= ranks {
+        return Err(SimError::input(path, format!("checkpoint Meta/set: rank {rank} of {ranks} ranks")));
+    }
+    let decomposition = match m.attr("decomposition_splits") {
+        Err(_) => None,
+        Ok(a) => {
+            let splits: Vec<u64> = a.read_raw().map_err(|e| bad("decomposition_splits", e))?;
+            let cube: Vec<f64> =
+                m.attr("decomposition_cube").and_then(|a| a.read_raw()).map_err(|e| bad("decomposition_cube", e))?;
+            if cube.len() != 4 || splits.len() != ranks as usize + 1 {
+                return Err(SimError::input(
+                    path,
+                    format!("checkpoint Meta/decomposition: expected a cube of 4 values and {} splits", ranks + 1),
+                ));
+            }
+            Some(Decomposition { lo: Vec3::new(cube[0], cube[1], cube[2]), side: cube[3], splits })
+        }
+    };
+    Ok((ranks as usize, decomposition))
+}
+
+/// The checkpoint of `rank` of `ranks` from the checkpoint or set `path` (any file of a set):
+/// its own file when the set was written by as many ranks, else the particles of every file k
+/// with k mod `ranks` = `rank` (none when there are fewer files than ranks) with the stages'
+/// arrays named in `per_particle` concatenated along, type by type as the particles are
+/// (`as_written` false). Every file must hold the same step.
+pub fn read_for_ranks(path: &Path, rank: usize, ranks: usize, per_particle: &[(&str, &str)]) -> Result<Checkpoint> {
+    let mut ck = read(path)?;
+    let files = match ck.set_ranks {
+        1 => vec![path.to_path_buf()],
+        n => crate::io::ics::multi_file_parts(path, n)?,
+    };
+    if ck.set_ranks == ranks {
+        if files[rank] == path {
+            return Ok(ck);
+        }
+        let own = read(&files[rank])?;
+        same_point(&ck, &own, &files[rank])?;
+        return Ok(own);
+    }
+    ck.as_written = false;
+    ck.decomposition = None;
+    ck.particles = Particles::default();
+    ck.stages = Vec::new();
+    for (_, file) in files.iter().enumerate().filter(|(k, _)| k % ranks == rank) {
+        let part = read(file)?;
+        same_point(&ck, &part, file)?;
+        ck = merged(ck, part, per_particle, file)?;
+    }
+    let n = ck.particles.len();
+    for (stage, arrays) in &ck.stages {
+        if let Some((name, v)) = arrays.iter().find(|(_, v)| v.len() != n) {
+            return Err(SimError::input(
+                path,
+                format!("checkpoint set: /Stages/{stage}/{name} holds {} values for {n} particles", v.len()),
+            ));
+        }
+    }
+    Ok(ck)
+}
+
+/// An error unless `part` (read from `file`) was written at the same step as `first`.
+fn same_point(first: &Checkpoint, part: &Checkpoint, file: &Path) -> Result<()> {
+    if (part.clock.step, part.clock.ti_current, part.set_ranks)
+        != (first.clock.step, first.clock.ti_current, first.set_ranks)
+    {
+        return Err(SimError::input(
+            file,
+            format!(
+                "checkpoint set is mixed: this file is at step {} of a {}-file set, the file given at step {} of a {}-file set",
+                part.clock.step, part.set_ranks, first.clock.step, first.set_ranks
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// `acc` with the particles of `part` appended type by type, and the per-particle arrays of
+/// its stages with them.
+fn merged(mut acc: Checkpoint, part: Checkpoint, per_particle: &[(&str, &str)], file: &Path) -> Result<Checkpoint> {
+    let (ra, rb) = (acc.particles.type_ranges(), part.particles.type_ranges());
+    let (na, nb) = (acc.particles.len(), part.particles.len());
+    for (stage, arrays) in part.stages {
+        let kept = |n: &str| per_particle.contains(&(stage.as_str(), n));
+        for (name, v) in arrays.into_iter().filter(|(n, _)| kept(n)) {
+            if v.len() != nb {
+                return Err(SimError::input(
+                    file,
+                    format!("checkpoint /Stages/{stage}/{name}: {} values for {nb} particles", v.len()),
+                ));
+            }
+            let slot = match acc.stages.iter().position(|(s, _)| *s == stage) {
+                Some(k) => k,
+                None => {
+                    acc.stages.push((stage.clone(), Vec::new()));
+                    acc.stages.len() - 1
+                }
+            };
+            let list = &mut acc.stages[slot].1;
+            let old = match list.iter().position(|(n, _)| *n == name) {
+                Some(k) => list.swap_remove(k).1,
+                None if na == 0 => Vec::new(),
+                None => {
+                    return Err(SimError::input(
+                        file,
+                        format!("checkpoint /Stages/{stage}/{name}: missing in an earlier file of the set"),
+                    ));
+                }
+            };
+            let mut joined = Vec::with_capacity(na + nb);
+            for (a, b) in ra.iter().zip(&rb) {
+                joined.extend_from_slice(&old[a.clone()]);
+                joined.extend_from_slice(&v[b.clone()]);
+            }
+            list.push((name, joined));
+        }
+    }
+    acc.particles = acc.particles.concat(part.particles);
+    Ok(acc)
 }
 
 fn read_particles(p: &Group, path: &Path, n_gas: usize, per_type: Option<[usize; N_TYPES]>) -> Result<Particles> {
@@ -225,5 +430,57 @@ impl Checkpoint {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A set written by two ranks read on one: each type's particles of file 0, then of file
+    /// 1, with the per-particle stage arrays following them and the other arrays dropped; read
+    /// on two, each rank gets its own file as written.
+    #[test]
+    fn a_set_read_on_fewer_ranks_is_joined_type_by_type() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = Config::default();
+        let dec = Decomposition { lo: Vec3::zeros(), side: 1.0, splits: vec![0, 7, crate::parallel::domain::KEY_END] };
+        let counts = [[0, 3, 2, 0, 0, 0], [0, 1, 4, 0, 0, 0]];
+        for (rank, n) in counts.iter().enumerate() {
+            let total: usize = n.iter().sum();
+            let mut all = Common::with_len(total);
+            all.id = (0..total as u64).map(|k| 100 * rank as u64 + k).collect();
+            let p = Particles::with_types(*n, all, Gas::default());
+            let ids: Vec<f64> = p.all.id.iter().map(|&i| i as f64).collect();
+            let ck = CheckpointRef {
+                config: &config,
+                particles: &p,
+                period: Vec3::zeros(),
+                frame: OutputFrame { box_size: Vec3::repeat(1.0), shift: Vec3::zeros() },
+                clock: Clock { ti_current: 64, step: 3, next_output: 1, forces_computed: true },
+                diagnostics_len: 10,
+                stages: vec![("gravity", vec![("acc_norm".into(), ids), ("layout".into(), vec![1.0; 3])])],
+                part: Some(SetPart { rank, ranks: 2, decomposition: Some(&dec) }),
+            };
+            write(&path_of_rank(dir.path(), rank, 2), &ck).unwrap();
+        }
+        let names = [("gravity", "acc_norm")];
+        let one = read_for_ranks(&path_of_rank(dir.path(), 1, 2), 0, 1, &names).unwrap();
+        assert!(!one.as_written && one.decomposition.is_none());
+        assert_eq!(one.particles.n_per_type(), [0, 4, 6, 0, 0, 0]);
+        assert_eq!(one.particles.all.id, vec![0, 1, 2, 100, 3, 4, 101, 102, 103, 104]);
+        let kept = &one.stages[0].1;
+        assert_eq!(kept.len(), 1, "only the per-particle array");
+        let ids: Vec<f64> = one.particles.all.id.iter().map(|&i| i as f64).collect();
+        assert_eq!(kept[0].1, ids);
+        for (rank, n) in counts.iter().enumerate() {
+            let own = read_for_ranks(&path_of_rank(dir.path(), 0, 2), rank, 2, &names).unwrap();
+            assert!(own.as_written && own.decomposition.as_ref() == Some(&dec));
+            assert_eq!(own.particles.n_per_type(), *n);
+            assert_eq!(own.stages[0].1.len(), 2, "as written");
+        }
+        // three ranks: the third reads no file
+        let third = read_for_ranks(&path_of_rank(dir.path(), 0, 2), 2, 3, &names).unwrap();
+        assert!(third.particles.is_empty() && third.clock.step == 3);
     }
 }

@@ -183,6 +183,20 @@ impl Comm {
         }
     }
 
+    /// The first rank's `mine` among the ranks that have one (with that rank), on every rank:
+    /// for an outcome that may differ between ranks (each reads its own files), so that every
+    /// rank can end with the same error line. Collective.
+    pub fn first_message(&self, mine: Option<&str>) -> Option<(usize, String)> {
+        if !self.any(mine.is_some()) {
+            return None;
+        }
+        let bytes: Vec<f64> = mine.map_or(Vec::new(), |m| m.bytes().map(f64::from).collect());
+        let all = self.all_gather_f64(&bytes);
+        let (rank, text) = all.iter().enumerate().find(|(_, b)| !b.is_empty())?;
+        let bytes: Vec<u8> = text.iter().map(|&b| b as u8).collect();
+        Some((rank, String::from_utf8_lossy(&bytes).into_owned()))
+    }
+
     /// True on every rank when `flag` holds on any rank.
     pub fn any(&self, flag: bool) -> bool {
         let mut x = [f64::from(u8::from(flag))];

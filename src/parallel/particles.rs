@@ -21,7 +21,7 @@ const ROW: usize = 15;
 /// Returns the particles in blocks of type, each block in the order received, and the
 /// decomposition.
 pub fn distribute(comm: &Comm, all: &Particles) -> Result<(Particles, Decomposition)> {
-    refuse_gas(all)?;
+    refuse_gas(&Comm::Serial, all)?; // every rank holds them all
     let (first, dest, dec) = first_owners(comm, &all.all.pos);
     Ok((exchange(comm, all, first, &dest, &mut []), dec))
 }
@@ -45,7 +45,7 @@ pub fn rebalance(
     weights: &[f64],
     arrays: &mut [&mut Vec<f64>],
 ) -> Result<(Particles, Decomposition)> {
-    refuse_gas(p)?;
+    refuse_gas(comm, p)?;
     let dec = decomposition(comm, &p.all.pos, weights);
     let dest = owners(&dec, &p.all.pos);
     Ok((exchange(comm, p, 0, &dest, arrays), dec))
@@ -61,7 +61,7 @@ pub fn migrate(
     tolerance: f64,
     arrays: &mut [&mut Vec<f64>],
 ) -> Result<Option<Particles>> {
-    refuse_gas(p)?;
+    refuse_gas(comm, p)?;
     let dest = owners(dec, &p.all.pos);
     let me = comm.rank();
     let mut counts = [dest.iter().filter(|&&r| r != me).count() as u64, dest.len() as u64];
@@ -85,11 +85,15 @@ fn owners(dec: &Decomposition, pos: &[Vec3]) -> Vec<usize> {
     keys_in_cube(pos, dec.lo, dec.side).iter().map(|&k| dec.rank_of(k)).collect()
 }
 
-fn refuse_gas(p: &Particles) -> Result<()> {
-    if p.n_gas > 0 {
+/// An error on every rank when any rank holds gas (collective: the ranks may hold different
+/// particles, as after a checkpoint read on another number of ranks).
+fn refuse_gas(comm: &Comm, p: &Particles) -> Result<()> {
+    let mut n_gas = [p.n_gas as u64];
+    comm.sum_u64(&mut n_gas);
+    if n_gas[0] > 0 {
         return Err(SimError::Usage(format!(
             "{} gas particles: gas does not run on several MPI ranks yet (issue 19); run on one rank",
-            p.n_gas
+            n_gas[0]
         )));
     }
     Ok(())

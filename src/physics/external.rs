@@ -295,8 +295,8 @@ impl Stage for ExternalPotential {
         permute_vec(&mut self.pot_ext, perm);
     }
 
-    fn travelling_arrays(&mut self) -> Vec<&mut Vec<f64>> {
-        vec![&mut self.pot_ext]
+    fn travelling_arrays(&mut self) -> Vec<(&'static str, &mut Vec<f64>)> {
+        vec![("pot_ext", &mut self.pot_ext)]
     }
 
     fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {

@@ -370,8 +370,8 @@ impl Stage for Gravity {
         permute_vec(&mut self.acc_norm, perm);
     }
 
-    fn travelling_arrays(&mut self) -> Vec<&mut Vec<f64>> {
-        vec![&mut self.pot_self, &mut self.acc_norm]
+    fn travelling_arrays(&mut self) -> Vec<(&'static str, &mut Vec<f64>)> {
+        vec![("pot_self", &mut self.pot_self), ("acc_norm", &mut self.acc_norm)]
     }
 
     fn potential_energy(&self, state: &State) -> f64 {

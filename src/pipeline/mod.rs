@@ -43,9 +43,11 @@ pub trait Stage: Send {
     fn vote_dt(&self, _ctx: &StepCtx, _state: &State, _votes: &mut DtVotes) {}
     /// Reorder private per-particle state: new index k holds old `perm[k]`.
     fn permute(&mut self, _perm: &[usize]) {}
-    /// The stage's per-particle f64 arrays (indexed like the particles), which travel with
-    /// their particles when MPI ranks exchange particles (`parallel::particles`).
-    fn travelling_arrays(&mut self) -> Vec<&mut Vec<f64>> {
+    /// The stage's per-particle f64 arrays (indexed like the particles), by the names `save`
+    /// gives them, which travel with their particles when MPI ranks exchange particles
+    /// (`parallel::particles`) and are all a checkpoint read on another number of ranks keeps
+    /// of the stage (`io::restart::read_for_ranks`).
+    fn travelling_arrays(&mut self) -> Vec<(&'static str, &mut Vec<f64>)> {
         vec![]
     }
     /// Extra snapshot fields this stage computed.
@@ -215,7 +217,31 @@ impl Pipeline {
 
     /// Every stage's per-particle arrays that travel with their particles, in stage order.
     pub fn travelling_arrays(&mut self) -> Vec<&mut Vec<f64>> {
-        self.stages.iter_mut().flat_map(|s| s.travelling_arrays()).collect()
+        self.stages.iter_mut().flat_map(|s| s.travelling_arrays()).map(|(_, a)| a).collect()
+    }
+
+    /// Every stage's travelling arrays as (stage name, array name), in stage order.
+    pub fn travelling_names(&mut self) -> Vec<(&'static str, &'static str)> {
+        let mut out = Vec::new();
+        for s in &mut self.stages {
+            let stage = s.name();
+            out.extend(s.travelling_arrays().into_iter().map(|(n, _)| (stage, n)));
+        }
+        out
+    }
+
+    /// Put checkpointed per-particle arrays (`data`: by stage name, then array name) into
+    /// the stages' travelling arrays of the same names; the stages' other state stays as new.
+    pub fn restore_travelling(&mut self, data: Vec<(String, StageArrays)>) {
+        for s in &mut self.stages {
+            let name = s.name();
+            let Some((_, arrays)) = data.iter().find(|(n, _)| n == name) else { continue };
+            for (slot_name, slot) in s.travelling_arrays() {
+                if let Some((_, v)) = arrays.iter().find(|(n, _)| n == slot_name) {
+                    slot.clone_from(v);
+                }
+            }
+        }
     }
 
     /// Extra snapshot fields from every stage.

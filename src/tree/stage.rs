@@ -112,8 +112,8 @@ impl Stage for TreeStage {
         Ok(())
     }
 
-    fn travelling_arrays(&mut self) -> Vec<&mut Vec<f64>> {
-        vec![&mut self.h_soft]
+    fn travelling_arrays(&mut self) -> Vec<(&'static str, &mut Vec<f64>)> {
+        vec![("h_soft", &mut self.h_soft)]
     }
 
     fn save(&self, state: &State) -> StageArrays {
