@@ -92,16 +92,36 @@ pub fn snapshot_path(dir: &Path, k: usize) -> PathBuf {
 impl Simulation {
     /// Set up a fresh run: read the initial conditions, build the pipeline and timeline.
     pub fn new(config: Config) -> Result<Self> {
-        let mut loaded = read_particles(&config.ics.file)?;
+        let comm = crate::parallel::world();
+        let mut loaded = if comm.size() == 1 {
+            read_particles(&config.ics.file)?
+        } else {
+            read_part_on_ranks(comm, &config.ics.file)?
+        };
         let units_note = loaded.convert_units(&config.units.units());
-        let mut sim = Self::from_particles(config, loaded.particles, loaded.header.box_size)?;
+        let mut sim = Self::from_part(config, loaded.particles, loaded.header.box_size)?;
         sim.ic_notes = loaded.notes.into_iter().chain(units_note).collect();
         Ok(sim)
     }
 
-    /// Set up a fresh run of `particles` held in memory (`ic_box`: the box sides the initial
-    /// conditions declare, used when the config gives none).
-    pub fn from_particles(config: Config, mut particles: crate::particles::Particles, ic_box: Vec3) -> Result<Self> {
+    /// Set up a fresh run of `particles` held in memory, the same on every rank (`ic_box`: the
+    /// box sides the initial conditions declare, used when the config gives none).
+    pub fn from_particles(config: Config, particles: crate::particles::Particles, ic_box: Vec3) -> Result<Self> {
+        let comm = crate::parallel::world();
+        let mine = match comm.size() {
+            1 => particles,
+            n => particles.slice_types(&crate::io::ics::share_of(counts(&particles), comm.rank(), n)),
+        };
+        Self::from_part(config, mine, ic_box)
+    }
+
+    /// A fresh run of `particles`, this rank's part of the initial conditions (all of them on
+    /// one rank).
+    fn from_part(config: Config, mut particles: crate::particles::Particles, ic_box: Vec3) -> Result<Self> {
+        let comm = crate::parallel::world();
+        if comm.size() > 1 {
+            check_distributable(&config, comm.size())?;
+        }
         let (boundary, period) = resolve_box(&config, ic_box)?;
         if boundary == Boundary::Periodic {
             for x in &mut particles.all.pos {
@@ -112,12 +132,14 @@ impl Simulation {
         }
         let frame = match boundary {
             Boundary::Periodic => OutputFrame { box_size: period, shift: Vec3::zeros() },
-            Boundary::Vacuum => OutputFrame::isolated(&particles.all.pos, config.run.box_size),
+            Boundary::Vacuum => {
+                // the corners of every rank's particles (on one rank the extent of its own)
+                let corners = crate::parallel::domain::global_bounds(comm, &particles.all.pos);
+                OutputFrame::isolated(&corners.map_or_else(Vec::new, |(lo, hi)| vec![lo, hi]), config.run.box_size)
+            }
         };
-        let comm = crate::parallel::world();
         let mut decomposition = None;
         if comm.size() > 1 {
-            check_distributable(&config, comm.size())?;
             let (mine, dec) = crate::parallel::particles::distribute(comm, &particles)?;
             (particles, decomposition) = (mine, Some(dec));
         }
@@ -882,6 +904,19 @@ fn check_distributable(config: &Config, ranks: usize) -> Result<()> {
         return refuse("run.boundary", "periodic boxes are not decomposed yet");
     }
     Ok(())
+}
+
+/// This rank's part of the initial conditions `path` on several ranks, each reading only its
+/// rows (`io::ics::read_particles_part`), with the IDs checked over every rank; a file one
+/// rank finds bad ends every rank with that rank's error line. Collective.
+fn read_part_on_ranks(comm: &Comm, path: &Path) -> Result<crate::io::ics::Loaded> {
+    let loaded = crate::io::ics::read_particles_part(path, comm.rank(), comm.size());
+    if let Some((_, msg)) = comm.first_message(loaded.as_ref().err().map(|e| e.to_string()).as_deref()) {
+        return Err(loaded.err().unwrap_or(SimError::Usage(msg)));
+    }
+    let loaded = loaded?;
+    crate::parallel::particles::check_unique_ids(comm, path, &loaded.particles)?;
+    Ok(loaded)
 }
 
 /// Each particle's work weight for a decomposition: its force computations per unit time

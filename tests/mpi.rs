@@ -243,3 +243,42 @@ fn checkpoints_restart_on_any_number_of_ranks() {
     assert_eq!(lines.len(), 1, "{err}");
     assert!(lines[0].contains("restart.1.hdf5") && lines[0].contains("mixed"), "{err}");
 }
+
+/// Each rank reads only its rows of the initial conditions: an ID repeated across the two
+/// halves and a bad mass in the rows of rank 1 alone each end every rank with one error line
+/// (exit code 2) that names the file and the entry by its index in the file.
+#[test]
+fn bad_rows_one_rank_reads_end_every_rank_with_one_line() {
+    let tmp = scratch();
+    let good = tmp.path().join("good.hdf5");
+    galforge_ok(&["ic", "hernquist", "--n", "1000", "--seed", "3", "--out", good.to_str().unwrap()]);
+    let spoil = |name: &str, edit: &dyn Fn(&hdf5::Group)| -> std::path::PathBuf {
+        let path = tmp.path().join(name);
+        std::fs::copy(&good, &path).unwrap();
+        let f = hdf5::File::open_rw(&path).unwrap();
+        edit(&f.group("PartType1").unwrap());
+        path
+    };
+    let repeated = spoil("repeated.hdf5", &|g| {
+        let ds = g.dataset("ParticleIDs").unwrap();
+        let mut ids: Vec<u64> = ds.read_raw().unwrap();
+        ids[999] = ids[0];
+        ds.write_raw(&ids).unwrap();
+    });
+    let negative = spoil("negative.hdf5", &|g| {
+        let ds = g.dataset("Masses").unwrap();
+        let mut m: Vec<f64> = ds.read_raw().unwrap();
+        m[999] = -1.0;
+        ds.write_raw(&m).unwrap();
+    });
+    for (ics, needle) in [(&repeated, "appears more than once"), (&negative, "Masses[999] = -1")] {
+        let out = tmp.path().join("out");
+        let args = hernquist_run(ics, &out, &[]);
+        let o = mpirun(2, &args.iter().map(String::as_str).collect::<Vec<_>>());
+        let err = String::from_utf8_lossy(&o.stderr);
+        let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert_eq!(lines.len(), 1, "{err}");
+        assert!(lines[0].contains(ics.to_str().unwrap()) && lines[0].contains(needle), "{err}");
+    }
+}

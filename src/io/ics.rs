@@ -12,6 +12,7 @@ use crate::io::snapshot::N_TYPES;
 use crate::math::Vec3;
 use crate::particles::{Common, Gas, Particles, TYPE_GAS};
 use hdf5::{File, Group};
+use std::ops::Range;
 use std::path::Path;
 
 /// What the header of an input file says.
@@ -141,55 +142,82 @@ pub fn open_hdf5(path: &Path) -> Result<File> {
 /// bytes: GADGET/SWIFT-layout HDF5 (the HDF5 signature) or GADGET binary, SnapFormat 1 or 2
 /// (its first record marker; `gadget_binary`).
 pub fn read_particles(path: &Path) -> Result<Loaded> {
-    let head = file_head(path)?;
-    let loaded = if has_hdf5_signature(&head) {
-        read_hdf5_particles(path)?
-    } else if gadget_binary::detect(&head).is_some() {
-        gadget_binary::read_particles(path)?
-    } else {
-        return Err(SimError::input(
-            path,
-            "not an HDF5 file (no HDF5 signature) nor a GADGET binary file (SnapFormat 1 or 2: first record marker 256, or 8 followed by HEAD)",
-        ));
-    };
+    let loaded = read_particles_part(path, 0, 1)?;
     check_unique_ids(path, &loaded.particles)?;
     Ok(loaded)
 }
 
-/// Read particles from a GADGET/SWIFT-layout HDF5 file, or from every file of a multi-file set
-/// (`NAME.0.hdf5` ... `NAME.N-1.hdf5`, Header/NumFilesPerSnapshot = N) when given any of them:
-/// each type's particles in file order, the header (counts summed) from the first file.
-fn read_hdf5_particles(path: &Path) -> Result<Loaded> {
-    let file = open_hdf5(path)?;
-    let header = read_header(&file, path)?;
-    if header.num_files == 1 {
-        return read_hdf5_file(&file, path, header);
+/// The share of `ranks` ranks reading `n` particles of each type together that falls to
+/// `rank`: rows [n rank / ranks, n (rank + 1) / ranks) of each type.
+pub fn share_of(n: [u64; N_TYPES], rank: usize, ranks: usize) -> [Range<usize>; N_TYPES] {
+    let at = |n: u64, r: usize| (n as u128 * r as u128 / ranks as u128) as usize;
+    n.map(|n| at(n, rank)..at(n, rank + 1))
+}
+
+/// `read_particles` for rank `rank` of `ranks` that read the file together: of each type the
+/// particles `share_of` the file's (or multi-file set's) total, in file order, each HDF5 file
+/// read only in those rows (a GADGET binary file is read whole and then sliced). The header's
+/// counts are the whole set's. IDs are not checked here: a check needs every rank's
+/// (`parallel::particles::check_unique_ids`).
+pub fn read_particles_part(path: &Path, rank: usize, ranks: usize) -> Result<Loaded> {
+    let head = file_head(path)?;
+    if has_hdf5_signature(&head) {
+        return read_hdf5_part(path, rank, ranks);
     }
-    let parts = multi_file_parts(path, header.num_files)?;
-    let mut total: Option<Loaded> = None;
+    if gadget_binary::detect(&head).is_some() {
+        let mut loaded = gadget_binary::read_particles(path)?;
+        let mine = share_of(loaded.header.n_per_type, rank, ranks);
+        loaded.particles = loaded.particles.slice_types(&mine);
+        return Ok(loaded);
+    }
+    Err(SimError::input(
+        path,
+        "not an HDF5 file (no HDF5 signature) nor a GADGET binary file (SnapFormat 1 or 2: first record marker 256, or 8 followed by HEAD)",
+    ))
+}
+
+/// Rank `rank`'s share (`share_of`) of a GADGET/SWIFT-layout HDF5 file, or of every file of a
+/// multi-file set (`NAME.0.hdf5` ... `NAME.N-1.hdf5`, Header/NumFilesPerSnapshot = N) when
+/// given any of them: each type's particles in file order, the header (counts summed) from the
+/// first file. A file none of whose rows fall to the rank is not opened past its header.
+fn read_hdf5_part(path: &Path, rank: usize, ranks: usize) -> Result<Loaded> {
+    let header = read_header(&open_hdf5(path)?, path)?;
+    let parts = match header.num_files {
+        1 => vec![path.to_path_buf()],
+        n => multi_file_parts(path, n)?,
+    };
+    let mut headers = Vec::with_capacity(parts.len());
     for part in &parts {
-        let f = open_hdf5(part)?;
-        let h = read_header(&f, part)?;
+        let h = if *part == path { header.clone() } else { read_header(&open_hdf5(part)?, part)? };
         if h.num_files != header.num_files {
             return Err(SimError::input(
                 part,
                 format!("Header/NumFilesPerSnapshot = {}: the set's first file says {}", h.num_files, header.num_files),
             ));
         }
-        let next = read_hdf5_file(&f, part, h)?;
-        total = Some(match total {
-            None => next,
-            Some(mut t) => {
-                for k in 0..N_TYPES {
-                    t.header.n_per_type[k] += next.header.n_per_type[k];
-                }
-                t.notes.extend(next.notes);
-                t.particles = t.particles.concat(next.particles);
-                t
-            }
-        });
+        headers.push(h);
     }
-    total.ok_or_else(|| SimError::input(path, "multi-file set without files"))
+    let mut totals = [0u64; N_TYPES];
+    headers.iter().for_each(|h| (0..N_TYPES).for_each(|t| totals[t] += h.n_per_type[t]));
+    let mine = share_of(totals, rank, ranks);
+    let mut out = Loaded { particles: Particles::default(), header: headers[0].clone(), notes: Vec::new() };
+    let mut offset = [0usize; N_TYPES];
+    for (part, h) in parts.iter().zip(headers) {
+        let rows: [Range<usize>; N_TYPES] = std::array::from_fn(|t| {
+            let (a, n) = (offset[t], h.n_per_type[t] as usize);
+            let (lo, hi) = (mine[t].start.clamp(a, a + n), mine[t].end.clamp(a, a + n));
+            lo - a..hi - a
+        });
+        (0..N_TYPES).for_each(|t| offset[t] += h.n_per_type[t] as usize);
+        if rows.iter().all(|r| r.is_empty()) {
+            continue;
+        }
+        let next = read_hdf5_rows(&open_hdf5(part)?, part, h, rows)?;
+        out.notes.extend(next.notes);
+        out.particles = out.particles.concat(next.particles);
+    }
+    out.header.n_per_type = totals;
+    Ok(out)
 }
 
 /// The files of the snapshot `path`: itself, or every file of the multi-file set it belongs to.
@@ -225,12 +253,12 @@ pub(crate) fn multi_file_parts(path: &Path, n: usize) -> Result<Vec<std::path::P
     Ok(parts)
 }
 
-/// The particles of one HDF5 file with header `header`.
-fn read_hdf5_file(file: &File, path: &Path, header: InputHeader) -> Result<Loaded> {
+/// The particles in rows `rows[t]` of each type t of one HDF5 file with header `header`.
+fn read_hdf5_rows(file: &File, path: &Path, header: InputHeader, rows: [Range<usize>; N_TYPES]) -> Result<Loaded> {
     let mut notes = Vec::new();
-    let mut particles = read_type(file, path, &header, TYPE_GAS, &mut notes)?;
-    for t in 1..N_TYPES {
-        particles = particles.concat(read_type(file, path, &header, t, &mut notes)?);
+    let mut particles = Particles::default();
+    for (t, r) in rows.into_iter().enumerate() {
+        particles = particles.concat(read_type(file, path, &header, t, r, &mut notes)?);
     }
     for p in &mut particles.all.pos {
         *p -= header.shift;
@@ -352,10 +380,21 @@ fn read_attr_scalar(h: &Group, path: &Path, name: &str) -> Result<Option<f64>> {
     Ok(v.first().copied())
 }
 
-fn read_type(file: &File, path: &Path, hdr: &InputHeader, t: usize, notes: &mut Vec<String>) -> Result<Particles> {
-    let n = hdr.n_per_type[t] as usize;
+/// The particles of type `t` in rows `rows` of the file's `n_per_type[t]` (all of them for
+/// `0..n`); errors name the entry by its index in the file.
+fn read_type(
+    file: &File,
+    path: &Path,
+    hdr: &InputHeader,
+    t: usize,
+    rows: Range<usize>,
+    notes: &mut Vec<String>,
+) -> Result<Particles> {
+    let total = hdr.n_per_type[t] as usize;
     let is_gas = t == TYPE_GAS;
     let empty = Particles::new(0, Common::with_len(0), Gas::with_len(0));
+    let rows = Rows { total, read: rows };
+    let n = rows.read.len();
     if n == 0 {
         return Ok(empty);
     }
@@ -364,6 +403,7 @@ fn read_type(file: &File, path: &Path, hdr: &InputHeader, t: usize, notes: &mut 
         .group(&gname)
         .map_err(|_| SimError::input(path, format!("/{gname}: group missing although Header says {n} particles")))?;
     let mut all = Common::with_len(n);
+    let n = &rows;
     all.pos = read_vec3(&g, path, &gname, "Coordinates", n)?
         .ok_or_else(|| SimError::input(path, format!("/{gname}/Coordinates: dataset missing")))?;
     match read_vec3(&g, path, &gname, "Velocities", n)? {
@@ -373,14 +413,14 @@ fn read_type(file: &File, path: &Path, hdr: &InputHeader, t: usize, notes: &mut 
     match read_ids(&g, path, &gname, n)? {
         Some(ids) => all.id = ids,
         None => {
-            let offset: u64 = hdr.n_per_type[..t].iter().sum();
-            all.id = (1..=n as u64).map(|k| k + offset).collect();
+            let offset: u64 = hdr.n_per_type[..t].iter().sum::<u64>() + n.read.start as u64;
+            all.id = (1..=n.read.len() as u64).map(|k| k + offset).collect();
             notes.push(format!("{}: /{gname}/ParticleIDs missing; numbered from {}", path.display(), offset + 1));
         }
     }
     all.mass = match read_scalar_field(&g, path, &gname, "Masses", n)? {
         Some(m) => m,
-        None if hdr.mass_table[t] > 0.0 => vec![hdr.mass_table[t]; n],
+        None if hdr.mass_table[t] > 0.0 => vec![hdr.mass_table[t]; n.read.len()],
         None => {
             return Err(SimError::input(
                 path,
@@ -389,14 +429,15 @@ fn read_type(file: &File, path: &Path, hdr: &InputHeader, t: usize, notes: &mut 
         }
     };
     if let Some((k, m)) = all.mass.iter().enumerate().find(|(_, m)| **m <= 0.0) {
+        let k = k + n.read.start;
         return Err(SimError::input(path, format!("/{gname}/Masses[{k}] = {m}: masses must be positive")));
     }
-    let mut gas = Gas::with_len(if is_gas { n } else { 0 });
+    let mut gas = Gas::with_len(if is_gas { n.read.len() } else { 0 });
     if is_gas {
         read_gas_fields(&g, path, &gname, n, &mut gas, notes)?;
     }
     let mut per_type = [0; N_TYPES];
-    per_type[t] = n;
+    per_type[t] = n.read.len();
     Ok(Particles::with_types(per_type, all, gas))
 }
 
@@ -404,13 +445,14 @@ fn read_gas_fields(
     g: &Group,
     path: &Path,
     gname: &str,
-    n: usize,
+    n: &Rows,
     gas: &mut Gas,
     notes: &mut Vec<String>,
 ) -> Result<()> {
     match read_scalar_field_named(g, path, gname, &["InternalEnergy", "InternalEnergies"], n)? {
         Some(u) => {
             if let Some((k, v)) = u.iter().enumerate().find(|(_, v)| **v < 0.0) {
+                let k = k + n.read.start;
                 return Err(SimError::input(path, format!("/{gname}/InternalEnergy[{k}] = {v}: must not be negative")));
             }
             gas.u = u;
@@ -426,17 +468,45 @@ fn read_gas_fields(
     Ok(())
 }
 
-fn check_finite(path: &Path, gname: &str, name: &str, v: &[f64]) -> Result<()> {
+/// Which rows of a dataset of `total` rows to read.
+struct Rows {
+    total: usize,
+    read: Range<usize>,
+}
+
+impl Rows {
+    fn all(&self) -> bool {
+        self.read == (0..self.total)
+    }
+}
+
+fn check_finite(path: &Path, gname: &str, name: &str, v: &[f64], first: usize) -> Result<()> {
     if let Some(k) = v.iter().position(|x| !x.is_finite()) {
-        return Err(SimError::input(path, format!("/{gname}/{name}: entry {k} is {} (values must be finite)", v[k])));
+        let (x, k) = (v[k], k + first);
+        return Err(SimError::input(path, format!("/{gname}/{name}: entry {k} is {x} (values must be finite)")));
     }
     Ok(())
 }
 
-fn read_vec3(g: &Group, path: &Path, gname: &str, name: &str, n: usize) -> Result<Option<Vec<Vec3>>> {
+/// Rows `rows` of the 1- or 2-dimensional dataset `ds` (every row through one read when all
+/// are asked for), flattened in row order.
+fn read_rows<T: hdf5::H5Type + Copy>(ds: &hdf5::Dataset, rows: &Rows, two_d: bool) -> hdf5::Result<Vec<T>> {
+    if rows.all() {
+        return ds.read_raw();
+    }
+    let r = rows.read.clone();
+    Ok(if two_d {
+        ds.read_slice_2d::<T, _>((r, ..))?.iter().copied().collect()
+    } else {
+        ds.read_slice_1d::<T, _>(r)?.to_vec()
+    })
+}
+
+fn read_vec3(g: &Group, path: &Path, gname: &str, name: &str, rows: &Rows) -> Result<Option<Vec<Vec3>>> {
     let Ok(ds) = g.dataset(name) else {
         return Ok(None);
     };
+    let n = rows.total;
     let shape = ds.shape();
     if shape != [n, 3] {
         return Err(SimError::input(
@@ -444,15 +514,14 @@ fn read_vec3(g: &Group, path: &Path, gname: &str, name: &str, n: usize) -> Resul
             format!("/{gname}/{name}: expected shape ({n}, 3) from the header's particle count, found {shape:?}"),
         ));
     }
-    let flat: Vec<f64> = ds
-        .read_raw()
+    let flat: Vec<f64> = read_rows(&ds, rows, true)
         .map_err(|e| SimError::input(path, format!("/{gname}/{name}: cannot read as floating point: {e}")))?;
-    check_finite(path, gname, name, &flat)?;
+    check_finite(path, gname, name, &flat, 3 * rows.read.start)?;
     Ok(Some(flat.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()))
 }
 
 /// The first of `names` that `g` holds (GADGET's singular names, SWIFT snapshots' plural ones).
-fn read_scalar_field_named(g: &Group, path: &Path, gname: &str, names: &[&str], n: usize) -> Result<Option<Vec<f64>>> {
+fn read_scalar_field_named(g: &Group, path: &Path, gname: &str, names: &[&str], n: &Rows) -> Result<Option<Vec<f64>>> {
     for name in names {
         if g.link_exists(name) {
             return read_scalar_field(g, path, gname, name, n);
@@ -461,10 +530,11 @@ fn read_scalar_field_named(g: &Group, path: &Path, gname: &str, names: &[&str], 
     Ok(None)
 }
 
-fn read_scalar_field(g: &Group, path: &Path, gname: &str, name: &str, n: usize) -> Result<Option<Vec<f64>>> {
+fn read_scalar_field(g: &Group, path: &Path, gname: &str, name: &str, rows: &Rows) -> Result<Option<Vec<f64>>> {
     let Ok(ds) = g.dataset(name) else {
         return Ok(None);
     };
+    let n = rows.total;
     let shape = ds.shape();
     if shape != [n] {
         return Err(SimError::input(
@@ -472,17 +542,17 @@ fn read_scalar_field(g: &Group, path: &Path, gname: &str, name: &str, n: usize) 
             format!("/{gname}/{name}: expected shape ({n},) from the header's particle count, found {shape:?}"),
         ));
     }
-    let v: Vec<f64> = ds
-        .read_raw()
+    let v: Vec<f64> = read_rows(&ds, rows, false)
         .map_err(|e| SimError::input(path, format!("/{gname}/{name}: cannot read as floating point: {e}")))?;
-    check_finite(path, gname, name, &v)?;
+    check_finite(path, gname, name, &v, rows.read.start)?;
     Ok(Some(v))
 }
 
-fn read_ids(g: &Group, path: &Path, gname: &str, n: usize) -> Result<Option<Vec<u64>>> {
+fn read_ids(g: &Group, path: &Path, gname: &str, rows: &Rows) -> Result<Option<Vec<u64>>> {
     let Ok(ds) = g.dataset("ParticleIDs") else {
         return Ok(None);
     };
+    let n = rows.total;
     let shape = ds.shape();
     if shape != [n] {
         return Err(SimError::input(path, format!("/{gname}/ParticleIDs: expected shape ({n},), found {shape:?}")));
@@ -496,16 +566,14 @@ fn read_ids(g: &Group, path: &Path, gname: &str, n: usize) -> Result<Option<Vec<
         ));
     }
     if dt.is::<i32>() || dt.is::<i64>() {
-        let v: Vec<i64> = ds.read_raw().map_err(bad)?;
+        let v: Vec<i64> = read_rows(&ds, rows, false).map_err(bad)?;
         if let Some(k) = v.iter().position(|&x| x < 0) {
-            return Err(SimError::input(
-                path,
-                format!("/{gname}/ParticleIDs[{k}] = {}: IDs must not be negative", v[k]),
-            ));
+            let (x, k) = (v[k], k + rows.read.start);
+            return Err(SimError::input(path, format!("/{gname}/ParticleIDs[{k}] = {x}: IDs must not be negative")));
         }
         return Ok(Some(v.into_iter().map(|x| x as u64).collect()));
     }
-    Ok(Some(ds.read_raw::<u64>().map_err(bad)?))
+    Ok(Some(read_rows::<u64>(&ds, rows, false).map_err(bad)?))
 }
 
 fn check_unique_ids(path: &Path, p: &Particles) -> Result<()> {
@@ -515,4 +583,58 @@ fn check_unique_ids(path: &Path, p: &Particles) -> Result<()> {
         return Err(SimError::input(path, format!("ParticleIDs: ID {} appears more than once", w[0])));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Gas, dark matter and disk stars with distinct IDs starting at `first_id`.
+    fn particles(n: [usize; N_TYPES], first_id: u64) -> Particles {
+        let total: usize = n.iter().sum();
+        let mut all = Common::with_len(total);
+        for (k, (x, id)) in all.pos.iter_mut().zip(&mut all.id).enumerate() {
+            *x = Vec3::new(k as f64, 0.5 * k as f64, -(k as f64));
+            *id = first_id + k as u64;
+        }
+        let mut gas = Gas::with_len(n[TYPE_GAS]);
+        gas.u = (0..n[TYPE_GAS]).map(|k| 1.0 + k as f64).collect();
+        gas.h = (0..n[TYPE_GAS]).map(|k| 0.1 + k as f64).collect();
+        Particles::with_types(n, all, gas)
+    }
+
+    fn write(path: &Path, p: &Particles, files: i32) {
+        crate::ic::write_ics(path, p, crate::units::Units::dimensionless(), Vec3::zeros(), false).unwrap();
+        let f = File::open_rw(path).unwrap();
+        f.group("Header").unwrap().attr("NumFilesPerSnapshot").unwrap().write_scalar(&files).unwrap();
+    }
+
+    /// Every rank's part, joined type by type in rank order, is the whole file or set as one
+    /// rank reads it, field by field (gas u and h included), for more ranks than some types
+    /// have particles too.
+    #[test]
+    fn the_parts_of_every_rank_make_the_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let one = dir.path().join("one.hdf5");
+        write(&one, &particles([5, 7, 3, 0, 0, 0], 1), 1);
+        let set = [dir.path().join("set.0.hdf5"), dir.path().join("set.1.hdf5")];
+        write(&set[0], &particles([2, 4, 0, 0, 0, 0], 1), 2);
+        write(&set[1], &particles([3, 1, 3, 0, 0, 0], 100), 2);
+        for path in [&one, &set[1]] {
+            let whole = read_particles(path).unwrap().particles;
+            for ranks in [1, 2, 3, 5] {
+                let parts: Vec<Particles> =
+                    (0..ranks).map(|r| read_particles_part(path, r, ranks).unwrap().particles).collect();
+                let joined = parts.into_iter().fold(Particles::default(), Particles::concat);
+                assert_eq!(joined.n_per_type(), whole.n_per_type(), "{ranks} ranks");
+                assert_eq!(joined.all.id, whole.all.id, "{ranks} ranks");
+                assert_eq!(joined.all.pos, whole.all.pos, "{ranks} ranks");
+                assert_eq!(joined.all.mass, whole.all.mass, "{ranks} ranks");
+                assert_eq!((&joined.gas.u, &joined.gas.h), (&whole.gas.u, &whole.gas.h), "{ranks} ranks");
+            }
+        }
+        let mine = read_particles_part(&set[0], 1, 2).unwrap();
+        assert_eq!(mine.header.n_per_type, [5, 5, 3, 0, 0, 0], "the header counts the whole set");
+        assert_eq!(mine.particles.n_per_type(), [3, 3, 2, 0, 0, 0]);
+    }
 }

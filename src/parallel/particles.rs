@@ -15,18 +15,37 @@ use crate::particles::{Common, Particles, N_TYPES};
 /// Values per particle row.
 const ROW: usize = 15;
 
-/// This rank's particles of a decomposition of `all` (the same particles on every rank, as
-/// read from the initial conditions): each rank takes its slice of the file order, then the
-/// particles move to the rank of their segment of the curve, with equal counts per rank.
-/// Returns the particles in blocks of type, each block in the order received, and the
-/// decomposition.
-pub fn distribute(comm: &Comm, all: &Particles) -> Result<(Particles, Decomposition)> {
-    refuse_gas(&Comm::Serial, all)?; // every rank holds them all
-    let (first, dest, dec) = first_owners(comm, &all.all.pos);
-    Ok((exchange(comm, all, first, &dest, &mut []), dec))
+/// This rank's particles of the first decomposition, from `mine`, its part of the initial
+/// conditions (`io::ics::read_particles_part`): the particles move to the rank of their
+/// segment of the curve, with equal counts per rank. Returns the particles in blocks of type,
+/// each block in the order received, and the decomposition. Collective.
+pub fn distribute(comm: &Comm, mine: &Particles) -> Result<(Particles, Decomposition)> {
+    rebalance(comm, mine, &vec![1.0; mine.len()], &mut [])
 }
 
-/// The first decomposition of positions `all_pos` that every rank holds (as read from a file):
+/// An error on every rank, naming `file`, when an ID occurs twice among every rank's
+/// particles `p`: each ID is sent to the rank its hash picks, which looks for repeats among
+/// those it gets. Collective.
+pub fn check_unique_ids(comm: &Comm, file: &std::path::Path, p: &Particles) -> Result<()> {
+    let ranks = comm.size() as u64;
+    let mut send = vec![Vec::new(); comm.size()];
+    for &id in &p.all.id {
+        // Fibonacci hashing spreads consecutive IDs over the ranks
+        let r = (id.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 32) % ranks;
+        send[r as usize].push(f64::from_bits(id));
+    }
+    let mut ids: Vec<u64> = comm.all_to_all_f64(send).concat().into_iter().map(f64::to_bits).collect();
+    ids.sort_unstable();
+    let repeat =
+        ids.windows(2).find(|w| w[0] == w[1]).map(|w| format!("ParticleIDs: ID {} appears more than once", w[0]));
+    match comm.first_message(repeat.as_deref()) {
+        Some((_, msg)) => Err(SimError::input(file, msg)),
+        None => Ok(()),
+    }
+}
+
+/// The first decomposition of positions `all_pos` that every rank holds (as `bench gravity`
+/// generates them):
 /// this rank's slice of them (its first index), the rank each particle of the slice goes to
 /// under a decomposition with equal counts, and the decomposition. Collective.
 pub fn first_owners(comm: &Comm, all_pos: &[Vec3]) -> (usize, Vec<usize>, Decomposition) {

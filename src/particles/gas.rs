@@ -270,6 +270,19 @@ impl Gas {
         }
     }
 
+    /// The gas particles `r`; an SPH array that holds every particle is sliced, any other
+    /// stays empty.
+    pub(crate) fn slice(&self, r: std::ops::Range<usize>) -> Gas {
+        let n = self.u.len();
+        let mut out = Gas { u: self.u[r.clone()].to_vec(), ..Gas::default() };
+        for (a, b) in out.sph_arrays_mut().into_iter().zip(self.sph_arrays()) {
+            if b.len() == n {
+                *a = b[r.clone()].to_vec();
+            }
+        }
+        out
+    }
+
     /// Append `o`'s gas. An SPH array survives when each side has it for all its particles
     /// or has no gas at all (so gas read with its SmoothingLength keeps it when dark matter is
     /// appended); otherwise it is cleared.

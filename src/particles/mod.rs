@@ -135,6 +135,16 @@ impl Particles {
         self.gas.permute(&perm[..self.n_gas]);
     }
 
+    /// The particles in `ranges[t]` of each type t's block (indices within the block).
+    pub fn slice_types(&self, ranges: &[std::ops::Range<usize>; N_TYPES]) -> Particles {
+        let mut all = Common::default();
+        for (block, r) in self.type_ranges().into_iter().zip(ranges) {
+            all.extend_from(&self.all, block.start + r.start..block.start + r.end);
+        }
+        let gas = self.gas.slice(ranges[TYPE_GAS].clone());
+        Particles::with_types(std::array::from_fn(|t| ranges[t].len()), all, gas)
+    }
+
     /// Append particles of `other`, type by type (gas first).
     pub fn concat(mut self, other: Particles) -> Particles {
         // no copy when one side is empty (the common dark-matter-only or gas-only input)
