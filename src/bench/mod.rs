@@ -99,8 +99,10 @@ pub struct GravityBench {
     pub essential_nodes_sent: u64,
     pub essential_particles_sent: u64,
     pub essential_bytes_sent: u64,
-    /// Target boxes of all ranks' domains in that walk, each gathered by every rank.
+    /// Coarse target boxes of all ranks' domains in that walk, each gathered by every rank.
     pub domain_boxes: u64,
+    /// Full target boxes sent in that walk, each to one rank that asked for them.
+    pub fine_boxes: u64,
     /// Imported terminal nodes a group's criterion would have opened, in both walks (0 by
     /// construction; see `tree::essential`).
     pub forced_terminals: u64,
@@ -265,6 +267,7 @@ pub fn gravity(p: &GravityBenchParams, comm: &Comm) -> Result<GravityBench> {
         essential_particles_sent: second.volume.particles,
         essential_bytes_sent: second.volume.bytes(),
         domain_boxes: second.volume.domain_boxes,
+        fine_boxes: second.volume.fine_boxes,
         forced_terminals: first.forced + second.forced,
         interactions_per_particle: nodes + parts,
         node_interactions_per_particle: nodes,
@@ -386,7 +389,7 @@ impl GravityBench {
         format!(
             "gravity bench: N = {}, {} ranks x {} threads, alpha = {}, theta_max = {}, theta(first) = {}, leaf {}, group {} ({:?} walk), eps = {}\n\
              build {:.3} s, refresh {:.3} s, walk {:.3} s (first, geometric {:.3} s)\n\
-             ranks: decomposition {:.3} s, at most {} particles per rank; essential trees {:.3} s of the walk, {} nodes + {} particles = {:.2} MiB sent, {} target boxes gathered by every rank, {} terminal nodes forced\n\
+             ranks: decomposition {:.3} s, at most {} particles per rank; essential trees {:.3} s of the walk, {} nodes + {} particles = {:.2} MiB sent, {} coarse target boxes gathered by every rank and {} full ones sent to the ranks that asked, {} terminal nodes forced\n\
              interactions per particle {:.1} ({:.1} nodes), {:.3e} forces / s / core; far field beyond {} group radii: {:.1} nodes per particle by local expansion\n\
              relative force error vs direct ({} particles): p50 {:.2e}, p99 {:.2e}, max {:.2e} (first walk p99 {:.2e})\n\
              net force |sum m a| / sum m |a| = {:.2e}\n\
@@ -412,6 +415,7 @@ impl GravityBench {
             self.essential_particles_sent,
             self.essential_bytes_sent as f64 / 1048576.0,
             self.domain_boxes,
+            self.fine_boxes,
             self.forced_terminals,
             self.interactions_per_particle,
             self.node_interactions_per_particle,

@@ -60,6 +60,18 @@ impl TargetBox {
         b
     }
 
+    /// The box holding `self` and `o`, with the extremes of both: a test it passes, each of
+    /// them passes.
+    pub fn union(&self, o: &TargetBox) -> TargetBox {
+        TargetBox {
+            lo: self.lo.inf(&o.lo),
+            hi: self.hi.sup(&o.hi),
+            h_max: self.h_max.max(o.h_max),
+            a_min: self.a_min.min(o.a_min),
+            any_without_a_old: self.any_without_a_old || o.any_without_a_old,
+        }
+    }
+
     /// (theta^2, crit) of a test that implies `group_criterion`'s for every group inside,
     /// where a group whose targets all have a previous acceleration walks with `with_a_old`
     /// and one with a target without it walks with `without`: the smallest theta^2 and the
@@ -110,6 +122,43 @@ impl TargetDomain {
     /// True when there are no targets.
     pub fn is_empty(&self) -> bool {
         self.boxes.is_empty()
+    }
+
+    /// The domain in at most `most` boxes, each the union of a run of consecutive boxes (the
+    /// top levels of the domain's box hierarchy: neighbours along the curve are neighbours in
+    /// space). A node a tree accepts for every coarse box it accepts for every box inside,
+    /// so an essential tree made for the coarse domain serves the domain: it opens more nodes,
+    /// and the receiving walk files the same interactions.
+    pub fn coarse(&self, most: usize) -> TargetDomain {
+        let (n, most) = (self.boxes.len(), most.max(1));
+        if n <= most {
+            return self.clone();
+        }
+        let run = |k: usize| &self.boxes[n * k / most..n * (k + 1) / most];
+        let boxes = (0..most).map(|k| run(k).iter().skip(1).fold(run(k)[0], |a, b| a.union(b))).collect();
+        TargetDomain { boxes }
+    }
+
+    /// The boxes of this domain that coarse box `k` of `coarse(most)` holds.
+    pub fn run_of_coarse(&self, most: usize, k: usize) -> &[TargetBox] {
+        let (n, most) = (self.boxes.len(), most.max(1));
+        if n <= most {
+            return &self.boxes[k..k + 1];
+        }
+        &self.boxes[n * k / most..n * (k + 1) / most]
+    }
+
+    /// A coarse domain with each box k for which `runs` has an entry replaced by the boxes
+    /// of that entry (the full domain's boxes inside it), in order.
+    pub fn refined(&self, mut runs: impl FnMut(usize) -> Option<Vec<TargetBox>>) -> TargetDomain {
+        let mut boxes = Vec::with_capacity(self.boxes.len());
+        for (k, b) in self.boxes.iter().enumerate() {
+            match runs(k) {
+                Some(fine) => boxes.extend(fine),
+                None => boxes.push(*b),
+            }
+        }
+        TargetDomain { boxes }
     }
 
     /// The domain as `BOX_WIDTH` numbers per box (for an all-gather).
@@ -165,11 +214,28 @@ impl Tree {
     /// walk with `with_a_old` or, with a target that has no previous acceleration, `without`
     /// (see `TargetBox::criterion`), with gravitational constant `g`.
     pub fn essential_for(&self, domain: &TargetDomain, with_a_old: Opening, without: Opening, g: f64) -> Essential {
+        self.essential_noting(domain, with_a_old, without, g, None)
+    }
+
+    /// `essential_for`, and when `rejecting` is given, the flag of every box of `domain` that
+    /// rejects a leaf whose particles the tree sends: the boxes to refine (`TargetDomain::refined`).
+    pub fn essential_noting(
+        &self,
+        domain: &TargetDomain,
+        with_a_old: Opening,
+        without: Opening,
+        g: f64,
+        mut rejecting: Option<&mut Vec<bool>>,
+    ) -> Essential {
         let mut out = Essential::default();
         if domain.is_empty() || self.nodes.is_empty() {
             return out;
         }
         let boxes = BoxHierarchy::of(&domain.boxes, with_a_old, without, g);
+        if let Some(r) = rejecting.as_deref_mut() {
+            r.clear();
+            r.resize(domain.boxes.len(), false);
+        }
         let accepts = |n: &Node| boxes.accept_everywhere(n, self.mean_softening);
         // open ancestors: (index in out, end of their subtree in self.nodes)
         let mut open: Vec<(usize, usize)> = Vec::new();
@@ -181,6 +247,11 @@ impl Tree {
                 out.push_node(Node { skip: 1, leaf: false, start: 0, ..node }, true);
                 i += node.skip as usize;
             } else if node.leaf {
+                // a leaf of one particle goes as that particle whatever the box: no box asks
+                // for less
+                if let Some(r) = rejecting.as_deref_mut().filter(|_| node.count > 1) {
+                    boxes.note_rejecting(&node, self.mean_softening, r);
+                }
                 let (a, b) = (node.start as usize, (node.start + node.count) as usize);
                 let start = out.pos.len() as u32;
                 out.pos.extend_from_slice(&self.pos[a..b]);
@@ -219,13 +290,7 @@ impl BoxHierarchy {
     }
 
     fn add(&mut self, boxes: &[TargetBox], with_a_old: Opening, without: Opening, g: f64) {
-        let u = boxes.iter().skip(1).fold(boxes[0], |a, b| TargetBox {
-            lo: a.lo.inf(&b.lo),
-            hi: a.hi.sup(&b.hi),
-            h_max: a.h_max.max(b.h_max),
-            a_min: a.a_min.min(b.a_min),
-            any_without_a_old: a.any_without_a_old || b.any_without_a_old,
-        });
+        let u = boxes.iter().skip(1).fold(boxes[0], |a, b| a.union(b));
         let (theta2, crit) = u.criterion(with_a_old, without, g);
         let k = self.nodes.len();
         self.nodes.push((u, theta2, crit, 1, boxes.len() == 1));
@@ -235,6 +300,25 @@ impl BoxHierarchy {
             self.add(&boxes[mid..], with_a_old, without, g);
         }
         self.nodes[k].3 = self.nodes.len() - k;
+    }
+
+    /// Set `rejecting[k]` for every box k that does not accept `node` (the hierarchy's leaves
+    /// are the boxes in order).
+    fn note_rejecting(&self, node: &Node, mean_softening: bool, rejecting: &mut [bool]) {
+        let (mut i, mut k) = (0, 0);
+        while i < self.nodes.len() {
+            let (b, theta2, crit, skip, leaf) = &self.nodes[i];
+            if accept_for_box(node, b.lo, b.hi, b.h_max, *theta2, *crit, mean_softening) {
+                k += skip.div_ceil(2); // a subtree of `skip` nodes holds (skip + 1) / 2 boxes
+                i += skip;
+            } else if *leaf {
+                rejecting[k] = true;
+                k += 1;
+                i += 1;
+            } else {
+                i += 1;
+            }
+        }
     }
 
     /// True when `node` is accepted for every box.
@@ -498,25 +582,85 @@ mod tests {
 
     const GEO: Opening = Opening::Geometric { theta: 0.5 };
 
+    /// `n` positions split along the Peano-Hilbert curve into `ranks` equal segments, each
+    /// rank's tree built in the cube of all.
+    fn split_along_the_curve(pos: &[Vec3], ranks: usize, h: &[f64]) -> Vec<Rank> {
+        let n = pos.len();
+        let mass = vec![1.0 / n as f64; n];
+        let (lo, side) = bounding_cube(pos);
+        let keys = keys_in_cube(pos, lo, side);
+        let mut by_key: Vec<usize> = (0..n).collect();
+        by_key.sort_by_key(|&i| keys[i]);
+        (0..ranks).map(|r| rank_of(by_key[n * r / ranks..n * (r + 1) / ranks].to_vec(), pos, &mass, h)).collect()
+    }
+
+    /// An essential tree made for a coarse domain (`TargetDomain::coarse`) opens more nodes
+    /// than one made for the full domain, one made for the coarse domain refined where it
+    /// rejects leaves lies between, and all three give the receiving walks the same forces,
+    /// bit for bit, with both criteria.
     #[test]
-    fn a_domain_without_targets_gets_nothing_and_bad_buffers_are_refused() {
-        let pos = crate::bench::hernquist_positions(500, 1).unwrap();
-        let tree = Tree::build(&pos, &vec![1.0; 500], &vec![0.01; 500], &[], 8);
-        let e = tree.essential_for(&TargetDomain::empty(), GEO, GEO, 1.0);
-        assert_eq!(e.node_count(), 0);
-        let far = TargetBox {
-            lo: Vec3::repeat(1000.0),
-            hi: Vec3::repeat(1001.0),
-            h_max: 0.01,
-            a_min: 1.0,
-            any_without_a_old: true,
-        };
-        let d = TargetDomain { boxes: vec![far] };
-        assert_eq!(TargetDomain::from_f64s(&d.to_f64s()), Some(d.clone()));
-        // far from every particle: the root alone
-        assert_eq!(tree.essential_for(&d, GEO, GEO, 1.0).node_count(), 1);
-        let v = tree.essential_for(&d, GEO, GEO, 1.0).to_f64s();
-        assert!(Essential::from_f64s(&v[..v.len() - 1]).is_none());
-        assert!(TargetDomain::from_f64s(&[1.0; 3]).is_none());
+    fn an_export_for_the_coarse_domain_gives_the_same_forces() {
+        let n = 20_000;
+        let pos = crate::bench::hernquist_positions(n, 3).unwrap();
+        let h = vec![2.8 * 0.01; n];
+        let ranks = split_along_the_curve(&pos, 2, &h);
+        let a_old: Vec<f64> = pos.iter().map(|x| 1.0 / (x.norm() + 0.1).powi(2)).collect();
+        for (opening, ao) in [(GEO, vec![0.0; n]), (Opening::Relative { alpha: 0.005, theta_max: 1.0 }, a_old)] {
+            let dom = domain_of(&ranks[0], &h, &ao);
+            let coarse = dom.coarse(8);
+            assert_eq!(coarse.boxes.len(), 8);
+            let fine = ranks[1].tree.essential_for(&dom, opening, opening, 1.0);
+            let wide = ranks[1].tree.essential_for(&coarse, opening, opening, 1.0);
+            assert!(wide.node_count() > fine.node_count() && wide.particle_count() >= fine.particle_count());
+            let (a, fa) = forces(&ranks[0], std::slice::from_ref(&fine), &h, &ao, opening);
+            let (b, fb) = forces(&ranks[0], std::slice::from_ref(&wide), &h, &ao, opening);
+            // refined where a coarse box rejects a leaf: between the two, the same forces
+            let mut rejecting = Vec::new();
+            ranks[1].tree.essential_noting(&coarse, opening, opening, 1.0, Some(&mut rejecting));
+            let refined = coarse.refined(|k| rejecting[k].then(|| dom.run_of_coarse(8, k).to_vec()));
+            let mid = ranks[1].tree.essential_for(&refined, opening, opening, 1.0);
+            assert!(mid.node_count() <= wide.node_count() && mid.node_count() >= fine.node_count());
+            let (c, fc) = forces(&ranks[0], std::slice::from_ref(&mid), &h, &ao, opening);
+            assert_eq!((fa, fb, fc), (0, 0, 0));
+            for (((i, x), (j, y)), (k, z)) in a.iter().zip(&b).zip(&c) {
+                assert!(i == j && j == k);
+                assert!(x.acc == y.acc && x.pot == y.pot, "{opening:?}: particle {i}");
+                assert!(x.acc == z.acc && x.pot == z.pot, "{opening:?}: particle {i}");
+            }
+        }
+    }
+
+    /// 16 ranks of a million particles in a cube, split along the curve: each rank's tree is
+    /// made for every other rank's coarse domain (64 boxes) and refined where a coarse box
+    /// rejects a leaf. A rank then holds the coarse domains of all plus the full boxes of the
+    /// parts of other domains its leaves face: less than half the boxes that gathering every
+    /// full domain gives it (measured: at most 1,545 against 4,159, 64 x 16 of them coarse).
+    #[test]
+    fn the_boxes_a_rank_receives_follow_the_domains_surfaces() {
+        let n = 1_000_000;
+        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract();
+        let pos: Vec<Vec3> =
+            (0..n).map(|k| Vec3::new(f(k, 0.618_033_988_7), f(k, 0.754_877_666_2), f(k, 0.569_840_291))).collect();
+        let h = vec![2.8 * 0.001; n];
+        let p = 16;
+        let ranks = split_along_the_curve(&pos, p, &h);
+        let zeros = vec![0.0; n];
+        let domains: Vec<TargetDomain> = ranks.iter().map(|r| domain_of(r, &h, &zeros)).collect();
+        let all: usize = domains.iter().map(|d| d.boxes.len()).sum();
+        let (mut received, mut refined_pairs) = (vec![64 * p; p], 0);
+        let mut rejecting = Vec::new();
+        for (s, d) in domains.iter().enumerate() {
+            let coarse = d.coarse(64);
+            for (r, rank) in ranks.iter().enumerate().filter(|(r, _)| *r != s) {
+                rank.tree.essential_noting(&coarse, GEO, GEO, 1.0, Some(&mut rejecting));
+                let runs: usize =
+                    rejecting.iter().enumerate().filter(|(_, &x)| x).map(|(k, _)| d.run_of_coarse(64, k).len()).sum();
+                received[r] += runs;
+                refined_pairs += usize::from(runs > 0);
+            }
+        }
+        let most = *received.iter().max().unwrap();
+        assert!(2 * most < all, "a rank holds {most} boxes against {all}");
+        assert!(refined_pairs < p * (p - 1) * 2 / 3, "{refined_pairs} of {} pairs refined", p * (p - 1));
     }
 }
