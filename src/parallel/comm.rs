@@ -151,24 +151,40 @@ impl Comm {
     /// rank order (`send.len()` must equal `size()`).
     pub fn all_to_all_f64(&self, send: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
         assert_eq!(send.len(), self.size(), "one buffer per rank");
+        let counts: Vec<usize> = send.iter().map(Vec::len).collect();
+        let (buf, received) = self.all_to_all_flat(send.concat(), &counts);
+        let mut out = Vec::with_capacity(received.len());
+        let mut at = 0usize;
+        for c in received {
+            out.push(buf[at..at + c].to_vec());
+            at += c;
+        }
+        out
+    }
+
+    /// Personalised exchange of one flat buffer: `send` holds the values for rank 0, then
+    /// for rank 1, and so on, `counts[r]` of them for rank r; returns what every rank sent
+    /// here, in rank order, as one buffer, and how many values each rank sent. The send buffer
+    /// is consumed, so an exchange holds at most one copy of what it sends and one of what it
+    /// receives.
+    pub fn all_to_all_flat(&self, send: Vec<f64>, counts: &[usize]) -> (Vec<f64>, Vec<usize>) {
+        assert_eq!(counts.len(), self.size(), "one count per rank");
         match self {
-            Comm::Serial => send,
+            Comm::Serial => (send, counts.to_vec()),
             #[cfg(feature = "mpi")]
             Comm::Mpi(w) => {
-                let send_counts: Vec<mpi::Count> = send.iter().map(|b| b.len() as mpi::Count).collect();
-                let mut recv_counts = vec![0 as mpi::Count; send.len()];
+                let send_counts: Vec<mpi::Count> = counts.iter().map(|&c| c as mpi::Count).collect();
+                let mut recv_counts = vec![0 as mpi::Count; counts.len()];
                 w.all_to_all_into(&send_counts[..], &mut recv_counts[..]);
-                let flat: Vec<f64> = send.concat();
-                let sd = displacements(&send_counts);
-                let rd = displacements(&recv_counts);
+                let (sd, rd) = (displacements(&send_counts), displacements(&recv_counts));
                 let total = recv_counts.iter().map(|&c| c as usize).sum();
                 let mut buf = vec![0.0f64; total];
                 {
-                    let s = mpi::datatype::Partition::new(&flat[..], &send_counts[..], &sd[..]);
+                    let s = mpi::datatype::Partition::new(&send[..], &send_counts[..], &sd[..]);
                     let mut r = mpi::datatype::PartitionMut::new(&mut buf[..], &recv_counts[..], &rd[..]);
                     w.all_to_all_varcount_into(&s, &mut r);
                 }
-                split(buf, &recv_counts)
+                (buf, recv_counts.iter().map(|&c| c as usize).collect())
             }
         }
     }

@@ -121,13 +121,27 @@ pub fn find_splits(ranks: usize, total: u64, mut below: impl FnMut(&[u64]) -> Ve
 /// appends its `width` values. Returns the rows this rank receives, concatenated in rank
 /// order and, within a rank, in that rank's order (deterministic).
 pub fn exchange_rows(comm: &Comm, dest: &[usize], width: usize, row: impl Fn(usize, &mut Vec<f64>)) -> Vec<f64> {
-    let mut send = vec![Vec::new(); comm.size()];
+    // the rows grouped by destination in one buffer, each written at its place
+    let mut counts = vec![0usize; comm.size()];
+    dest.iter().for_each(|&r| counts[r] += width);
+    let mut at: Vec<usize> = counts
+        .iter()
+        .scan(0, |acc, &c| {
+            let start = *acc;
+            *acc += c;
+            Some(start)
+        })
+        .collect();
+    let mut send = vec![0.0; dest.len() * width];
+    let mut one = Vec::with_capacity(width);
     for (i, &r) in dest.iter().enumerate() {
-        let before = send[r].len();
-        row(i, &mut send[r]);
-        debug_assert_eq!(send[r].len() - before, width, "row width");
+        one.clear();
+        row(i, &mut one);
+        debug_assert_eq!(one.len(), width, "row width");
+        send[at[r]..at[r] + width].copy_from_slice(&one);
+        at[r] += width;
     }
-    comm.all_to_all_f64(send).concat()
+    comm.all_to_all_flat(send, &counts).0
 }
 
 #[cfg(test)]
