@@ -20,6 +20,7 @@ use crate::io::ics::read_particles;
 use crate::io::restart;
 use crate::io::snapshot::{core_fields, counts, write_snapshot, SnapshotMeta};
 use crate::math::Vec3;
+use crate::parallel::particles::Luggage;
 use crate::parallel::Comm;
 use crate::particles::reorder::hilbert_permutation;
 use crate::pipeline::{ActiveSet, BinLists, DtVotes, Pipeline, State, StepCtx, Timers};
@@ -140,6 +141,7 @@ impl Simulation {
         };
         let mut decomposition = None;
         if comm.size() > 1 {
+            crate::parallel::particles::refuse_gas(comm, &particles)?;
             let (mine, dec) = crate::parallel::particles::distribute(comm, &particles)?;
             (particles, decomposition) = (mine, Some(dec));
         }
@@ -209,7 +211,9 @@ impl Simulation {
             stages = held_everywhere(comm, stages, &per_particle, particles.len())?;
             let mut arrays: Vec<&mut Vec<f64>> =
                 stages.iter_mut().flat_map(|(_, a)| a.iter_mut()).map(|(_, v)| v).collect();
-            let (q, dec) = crate::parallel::particles::rebalance(comm, &particles, &weights, &mut arrays)?;
+            crate::parallel::particles::refuse_gas(comm, &particles)?;
+            let luggage = Luggage { all: &mut arrays, gas: &mut [] };
+            let (q, dec) = crate::parallel::particles::rebalance(comm, &particles, &weights, luggage)?;
             (particles, decomposition) = (q, Some(dec));
         }
         let state = State::new(particles, config.run.boundary, ck.period);
@@ -616,13 +620,15 @@ impl Simulation {
         }
         let t0 = Instant::now();
         let n = self.state.particles.len();
-        let mut arrays = self.pipeline.travelling_arrays();
-        arrays.iter_mut().filter(|a| a.len() != n).for_each(|a| a.clear()); // not filled yet
-        let mut travelling: Vec<&mut Vec<f64>> = arrays.into_iter().filter(|a| a.len() == n).collect();
+        let n_gas = self.state.particles.n_gas;
+        let (all, gas) = self.pipeline.travelling_arrays();
+        // the arrays some rank has filled travel (those not filled yet anywhere stay empty)
+        let (mut all, mut gas) = (filled_anywhere(self.comm, all, n), filled_anywhere(self.comm, gas, n_gas));
         let p = &self.state.particles;
         let moved = match (&self.decomposition, full) {
             (Some(dec), false) => {
-                crate::parallel::particles::migrate(self.comm, p, dec, MIGRATE_ABOVE, &mut travelling)?
+                let luggage = Luggage { all: &mut all, gas: &mut gas };
+                crate::parallel::particles::migrate(self.comm, p, dec, MIGRATE_ABOVE, luggage)?
             }
             _ => {
                 let weights = work_weights(p);
@@ -631,7 +637,8 @@ impl Simulation {
                 self.comm.max_f64(&mut most);
                 self.comm.sum_f64(&mut total);
                 let imbalance = most[0] * self.comm.size() as f64 / total[0];
-                let (q, dec) = crate::parallel::particles::rebalance(self.comm, p, &weights, &mut travelling)?;
+                let luggage = Luggage { all: &mut all, gas: &mut gas };
+                let (q, dec) = crate::parallel::particles::rebalance(self.comm, p, &weights, luggage)?;
                 self.decomposition = Some(dec);
                 if step == 0 || imbalance > REBALANCE_ABOVE {
                     let msg = format!(
@@ -917,6 +924,24 @@ fn read_part_on_ranks(comm: &Comm, path: &Path) -> Result<crate::io::ics::Loaded
     let loaded = loaded?;
     crate::parallel::particles::check_unique_ids(comm, path, &loaded.particles)?;
     Ok(loaded)
+}
+
+/// The `arrays` (each meant to hold `n` values) that some rank has filled, the same list on
+/// every rank; where a rank has not filled one (it has no such particles yet), it is given
+/// zeros. Collective.
+fn filled_anywhere<'a>(comm: &Comm, arrays: Vec<&'a mut Vec<f64>>, n: usize) -> Vec<&'a mut Vec<f64>> {
+    let mut filled: Vec<f64> = arrays.iter().map(|a| f64::from(u8::from(n > 0 && a.len() == n))).collect();
+    comm.max_f64(&mut filled);
+    let mut out = Vec::new();
+    for (a, f) in arrays.into_iter().zip(filled) {
+        if f > 0.0 {
+            a.resize(n, 0.0);
+            out.push(a);
+        } else {
+            a.clear();
+        }
+    }
+    out
 }
 
 /// Each particle's work weight for a decomposition: its force computations per unit time

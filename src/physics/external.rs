@@ -9,7 +9,7 @@ use crate::error::Result;
 use crate::io::fields::{FieldData, Values};
 use crate::math::{ordered_sum, Vec3};
 use crate::particles::{permute_vec, N_TYPES};
-use crate::pipeline::{DtVotes, Stage, StageArrays, State, StepCtx};
+use crate::pipeline::{DtVotes, Per, Stage, StageArrays, State, StepCtx};
 use crate::units::Dims;
 use rayon::prelude::*;
 
@@ -295,8 +295,8 @@ impl Stage for ExternalPotential {
         permute_vec(&mut self.pot_ext, perm);
     }
 
-    fn travelling_arrays(&mut self) -> Vec<(&'static str, &mut Vec<f64>)> {
-        vec![("pot_ext", &mut self.pot_ext)]
+    fn travelling_arrays(&mut self) -> Vec<(&'static str, Per, &mut Vec<f64>)> {
+        vec![("pot_ext", Per::Particle, &mut self.pot_ext)]
     }
 
     fn output_fields(&self, state: &State) -> Vec<FieldData<'static>> {

@@ -18,7 +18,7 @@ use crate::parallel::gravity::import_essential;
 use crate::parallel::Comm;
 use crate::particles::{permute_vec, N_TYPES};
 use crate::physics::adaptive_softening::{corrections, zeta_of, SofteningGas};
-use crate::pipeline::{DtVotes, Stage, StageArrays, State, StepCtx};
+use crate::pipeline::{DtVotes, Per, Stage, StageArrays, State, StepCtx};
 use crate::tree::essential::{Essential, TargetDomain, COVER_PARTICLES};
 use crate::tree::inherited::GroupInputs;
 use crate::tree::walk::{pair_kernels, GravityAt, Opening};
@@ -370,8 +370,8 @@ impl Stage for Gravity {
         permute_vec(&mut self.acc_norm, perm);
     }
 
-    fn travelling_arrays(&mut self) -> Vec<(&'static str, &mut Vec<f64>)> {
-        vec![("pot_self", &mut self.pot_self), ("acc_norm", &mut self.acc_norm)]
+    fn travelling_arrays(&mut self) -> Vec<(&'static str, Per, &mut Vec<f64>)> {
+        vec![("pot_self", Per::Particle, &mut self.pot_self), ("acc_norm", Per::Particle, &mut self.acc_norm)]
     }
 
     fn potential_energy(&self, state: &State) -> f64 {

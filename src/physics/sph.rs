@@ -25,7 +25,7 @@ use crate::physics::hydro_force::{
     balsara, force_loop_candidates, hydro_rates_and_wake, GasState, HydroRates, PressureForm,
 };
 use crate::physics::jeans::PressureFloor;
-use crate::pipeline::{ActiveSet, DtVotes, Stage, State, StepCtx};
+use crate::pipeline::{ActiveSet, DtVotes, Per, Stage, State, StepCtx};
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
 use crate::tree::Tree;
 use crate::units::Dims;
@@ -937,6 +937,11 @@ impl Stage for HydroForce {
         let slots = &mut [("floor_rate", &mut self.floor_rate), ("floor_energy", &mut self.floor_energy)];
         crate::pipeline::restore_named(arrays, slots);
         Ok(())
+    }
+
+    fn travelling_arrays(&mut self) -> Vec<(&'static str, Per, &mut Vec<f64>)> {
+        // min/max_ngb_bin are read only for the particles whose force computation set them
+        vec![("floor_rate", Per::Gas, &mut self.floor_rate), ("floor_energy", Per::Gas, &mut self.floor_energy)]
     }
 
     fn permute(&mut self, perm: &[usize]) {

@@ -15,6 +15,15 @@ use crate::error::Result;
 use crate::integrate::timeline::Timeline;
 use crate::io::fields::FieldData;
 
+/// What a stage's travelling array is indexed like.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Per {
+    /// One value per particle.
+    Particle,
+    /// One value per gas particle.
+    Gas,
+}
+
 /// Named per-particle arrays a stage saves in a checkpoint.
 pub type StageArrays = Vec<(String, Vec<f64>)>;
 
@@ -43,11 +52,12 @@ pub trait Stage: Send {
     fn vote_dt(&self, _ctx: &StepCtx, _state: &State, _votes: &mut DtVotes) {}
     /// Reorder private per-particle state: new index k holds old `perm[k]`.
     fn permute(&mut self, _perm: &[usize]) {}
-    /// The stage's per-particle f64 arrays (indexed like the particles), by the names `save`
-    /// gives them, which travel with their particles when MPI ranks exchange particles
-    /// (`parallel::particles`) and are all a checkpoint read on another number of ranks keeps
-    /// of the stage (`io::restart::read_for_ranks`).
-    fn travelling_arrays(&mut self) -> Vec<(&'static str, &mut Vec<f64>)> {
+    /// The stage's per-particle f64 arrays, by the names `save` gives them, with what they
+    /// are indexed like (every particle, or the gas): they travel with their particles when
+    /// MPI ranks exchange particles (`parallel::particles`), and the per-particle ones are all
+    /// a checkpoint read on another number of ranks keeps of the stage
+    /// (`io::restart::read_for_ranks`).
+    fn travelling_arrays(&mut self) -> Vec<(&'static str, Per, &mut Vec<f64>)> {
         vec![]
     }
     /// Extra snapshot fields this stage computed.
@@ -215,17 +225,27 @@ impl Pipeline {
         }
     }
 
-    /// Every stage's per-particle arrays that travel with their particles, in stage order.
-    pub fn travelling_arrays(&mut self) -> Vec<&mut Vec<f64>> {
-        self.stages.iter_mut().flat_map(|s| s.travelling_arrays()).map(|(_, a)| a).collect()
+    /// Every stage's arrays that travel with their particles, in stage order: those with a
+    /// value per particle, and those with a value per gas particle.
+    pub fn travelling_arrays(&mut self) -> (Vec<&mut Vec<f64>>, Vec<&mut Vec<f64>>) {
+        let (mut all, mut gas) = (Vec::new(), Vec::new());
+        for (_, per, a) in self.stages.iter_mut().flat_map(|s| s.travelling_arrays()) {
+            match per {
+                Per::Particle => all.push(a),
+                Per::Gas => gas.push(a),
+            }
+        }
+        (all, gas)
     }
 
-    /// Every stage's travelling arrays as (stage name, array name), in stage order.
+    /// Every stage's travelling arrays with a value per particle as (stage name, array name),
+    /// in stage order.
     pub fn travelling_names(&mut self) -> Vec<(&'static str, &'static str)> {
         let mut out = Vec::new();
         for s in &mut self.stages {
             let stage = s.name();
-            out.extend(s.travelling_arrays().into_iter().map(|(n, _)| (stage, n)));
+            let per_particle = s.travelling_arrays().into_iter().filter(|(_, per, _)| *per == Per::Particle);
+            out.extend(per_particle.map(|(n, _, _)| (stage, n)));
         }
         out
     }
@@ -236,7 +256,7 @@ impl Pipeline {
         for s in &mut self.stages {
             let name = s.name();
             let Some((_, arrays)) = data.iter().find(|(n, _)| n == name) else { continue };
-            for (slot_name, slot) in s.travelling_arrays() {
+            for (slot_name, _, slot) in s.travelling_arrays() {
                 if let Some((_, v)) = arrays.iter().find(|(n, _)| n == slot_name) {
                     slot.clone_from(v);
                 }

@@ -7,7 +7,7 @@ use crate::error::{Result, SimError};
 use crate::kernel::softening::spline_support;
 use crate::parallel::domain::global_cube;
 use crate::physics::gas_prediction::kernel_radius_bounds;
-use crate::pipeline::{Stage, StageArrays, State, StepCtx};
+use crate::pipeline::{Per, Stage, StageArrays, State, StepCtx};
 
 /// Builds or refreshes `State::tree`.
 pub struct TreeStage {
@@ -112,8 +112,8 @@ impl Stage for TreeStage {
         Ok(())
     }
 
-    fn travelling_arrays(&mut self) -> Vec<(&'static str, &mut Vec<f64>)> {
-        vec![("h_soft", &mut self.h_soft)]
+    fn travelling_arrays(&mut self) -> Vec<(&'static str, Per, &mut Vec<f64>)> {
+        vec![("h_soft", Per::Particle, &mut self.h_soft)]
     }
 
     fn save(&self, state: &State) -> StageArrays {

@@ -31,7 +31,7 @@ use crate::io::fields::{FieldData, Values};
 use crate::math::ordered_sum;
 use crate::particles::permute_vec;
 use crate::physics::eos::Eos;
-use crate::pipeline::{ActiveSet, Stage, StageArrays, State, StepCtx};
+use crate::pipeline::{ActiveSet, Per, Stage, StageArrays, State, StepCtx};
 use crate::units::{Dims, M_PROTON_CGS};
 use lambda::{CollapseParams, CoolingFunction};
 use net::NetCooling;
@@ -510,6 +510,10 @@ impl Stage for Cooling {
             ),
             f("RadiatedEnergy", Dims::new(0, 1, 2), "Energy the particle has radiated since the start", radiated),
         ]
+    }
+
+    fn travelling_arrays(&mut self) -> Vec<(&'static str, Per, &mut Vec<f64>)> {
+        Self::BOOKS.into_iter().zip(self.books_mut()).map(|(name, v)| (name, Per::Gas, v)).collect()
     }
 
     fn permute(&mut self, perm: &[usize]) {
