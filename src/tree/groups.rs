@@ -162,7 +162,7 @@ pub struct GroupBox {
 
 impl GroupBox {
     /// The box with corners `lo` and `hi`.
-    fn spanning(lo: Vec3, hi: Vec3) -> Self {
+    pub(crate) fn spanning(lo: Vec3, hi: Vec3) -> Self {
         Self { centre: (lo + hi) * 0.5, half: (hi - lo) * 0.5 }
     }
 

@@ -15,6 +15,7 @@
 
 pub mod build;
 pub mod essential;
+pub mod ghosts;
 pub mod groups;
 pub mod inherited;
 pub mod local;
