@@ -364,7 +364,7 @@ impl Simulation {
             if self.clock.ti_current >= self.timeline.ti_end {
                 break;
             }
-            if let Some((stage, reason)) = self.pipeline.stop_request() {
+            if let Some((stage, reason)) = self.agreed_stop_request() {
                 return Err(self.stop_for(stage, reason));
             }
             if let Some(reason) = self.stop_reason(steps_this_run) {
@@ -380,6 +380,16 @@ impl Simulation {
         }
         self.log_info(&format!("finished at t = {} after {} steps", self.time(), self.clock.step));
         Ok(Outcome::Finished)
+    }
+
+    /// The first stage's request to stop on the first rank that has one, on every rank (a
+    /// guard sees only its rank's particles, and the stop writes collectively).
+    fn agreed_stop_request(&self) -> Option<(&'static str, String)> {
+        let mine = self.pipeline.stop_request().map(|(stage, reason)| format!("{stage}\t{reason}"));
+        let (_, text) = self.comm.first_message(mine.as_deref())?;
+        let (stage, reason) = text.split_once('\t')?;
+        let stage = self.pipeline.names().into_iter().find(|n| *n == stage)?;
+        Some((stage, reason.to_string()))
     }
 
     fn stop_reason(&self, steps_this_run: u64) -> Option<&'static str> {
