@@ -112,8 +112,10 @@ mod tests {
     /// rank 0 as a target, every particle of rank 1 within the target's radius (gather), or
     /// within the larger of the two radii (gather and scatter), is among the ghosts rank 1
     /// finds for rank 0's domain, isolated and periodic; and the ghosts are a minority of rank
-    /// 1's gas (measured: 1,300 ghosts for the 257 needed, 2,638 for 817 periodic with scatter:
-    /// each box searches with its largest radius, and these radii span a factor of eight).
+    /// 1's gas (measured with cover nodes of at most 16 particles, the leaf size: 543 ghosts
+    /// for the 257 needed, 1,384 for 817 periodic with scatter; each box searches with its
+    /// largest radius, and these radii span a factor of eight; cover nodes of 64 give 1,300
+    /// and 2,638).
     #[test]
     fn ghosts_hold_every_neighbour_on_the_other_rank() {
         let n = 20_000;
@@ -136,7 +138,7 @@ mod tests {
         let mut slots: Vec<u32> = targets.iter().map(|&i| mine.slot[i]).collect();
         slots.sort_unstable();
         let local_radius = |slot: u32| radius[halves[0][mine.order[slot as usize] as usize]];
-        let domain = GasDomain::of_slots(&mine, 64, &slots, local_radius);
+        let domain = GasDomain::of_slots(&mine, 16, &slots, local_radius);
         assert_eq!(GasDomain::from_f64s(&domain.to_f64s()).as_ref(), Some(&domain));
         for period in [None, Some(Vec3::repeat(1.0))] {
             for scatter in [false, true] {
