@@ -197,13 +197,12 @@ impl Simulation {
             check_distributable(&config, comm.size())?;
         }
         let per_particle = crate::stages::from_config(&config)?.travelling_names();
-        let ck = restart::read_for_ranks(path, comm.rank(), comm.size(), &per_particle)
-            .and_then(|ck| ck.check_compatible(&config, path).map(|_| ck));
         // each rank reads its own files: a bad one ends every rank with its error
-        if let Some((_, msg)) = comm.first_message(ck.as_ref().err().map(|e| e.to_string()).as_deref()) {
-            return Err(ck.err().unwrap_or(SimError::Usage(msg)));
-        }
-        let ck = ck?;
+        let ck = agreed(
+            comm,
+            restart::read_for_ranks(path, comm.rank(), comm.size(), &per_particle)
+                .and_then(|ck| ck.check_compatible(&config, path).map(|_| ck)),
+        )?;
         let (mut particles, mut decomposition) = (ck.particles, ck.decomposition);
         let mut stages = ck.stages;
         if !ck.as_written && comm.size() > 1 {
@@ -927,11 +926,7 @@ fn check_distributable(config: &Config, ranks: usize) -> Result<()> {
 /// rows (`io::ics::read_particles_part`), with the IDs checked over every rank; a file one
 /// rank finds bad ends every rank with that rank's error line. Collective.
 fn read_part_on_ranks(comm: &Comm, path: &Path) -> Result<crate::io::ics::Loaded> {
-    let loaded = crate::io::ics::read_particles_part(path, comm.rank(), comm.size());
-    if let Some((_, msg)) = comm.first_message(loaded.as_ref().err().map(|e| e.to_string()).as_deref()) {
-        return Err(loaded.err().unwrap_or(SimError::Usage(msg)));
-    }
-    let loaded = loaded?;
+    let loaded = agreed(comm, crate::io::ics::read_particles_part(path, comm.rank(), comm.size()))?;
     crate::parallel::particles::check_unique_ids(comm, path, &loaded.particles)?;
     Ok(loaded)
 }
@@ -952,6 +947,16 @@ fn filled_anywhere<'a>(comm: &Comm, arrays: Vec<&'a mut Vec<f64>>, n: usize) -> 
         }
     }
     out
+}
+
+/// `result` where every rank succeeded; where any failed, an error on every rank: its own on
+/// a failing rank, the first failing rank's line on the others (for outcomes that differ
+/// between ranks, such as reading each its own files). Collective.
+fn agreed<T>(comm: &Comm, result: Result<T>) -> Result<T> {
+    match comm.first_message(result.as_ref().err().map(|e| e.to_string()).as_deref()) {
+        Some((_, msg)) => Err(result.err().unwrap_or(SimError::Usage(msg))),
+        None => result,
+    }
 }
 
 /// Each particle's work weight for a decomposition: its force computations per unit time

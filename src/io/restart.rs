@@ -166,6 +166,11 @@ fn write_file(tmp: &Path, ck: &CheckpointRef) -> hdf5::Result<()> {
 
 /// Read a checkpoint.
 pub fn read(path: &Path) -> Result<Checkpoint> {
+    read_file(path, true)
+}
+
+/// A checkpoint file's /Meta, and with `whole` its particles and stages too (else both empty).
+fn read_file(path: &Path, whole: bool) -> Result<Checkpoint> {
     let f = open_hdf5(path)?;
     let bad = |what: &str, e: hdf5::Error| SimError::input(path, format!("checkpoint {what}: {e}"));
     let m = f.group("Meta").map_err(|e| bad("/Meta", e))?;
@@ -188,9 +193,12 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         }
         Err(_) => None,
     };
-    let p = f.group("Particles").map_err(|e| bad("/Particles", e))?;
-    let particles = read_particles(&p, path, n_gas[0] as usize, per_type)?;
-    let stages = read_stages(&f, path)?;
+    let (particles, stages) = if whole {
+        let p = f.group("Particles").map_err(|e| bad("/Particles", e))?;
+        (read_particles(&p, path, n_gas[0] as usize, per_type)?, read_stages(&f, path)?)
+    } else {
+        (Particles::default(), Vec::new())
+    };
     let (set_ranks, decomposition) = read_set(&m, path)?;
     Ok(Checkpoint {
         config_toml,
@@ -252,23 +260,19 @@ fn read_set(m: &Group, path: &Path) -> Result<(usize, Option<Decomposition>)> {
 /// arrays named in `per_particle` concatenated along, type by type as the particles are
 /// (`as_written` false). Every file must hold the same step.
 pub fn read_for_ranks(path: &Path, rank: usize, ranks: usize, per_particle: &[(&str, &str)]) -> Result<Checkpoint> {
-    let mut ck = read(path)?;
+    // the given file's /Meta alone: its particles are read only by the rank they fall to
+    let mut ck = read_file(path, false)?;
     let files = match ck.set_ranks {
         1 => vec![path.to_path_buf()],
         n => crate::io::ics::multi_file_parts(path, n)?,
     };
     if ck.set_ranks == ranks {
-        if files[rank] == path {
-            return Ok(ck);
-        }
         let own = read(&files[rank])?;
         same_point(&ck, &own, &files[rank])?;
         return Ok(own);
     }
     ck.as_written = false;
     ck.decomposition = None;
-    ck.particles = Particles::default();
-    ck.stages = Vec::new();
     for (_, file) in files.iter().enumerate().filter(|(k, _)| k % ranks == rank) {
         let part = read(file)?;
         same_point(&ck, &part, file)?;

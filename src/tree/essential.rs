@@ -453,9 +453,10 @@ impl Essential {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::particles::reorder::{bounding_cube, keys_in_cube};
+    use crate::particles::reorder::bounding_cube;
     use crate::physics::gravity::direct_acc_pot;
     use crate::tree::inherited::{GroupInputs, Inherited};
+    use crate::tree::test_points::{along_the_curve, quasi_random_cube};
     use crate::tree::walk::GravityAt;
 
     /// One simulated rank: its particles' global indices and its tree.
@@ -524,10 +525,7 @@ mod tests {
         let pos = crate::bench::hernquist_positions(n, 3).unwrap();
         let mass = vec![1.0 / n as f64; n];
         let h = vec![2.8 * 0.01; n];
-        let (lo, side) = bounding_cube(&pos);
-        let keys = keys_in_cube(&pos, lo, side);
-        let mut by_key: Vec<usize> = (0..n).collect();
-        by_key.sort_by_key(|&i| keys[i]);
+        let by_key = along_the_curve(&pos);
         let ranks =
             [rank_of(by_key[..n / 2].to_vec(), &pos, &mass, &h), rank_of(by_key[n / 2..].to_vec(), &pos, &mass, &h)];
         let whole = rank_of((0..n).collect(), &pos, &mass, &h);
@@ -587,10 +585,7 @@ mod tests {
     fn split_along_the_curve(pos: &[Vec3], ranks: usize, h: &[f64]) -> Vec<Rank> {
         let n = pos.len();
         let mass = vec![1.0 / n as f64; n];
-        let (lo, side) = bounding_cube(pos);
-        let keys = keys_in_cube(pos, lo, side);
-        let mut by_key: Vec<usize> = (0..n).collect();
-        by_key.sort_by_key(|&i| keys[i]);
+        let by_key = along_the_curve(pos);
         (0..ranks).map(|r| rank_of(by_key[n * r / ranks..n * (r + 1) / ranks].to_vec(), pos, &mass, h)).collect()
     }
 
@@ -638,9 +633,7 @@ mod tests {
     #[test]
     fn the_boxes_a_rank_receives_follow_the_domains_surfaces() {
         let n = 1_000_000;
-        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract();
-        let pos: Vec<Vec3> =
-            (0..n).map(|k| Vec3::new(f(k, 0.618_033_988_7), f(k, 0.754_877_666_2), f(k, 0.569_840_291))).collect();
+        let pos = quasi_random_cube(n);
         let h = vec![2.8 * 0.001; n];
         let p = 16;
         let ranks = split_along_the_curve(&pos, p, &h);

@@ -104,8 +104,9 @@ impl Tree {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::particles::reorder::{bounding_cube, keys_in_cube};
+    use crate::particles::reorder::bounding_cube;
     use crate::tree::neighbours::separation;
+    use crate::tree::test_points::{along_the_curve, quasi_random_cube};
 
     /// Gas with radii from 0.01 to 0.08 in a unit cube, split along the Peano-Hilbert curve
     /// into two ranks, each with its tree in the cube of all: for every third particle of
@@ -119,14 +120,10 @@ mod tests {
     #[test]
     fn ghosts_hold_every_neighbour_on_the_other_rank() {
         let n = 20_000;
-        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract();
-        let pos: Vec<Vec3> =
-            (0..n).map(|k| Vec3::new(f(k, 0.618_033_988_7), f(k, 0.754_877_666_2), f(k, 0.569_840_291))).collect();
-        let radius: Vec<f64> = (0..n).map(|k| 0.01 + 0.07 * f(k, 0.311_5).powi(3)).collect();
+        let pos = quasi_random_cube(n);
+        let radius: Vec<f64> = (0..n).map(|k| 0.01 + 0.07 * ((k as f64 + 0.5) * 0.311_5).fract().powi(3)).collect();
         let (lo, side) = bounding_cube(&pos);
-        let keys = keys_in_cube(&pos, lo, side);
-        let mut by_key: Vec<usize> = (0..n).collect();
-        by_key.sort_by_key(|&i| keys[i]);
+        let by_key = along_the_curve(&pos);
         let halves = [&by_key[..n / 2], &by_key[n / 2..]];
         let tree_of = |idx: &[usize]| {
             let p: Vec<Vec3> = idx.iter().map(|&i| pos[i]).collect();

@@ -402,8 +402,8 @@ mod tests {
     fn group_candidates_hold_every_members_neighbours() {
         let n = 4000;
         let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract();
-        let pos: Vec<Vec3> = (0..n)
-            .map(|k| Vec3::new(f(k, 0.618_033_988_7), f(k, 0.754_877_666_2), f(k, 0.569_840_291)))
+        let pos: Vec<Vec3> = crate::tree::test_points::quasi_random_cube(n)
+            .into_iter()
             .map(|c| c.map(|x| 0.5 + (x - 0.5).powi(3) * 3.5))
             .collect();
         let n_gas = 3000;

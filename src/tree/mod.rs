@@ -157,3 +157,25 @@ impl Tree {
             + self.bounds.capacity() * std::mem::size_of::<moments::Bounds>()
     }
 }
+
+/// Point sets the tree's tests share.
+#[cfg(test)]
+pub(crate) mod test_points {
+    use crate::math::Vec3;
+    use crate::particles::reorder::{bounding_cube, keys_in_cube};
+
+    /// `n` points of a low-discrepancy (additive recurrence) sequence filling the unit cube.
+    pub fn quasi_random_cube(n: usize) -> Vec<Vec3> {
+        let f = |k: usize, s: f64| ((k as f64 + 0.5) * s).fract();
+        (0..n).map(|k| Vec3::new(f(k, 0.618_033_988_7), f(k, 0.754_877_666_2), f(k, 0.569_840_291))).collect()
+    }
+
+    /// The indices of `pos` in the order of their Peano-Hilbert keys in the cube around them.
+    pub fn along_the_curve(pos: &[Vec3]) -> Vec<usize> {
+        let (lo, side) = bounding_cube(pos);
+        let keys = keys_in_cube(pos, lo, side);
+        let mut by_key: Vec<usize> = (0..pos.len()).collect();
+        by_key.sort_by_key(|&i| keys[i]);
+        by_key
+    }
+}
