@@ -141,7 +141,6 @@ impl Simulation {
         };
         let mut decomposition = None;
         if comm.size() > 1 {
-            crate::parallel::particles::refuse_gas(comm, &particles)?;
             let (mine, dec) = crate::parallel::particles::distribute(comm, &particles)?;
             (particles, decomposition) = (mine, Some(dec));
         }
@@ -210,7 +209,6 @@ impl Simulation {
             stages = held_everywhere(comm, stages, &per_particle, particles.len())?;
             let mut arrays: Vec<&mut Vec<f64>> =
                 stages.iter_mut().flat_map(|(_, a)| a.iter_mut()).map(|(_, v)| v).collect();
-            crate::parallel::particles::refuse_gas(comm, &particles)?;
             let luggage = Luggage { all: &mut arrays, gas: &mut [] };
             let (q, dec) = crate::parallel::particles::rebalance(comm, &particles, &weights, luggage)?;
             (particles, decomposition) = (q, Some(dec));
@@ -910,14 +908,21 @@ fn check_distributable(config: &Config, ranks: usize) -> Result<()> {
     let refuse = |key: &str, what: &str| {
         Err(SimError::Usage(format!("{key}: on {ranks} MPI ranks {what} (issue 19 is in progress); run on one rank")))
     };
-    if config.gravity.solver != GravitySolver::Tree || config.tree.group_size == 0 {
+    let tree_gravity = config.gravity.solver == GravitySolver::Tree;
+    if config.gravity.solver == GravitySolver::Direct || (tree_gravity && config.tree.group_size == 0) {
         return refuse(
             "gravity.solver, tree.group_size",
-            "gravity needs the grouped tree walk (solver \"tree\", group_size > 0)",
+            "gravity needs the grouped tree walk (solver \"tree\", group_size > 0) or none",
         );
     }
     if config.run.boundary == Boundary::Periodic {
         return refuse("run.boundary", "periodic boxes are not decomposed yet");
+    }
+    if config.gravity.gas_softening == crate::config::GasSoftening::Adaptive {
+        return refuse(
+            "gravity.gas_softening",
+            "adaptive gas softening is not run yet (its correction term sums over neighbours on other ranks)",
+        );
     }
     Ok(())
 }

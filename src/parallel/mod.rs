@@ -10,9 +10,12 @@
 //! - [`particles`]: the first distribution of the initial conditions' particles.
 //! - [`gravity`]: forces on a rank's targets from every rank's particles, through the
 //!   essential trees that the other ranks export for this rank's domain (`tree::essential`).
+//! - [`ghost_gas`]: the other ranks' gas that this rank's SPH targets read, as rows after its
+//!   own gas (`tree::ghosts` finds them; `physics::sph_ranks` runs the loops over them).
 
 pub mod comm;
 pub mod domain;
+pub mod ghost_gas;
 pub mod gravity;
 pub mod particles;
 

@@ -4,8 +4,7 @@
 //! acceleration, potential, time bin and step start; the integers as their bit patterns, so
 //! that 64-bit IDs and ticks cross unchanged), followed by the stages' per-particle values; a
 //! gas particle's row also carries its u, every SPH array the gas of every rank holds, and the
-//! stages' per-gas values. (SPH itself does not run on several ranks yet: it needs ghost
-//! particles from the other ranks, issue 19 point 4; `Simulation` refuses gas there.)
+//! stages' per-gas values.
 
 use super::comm::Comm;
 use super::domain::{decompose, exchange_rows, global_cube, Decomposition};
@@ -112,21 +111,6 @@ fn decomposition(comm: &Comm, pos: &[Vec3], weights: &[f64]) -> Decomposition {
 /// nearest cell on its boundary).
 fn owners(dec: &Decomposition, pos: &[Vec3]) -> Vec<usize> {
     keys_in_cube(pos, dec.lo, dec.side).iter().map(|&k| dec.rank_of(k)).collect()
-}
-
-/// An error on every rank when any rank holds gas (collective: the ranks may hold different
-/// particles, as after a checkpoint read on another number of ranks).
-pub fn refuse_gas(comm: &Comm, p: &Particles) -> Result<()> {
-    let mut n_gas = [p.n_gas as u64];
-    comm.sum_u64(&mut n_gas);
-    if n_gas[0] > 0 {
-        return Err(SimError::Usage(format!(
-            "{} gas particles: SPH does not run on several MPI ranks yet (its ghost exchange is issue 19's next \
-             step); run on one rank",
-            n_gas[0]
-        )));
-    }
-    Ok(())
 }
 
 /// Which SPH arrays (of `SPH_ARRAY_NAMES`) travel: those the gas of some rank holds, which
@@ -286,12 +270,5 @@ mod tests {
         assert_eq!(all, vec![0.5, 1.5, 2.5, 3.5, 4.5, 5.5, 6.5]);
         assert_eq!(books, vec![-1.0, -2.0, -3.0]);
         assert!(q.gas.shape_ideal[0].is_empty() && q.gas.has_shapes());
-    }
-
-    #[test]
-    fn gas_is_refused_with_a_clear_message() {
-        let p = Particles::new(2, Common::with_len(3), Default::default());
-        let e = refuse_gas(&Comm::Serial, &p).unwrap_err().to_string();
-        assert!(e.contains("2 gas particles") && e.contains("one rank"), "{e}");
     }
 }

@@ -232,6 +232,7 @@ mod tests {
             shapes,
             previous_shapes: None,
             ideal_shapes: false,
+            mean_mass: None,
         };
         let d = density_of::<CubicSpline>(&input, &tree, &targets, &params).unwrap();
         let mut h: Vec<f64> = d.iter().map(|x| x.h).collect();

@@ -80,6 +80,10 @@ pub struct DensityInput<'a> {
     /// ASPH: also estimate each target's ideal shape (`DensityAt::ideal_shape`; only
     /// `hydro.asph_ideal_weight` > 0 reads it).
     pub ideal_shapes: bool,
+    /// The mean gas mass of M_sph = N_ngb m_mean (None: the mean over `mass[..n_gas]`); on
+    /// several MPI ranks the mean over every rank's gas, where `mass` holds this rank's gas
+    /// and its ghosts.
+    pub mean_mass: Option<f64>,
 }
 
 /// Results for one gas particle.
@@ -428,6 +432,7 @@ pub fn solve_density<K: Kernel>(
         shapes: None,
         previous_shapes: None,
         ideal_shapes: false,
+        mean_mass: None,
     };
     density_of::<K>(&input, tree, targets, params)
 }
@@ -447,8 +452,9 @@ pub fn density_of<K: Kernel>(
     targets: &[usize],
     params: &DensityParams,
 ) -> Result<Vec<DensityAt>> {
-    let DensityInput { pos, vel, mass, n_gas, h_guess, div_prev, shapes, previous_shapes, ideal_shapes } = *input;
-    let m_mean = mass[..n_gas].iter().sum::<f64>() / n_gas.max(1) as f64;
+    let DensityInput { pos, vel, mass, n_gas, h_guess, div_prev, shapes, previous_shapes, ideal_shapes, mean_mass } =
+        *input;
+    let m_mean = mean_mass.unwrap_or_else(|| mass[..n_gas].iter().sum::<f64>() / n_gas.max(1) as f64);
     let m_sph = params.neighbours * m_mean;
     let period = params.period;
     let long = |i: usize| shapes.map_or(1.0, |s| s.long[i]);
@@ -748,6 +754,7 @@ mod tests {
             shapes: Some(view),
             previous_shapes: previous,
             ideal_shapes: ideal,
+            mean_mass: None,
         };
         let targets: Vec<usize> = (0..n).collect();
         density_of::<CubicSpline>(&input, &tree, &targets, &params).unwrap()
@@ -923,6 +930,7 @@ mod tests {
                 shapes: None,
                 previous_shapes: None,
                 ideal_shapes: false,
+                mean_mass: None,
             };
             density_of::<CubicSpline>(&input, &tree, &targets, &params).unwrap()
         };

@@ -543,6 +543,7 @@ mod tests {
                 shapes,
                 previous_shapes: None,
                 ideal_shapes: false,
+                mean_mass: None,
             };
             density_of::<K>(&input, &tree, &all, &params).unwrap()
         };

@@ -10,3 +10,4 @@ pub mod gravity;
 pub mod hydro_force;
 pub mod jeans;
 pub mod sph;
+pub mod sph_ranks;

@@ -17,6 +17,7 @@ use crate::io::fields::{FieldData, Values};
 use crate::kernel::tensor::{components, contract, from_components, Shape};
 use crate::kernel::with_kernel;
 use crate::math::Vec3;
+use crate::parallel::ghost_gas::ExtendedGas;
 use crate::particles::Particles;
 use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams, Velocities};
 use crate::physics::eos::Eos;
@@ -25,6 +26,9 @@ use crate::physics::hydro_force::{
     balsara, force_loop_candidates, hydro_rates_and_wake, GasState, HydroRates, PressureForm,
 };
 use crate::physics::jeans::PressureFloor;
+use crate::physics::sph_ranks::{
+    complete_predictions, density_on_ranks, density_row, extended_state, force_ghosts, gas_on_all_ranks,
+};
 use crate::pipeline::{ActiveSet, DtVotes, Per, Stage, State, StepCtx};
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
 use crate::tree::Tree;
@@ -250,23 +254,31 @@ impl Stage for Density {
     }
 
     fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
+        let comm = crate::parallel::world();
         let n_gas = state.particles.n_gas;
-        if n_gas == 0 {
+        let n_gas_all = gas_on_all_ranks(comm, n_gas);
+        if n_gas_all == 0 {
             return Ok(());
         }
         let first = !state.particles.gas.has_sph();
         if first {
-            if (n_gas as f64) < 2.0 * self.params.neighbours {
+            if (n_gas_all as f64) < 2.0 * self.params.neighbours {
                 return Err(SimError::Usage(format!(
-                    "hydro: {n_gas} gas particles cannot give every particle hydro.neighbours = {} neighbours; use at least {} gas particles, fewer neighbours, or hydro.solver = \"none\"",
+                    "hydro: {n_gas_all} gas particles cannot give every particle hydro.neighbours = {} neighbours; use at least {} gas particles, fewer neighbours, or hydro.solver = \"none\"",
                     self.params.neighbours,
                     (2.0 * self.params.neighbours).ceil()
                 )));
             }
-            self.initialise(&mut state.particles, &state.tree, ctx.ti_current);
+            if n_gas > 0 {
+                self.initialise(&mut state.particles, &state.tree, ctx.ti_current);
+            }
         }
         let targets = active_gas(ctx, n_gas);
-        if !first {
+        let on_ranks = comm.size() > 1;
+        if on_ranks {
+            // other ranks' targets may read any of this rank's gas: all of it at this tick
+            complete_predictions(&self.predictor, ctx, state);
+        } else if !first {
             // their h as a starting guess and their A or u at this tick, on demand; with many
             // active every gas particle in parallel (the force loop predicts them all then)
             let (ti, tl) = (ctx.ti_current, ctx.timeline);
@@ -302,8 +314,14 @@ impl Stage for Density {
             shapes: p.gas.shapes(),
             previous_shapes: previous_shapes.as_deref(),
             ideal_shapes: self.hydro.asph_ideal_weight > 0.0,
+            mean_mass: None,
         };
-        let results = with_kernel!(self.hydro.kernel, K => density_of::<K>(&input, &state.tree, targets, &params))?;
+        let results = if on_ranks {
+            let (tree, row) = (&state.tree, |i: usize| density_row(p, predicted, i));
+            with_kernel!(self.hydro.kernel, K => density_on_ranks::<K>(comm, tree, &input, row, targets, &params))?
+        } else {
+            with_kernel!(self.hydro.kernel, K => density_of::<K>(&input, &state.tree, targets, &params))?
+        };
         let tl = ctx.timeline;
         let elapsed: Vec<f64> =
             targets.iter().map(|&i| tl.span(ctx.ti_current - state.particles.all.ti_begin[i])).collect();
@@ -469,6 +487,11 @@ pub struct HydroForce {
     /// the energy m int du/dt dt booked at its kicks (`Stage::booked_energy`).
     floor_rate: Vec<f64>,
     floor_energy: Vec<f64>,
+    /// On several MPI ranks: this rank's gas and the other ranks' ghosts of the last force
+    /// loop, for the limiter's search and its messages to the ghosts' owners.
+    ghosts: Option<ExtendedGas>,
+    /// Force loops on several ranks and the ghost rows they received, for the log.
+    ghost_rows: (u64, u64),
 }
 
 impl HydroForce {
@@ -492,6 +515,8 @@ impl HydroForce {
             gas_pressure: vec![],
             floor_rate: vec![],
             floor_energy: vec![],
+            ghosts: None,
+            ghost_rows: (0, 0),
         }
     }
 
@@ -635,7 +660,17 @@ impl HydroForce {
 impl HydroForce {
     /// The Saitoh & Makino (2009) bin cap: every gas particle within h_i of an active particle
     /// i may sit at most `limit` bins above i's new bin; `lower(j, b)` records the caps.
-    fn bin_caps(&self, ctx: &StepCtx, state: &State, limit: u8, lower: &mut dyn FnMut(usize, u8)) {
+    /// `(limit, b_active_max)`: the cap and the largest new bin of the active gas (of every
+    /// rank). With `ghosts` (several ranks) the search runs over this rank's gas and the
+    /// ghosts, and every ghost within h_i is capped (its owner knows whether it needs it).
+    fn bin_caps(
+        &self,
+        ctx: &StepCtx,
+        state: &State,
+        (limit, b_active_max): (u8, u8),
+        ghosts: Option<&ExtendedGas>,
+        lower: &mut dyn FnMut(usize, u8),
+    ) {
         let n_gas = state.particles.n_gas;
         let active = active_gas(ctx, n_gas);
         let p = &state.particles;
@@ -643,7 +678,6 @@ impl HydroForce {
         // its new bin b_i: one with an inactive neighbour (seen by the force loop) above
         // b_i + limit, and one with b_i + limit below the largest new bin of the active gas
         // (which an active neighbour may have). The others need no search.
-        let b_active_max = active.iter().map(|&i| p.all.time_bin[i]).max().unwrap_or(0);
         let targets: Vec<usize> = active
             .iter()
             .copied()
@@ -652,23 +686,28 @@ impl HydroForce {
                 cap < b_active_max || self.max_ngb_bin.get(i).is_some_and(|&b| b > cap)
             })
             .collect();
-        let (tree, period) = (&state.tree, state.periodic());
+        let period = state.periodic();
+        let (tree, pos, n_searched) = match ghosts {
+            Some(ext) => (&ext.tree, &ext.pos[..], ext.len()),
+            None => (&state.tree, &p.all.pos[..], n_gas),
+        };
         // the ball around each kernel (with ASPH a superset of the ellipsoid: more caps, never fewer)
         let reach = |i: usize| p.gas.kernel_reach(i, p.gas.h[i]);
         // every (neighbour within h_i, largest bin it may have) pair of the searching particles,
         // from one walk per group of them
-        let groups = Groups::new(tree, &p.all.pos, &targets, |i| GROUP_EXTENT * reach(i));
+        let groups = Groups::new(tree, pos, &targets, |i| GROUP_EXTENT * reach(i));
         let found = groups.map(GroupCandidates::default, |gc, g, _: &mut [()]| {
-            tree.gather_box(groups.bounding_box(g), groups.largest(g, reach), false, n_gas, period, gc);
+            tree.gather_box(groups.bounding_box(g), groups.largest(g, reach), false, n_searched, period, gc);
             let mut pairs = Vec::new();
             for i in groups.particles(g) {
                 let (cap, h2) = (p.all.time_bin[i].saturating_add(limit), reach(i) * reach(i));
                 gc.within(
-                    gc.relative(p.all.pos[i]),
+                    gc.relative(pos[i]),
                     |_| h2,
                     |m, _, _| {
                         let j = gc.index(m);
-                        if p.all.time_bin[j as usize] > cap {
+                        // a ghost's bin is its owner's to compare
+                        if j as usize >= n_gas || p.all.time_bin[j as usize] > cap {
                             pairs.push((j, cap));
                         }
                     },
@@ -689,14 +728,18 @@ impl Stage for HydroForce {
     }
 
     fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
+        let comm = crate::parallel::world();
         let n_gas = state.particles.n_gas;
-        if n_gas == 0 {
+        self.ghosts = None;
+        if gas_on_all_ranks(comm, n_gas) == 0 {
             return Ok(());
         }
+        let on_ranks = comm.size() > 1;
         let targets = active_gas(ctx, n_gas);
         // with few active particles only the force loop's candidates are read: they alone are
-        // predicted to this tick and get their pair inputs
-        let sparse = ctx.active.is_few_of(n_gas);
+        // predicted to this tick and get their pair inputs (on several ranks every gas
+        // particle may be another rank's ghost)
+        let sparse = !on_ranks && ctx.active.is_few_of(n_gas);
         let period = state.periodic();
         let (ti, tl) = (ctx.ti_current, ctx.timeline);
         let p = &state.particles;
@@ -710,6 +753,7 @@ impl Stage for HydroForce {
                     state.predict_velocities_of(list, ctx.active, ti, tl);
                 }
             }
+            None if on_ranks => complete_predictions(&self.predictor, ctx, state),
             // the same test made `State::predict_active_velocities` predict every velocity
             None => self.predictor.predict_all(&mut state.particles, &state.tree, ti, tl),
         }
@@ -747,8 +791,19 @@ impl Stage for HydroForce {
             period: state.periodic(),
             shapes: g.shapes(),
         };
-        let (rates, wake) =
-            with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&s, &state.tree, targets, cfl));
+        let (rates, wake) = if on_ranks {
+            let ext = force_ghosts(comm, &state.tree, &s, targets);
+            let on_ext = extended_state(&ext, &s);
+            let found =
+                with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&on_ext, &ext.tree, targets, cfl));
+            self.ghost_rows.0 += 1;
+            self.ghost_rows.1 += ext.owner.len() as u64;
+            self.ghosts = Some(ext);
+            found
+        } else {
+            with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&s, &state.tree, targets, cfl))
+        };
+        // the wake-ups of ghosts (indices from n_gas on) go to their owners in `limit_bins`
         self.wake_requests = wake;
         self.min_ngb_bin.resize(n_gas, u8::MAX);
         self.max_ngb_bin.resize(n_gas, 0);
@@ -816,26 +871,46 @@ impl Stage for HydroForce {
     fn limit_bins(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
         let Some(limit) = self.limiter else { return Ok(()) };
         let n_gas = state.particles.n_gas;
-        if n_gas == 0 {
+        // on several ranks every rank goes on when any has gas (the force loop kept its ghosts)
+        let ghosts = self.ghosts.take();
+        let comm = crate::parallel::world();
+        if (comm.size() == 1 && n_gas == 0) || (comm.size() > 1 && ghosts.is_none()) {
             return Ok(());
         }
         let targets = active_gas(ctx, n_gas);
         let p = &state.particles;
         let bins = &p.all.time_bin[..n_gas];
-        let b_max = bins.par_iter().copied().max().unwrap_or(0);
+        // the largest bin of all gas and of the active gas (every rank's on several)
+        let mut b_max =
+            [bins.par_iter().copied().max().unwrap_or(0), targets.iter().map(|&i| bins[i]).max().unwrap_or(0)]
+                .map(f64::from);
+        if comm.size() > 1 {
+            comm.max_f64(&mut b_max);
+        }
+        let [b_max, b_active_max] = b_max.map(|b| b as u8);
         let b_min_active = targets.iter().map(|&i| bins[i]).min().unwrap_or(u8::MAX);
         let tl = ctx.timeline;
-        // (gas particle, largest bin it may have) from the wake-ups and the bin caps
+        // (gas particle, largest bin it may have) from the wake-ups and the bin caps; those of
+        // ghosts (extended indices from n_gas on) for their owners
         let mut caps: Vec<(u32, u8)> = Vec::new();
+        let mut ghost_caps: Vec<(u32, u8)> = Vec::new();
         // signal-velocity wake-up: an approaching active neighbour shortens j's Courant step
         for &(j, dt) in &self.wake_requests {
             let b = tl.bin_for_dt(dt).unwrap_or(0);
-            if b < bins[j as usize] {
+            if (j as usize) >= n_gas {
+                ghost_caps.push((j, b));
+            } else if b < bins[j as usize] {
                 caps.push((j, b));
             }
         }
         if b_max > b_min_active.saturating_add(limit) {
-            self.bin_caps(ctx, state, limit, &mut |j, b| caps.push((j as u32, b)));
+            let (known, unknown) = (&mut caps, &mut ghost_caps);
+            let mut lower =
+                |j: usize, b: u8| if j < n_gas { known.push((j as u32, b)) } else { unknown.push((j as u32, b)) };
+            self.bin_caps(ctx, state, (limit, b_active_max), ghosts.as_ref(), &mut lower);
+        }
+        if let Some(ext) = &ghosts {
+            caps.extend(ext.to_owners(comm, &ghost_caps));
         }
         // each particle's smallest cap, in index order
         caps.par_sort_unstable();
