@@ -23,7 +23,7 @@ use crate::math::Vec3;
 use crate::parallel::particles::Luggage;
 use crate::parallel::Comm;
 use crate::particles::reorder::hilbert_permutation;
-use crate::pipeline::{ActiveSet, BinLists, DtVotes, Pipeline, State, StepCtx, Timers};
+use crate::pipeline::{ActiveSet, BinLists, DtVotes, Per, Pipeline, State, StepCtx, Timers};
 use crate::units::Units;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -206,10 +206,15 @@ impl Simulation {
         let mut stages = ck.stages;
         if !ck.as_written && comm.size() > 1 {
             let weights = work_weights(&particles);
-            stages = held_everywhere(comm, stages, &per_particle, particles.len())?;
-            let mut arrays: Vec<&mut Vec<f64>> =
-                stages.iter_mut().flat_map(|(_, a)| a.iter_mut()).map(|(_, v)| v).collect();
-            let luggage = Luggage { all: &mut arrays, gas: &mut [] };
+            stages = held_everywhere(comm, stages, &per_particle, &particles)?;
+            let (mut all, mut gas): (Vec<&mut Vec<f64>>, Vec<&mut Vec<f64>>) = (Vec::new(), Vec::new());
+            for (stage, arrays) in stages.iter_mut() {
+                for (name, v) in arrays.iter_mut() {
+                    let per_gas = per_particle.contains(&(stage.as_str(), name.as_str(), Per::Gas));
+                    if per_gas { &mut gas } else { &mut all }.push(v);
+                }
+            }
+            let luggage = Luggage { all: &mut all, gas: &mut gas };
             let (q, dec) = crate::parallel::particles::rebalance(comm, &particles, &weights, luggage)?;
             (particles, decomposition) = (q, Some(dec));
         }
@@ -970,23 +975,25 @@ fn work_weights(p: &crate::particles::Particles) -> Vec<f64> {
     p.all.time_bin.iter().map(|&b| 0.5f64.powi(i32::from(b))).collect()
 }
 
-/// The per-particle arrays `names` (stage, array) of a checkpoint read on another number of
-/// ranks, the same list in the same order on every rank, so that they can travel with the
-/// particles: those that any rank read, empty on ranks that read no file (`n` = 0). A rank
-/// that holds particles but not one of the arrays is an error. Collective.
+/// The travelling arrays `names` (stage, array, per particle or per gas particle) of a
+/// checkpoint read on another number of ranks, the same list in the same order on every rank,
+/// so that they can travel with the particles `p`: those that any rank read, empty on ranks
+/// without such particles. A rank that holds the particles but not one of the arrays is an
+/// error. Collective.
 fn held_everywhere(
     comm: &Comm,
     stages: Vec<(String, crate::pipeline::StageArrays)>,
-    names: &[(&str, &str)],
-    n: usize,
+    names: &[crate::pipeline::TravellingName],
+    p: &crate::particles::Particles,
 ) -> Result<Vec<(String, crate::pipeline::StageArrays)>> {
     let find = |stage: &str, name: &str| {
         stages.iter().find(|(s, _)| s == stage).and_then(|(_, a)| a.iter().find(|(k, _)| k == name)).map(|(_, v)| v)
     };
-    let mut held: Vec<f64> = names.iter().map(|(s, k)| f64::from(u8::from(find(s, k).is_some()))).collect();
+    let mut held: Vec<f64> = names.iter().map(|(s, k, _)| f64::from(u8::from(find(s, k).is_some()))).collect();
     comm.max_f64(&mut held);
     let mut out: Vec<(String, crate::pipeline::StageArrays)> = Vec::new();
-    for (&(stage, name), _) in names.iter().zip(&held).filter(|(_, &h)| h > 0.0) {
+    for (&(stage, name, per), _) in names.iter().zip(&held).filter(|(_, &h)| h > 0.0) {
+        let n = if per == Per::Gas { p.n_gas } else { p.len() };
         let v = match find(stage, name) {
             Some(v) => v.clone(),
             None if n == 0 => Vec::new(),

@@ -282,3 +282,139 @@ fn bad_rows_one_rank_reads_end_every_rank_with_one_line() {
         assert!(lines[0].contains(ics.to_str().unwrap()) && lines[0].contains(needle), "{err}");
     }
 }
+
+/// The arguments of a run of the 5,000-particle cooling halo `ics` into `out` without
+/// self-gravity (the essential trees give two ranks the forces of one only to the opening
+/// criterion's accuracy; SPH on ranks is exact to round-off), its smoothing lengths solved to
+/// 1e-10, to t = 0.02 (512 steps) with snapshots at 0, 0.01 and 0.02.
+fn gas_run(ics: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> Vec<String> {
+    let mut args: Vec<String> =
+        ["run", "configs/cooling_halo.toml", "--threads", "1"].iter().map(|s| s.to_string()).collect();
+    for kv in [
+        format!("ics.file={}", ics.display()),
+        format!("output.dir={}", out.display()),
+        "gravity.solver=\"none\"".into(),
+        "hydro.h_tolerance=1e-10".into(),
+        "time.t_end=0.02".into(),
+        "output.times=[0.0, 0.01, 0.02]".into(),
+    ] {
+        args.extend(["--set".to_string(), kv]);
+    }
+    args.extend(extra.iter().map(|s| s.to_string()));
+    args
+}
+
+/// Density, u and velocity of every gas particle of snapshot `k` in `dir` (one file or a
+/// multi-file set), by ParticleID.
+fn gas_by_id(dir: &std::path::Path, k: usize) -> std::collections::BTreeMap<u64, [f64; 5]> {
+    let single = dir.join(format!("snapshot_{k:04}.hdf5"));
+    let files: Vec<std::path::PathBuf> = if single.exists() {
+        vec![single]
+    } else {
+        (0..).map(|r| dir.join(format!("snapshot_{k:04}.{r}.hdf5"))).take_while(|p| p.exists()).collect()
+    };
+    assert!(!files.is_empty(), "snapshot {k} in {}", dir.display());
+    let mut out = std::collections::BTreeMap::new();
+    for f in files {
+        let g = hdf5::File::open(&f).unwrap().group("PartType0").unwrap();
+        let f64s = |name: &str| -> Vec<f64> { g.dataset(name).unwrap().read_raw().unwrap() };
+        let ids: Vec<u64> = g.dataset("ParticleIDs").unwrap().read_raw().unwrap();
+        let (rho, u, v) = (f64s("Density"), f64s("InternalEnergy"), f64s("Velocities"));
+        for (i, id) in ids.into_iter().enumerate() {
+            out.insert(id, [rho[i], u[i], v[3 * i], v[3 * i + 1], v[3 * i + 2]]);
+        }
+    }
+    out
+}
+
+/// The largest relative difference of density, u and velocity over the gas of two snapshots
+/// (each particle's velocity difference over its speed, floored at 1e-3 of the largest).
+fn largest_gas_difference(
+    a: &std::collections::BTreeMap<u64, [f64; 5]>,
+    b: &std::collections::BTreeMap<u64, [f64; 5]>,
+) -> [f64; 3] {
+    assert_eq!(a.len(), b.len(), "the same gas particles");
+    let speed = |x: &[f64; 5]| (x[2] * x[2] + x[3] * x[3] + x[4] * x[4]).sqrt();
+    let v_floor = 1e-3 * a.values().map(speed).fold(0.0, f64::max);
+    let mut worst = [0.0f64; 3];
+    for (id, x) in a {
+        let y = b.get(id).unwrap_or_else(|| panic!("particle {id} missing"));
+        let dv = ((x[2] - y[2]).powi(2) + (x[3] - y[3]).powi(2) + (x[4] - y[4]).powi(2)).sqrt();
+        let d = [(x[0] - y[0]).abs() / x[0].abs(), (x[1] - y[1]).abs() / x[1].abs(), dv / speed(x).max(v_floor)];
+        for k in 0..3 {
+            worst[k] = worst[k].max(d[k]);
+        }
+    }
+    worst
+}
+
+/// SPH on two ranks against the same run on one: the 5,000-particle cooling halo in its
+/// external potential (512 steps over many time bins, radiative cooling, the limiter), with
+/// Cullen-Dehnen viscosity and, in a second pair of runs, ASPH kernels. At every snapshot the
+/// density, u and velocity of every gas particle agree to 1e-8 (measured 4.0e-10 and 2.1e-9:
+/// the h tolerance of 1e-10 and the sums' order), and the two-rank logs count ghosts received,
+/// targets solved again with wider ghosts and wake-ups sent to other ranks.
+#[test]
+fn sph_on_two_ranks_follows_sph_on_one() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ics.hdf5");
+    galforge_ok(&["ic", "cooling-halo", "--n", "5000", "--out", ics.to_str().unwrap()]);
+    for (name, extra) in
+        [("cd", ["--set", "hydro.viscosity=\"cullen-dehnen\""]), ("asph", ["--set", "hydro.smoothing=\"asph\""])]
+    {
+        let (one, two) = (tmp.path().join(format!("{name}_1")), tmp.path().join(format!("{name}_2")));
+        let a = gas_run(&ics, &one, &extra);
+        galforge_ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+        mpirun_ok(2, &gas_run(&ics, &two, &extra));
+        for k in 0..3 {
+            let d = largest_gas_difference(&gas_by_id(&one, k), &gas_by_id(&two, k));
+            println!("{name}, snapshot {k}: largest relative difference of density, u, velocity {d:?}");
+            assert!(d.iter().all(|&x| x < 1e-8), "{name}, snapshot {k}: {d:?}");
+        }
+        let log = std::fs::read_to_string(two.join("galforge.log")).unwrap();
+        let count = |prefix: &str, before: &str| -> f64 {
+            let line = log.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("{prefix} in {log}"));
+            let at = line.find(before).unwrap_or_else(|| panic!("{before} in {line}"));
+            line[..at].rsplit(' ').nth(1).and_then(|w| w.parse().ok()).unwrap_or_else(|| panic!("{line}"))
+        };
+        let (rows, redone) = (count("density:", "ghost gas rows"), count("density:", "targets solved again"));
+        let sent = count("hydro:", "wake-ups and bin caps");
+        println!(
+            "{name}: {rows} density ghosts per loop, {redone} targets solved again, {sent} wake-ups and caps sent"
+        );
+        assert!(rows > 10.0 && redone >= 1.0 && sent > 100.0, "{name}: the exchanges must be exercised");
+    }
+}
+
+/// Gas checkpoints across rank counts: the cooling halo stopped after 200 steps on two ranks
+/// and restarted on one, and stopped on one and restarted on two, ends where the uninterrupted
+/// two-rank run ends: the same step and time, the radiated energy (the cooling's per-gas
+/// books, which travel with their particles) and the total energy to 1e-8, and every gas
+/// particle's state to 1e-8.
+#[test]
+fn gas_checkpoints_restart_on_another_number_of_ranks() {
+    let tmp = scratch();
+    let ics = tmp.path().join("ics.hdf5");
+    galforge_ok(&["ic", "cooling-halo", "--n", "5000", "--out", ics.to_str().unwrap()]);
+    let dir = |n: &str| tmp.path().join(n);
+    let stop = ["--set", "run.stop_after_steps=200"];
+    mpirun_ok(2, &gas_run(&ics, &dir("full"), &[]));
+    mpirun_ok(2, &gas_run(&ics, &dir("two_one"), &stop));
+    let a = gas_run(&ics, &dir("two_one"), &["--restart"]);
+    galforge_ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let a = gas_run(&ics, &dir("one_two"), &stop);
+    galforge_ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    mpirun_ok(2, &gas_run(&ics, &dir("one_two"), &["--restart"]));
+    let full = last_row(&dir("full").join("diagnostics.csv"));
+    assert!(full[8] > 0.0, "the halo radiates");
+    for d in ["two_one", "one_two"] {
+        let r = last_row(&dir(d).join("diagnostics.csv"));
+        assert_eq!((r[0], r[1]), (full[0], full[1]), "{d}: last step and time");
+        for (k, what) in [(8, "radiated"), (9, "total")] {
+            assert!(((r[k] - full[k]) / full[k]).abs() < 1e-8, "{d}: {what} energy {} against {}", r[k], full[k]);
+        }
+        let worst = largest_gas_difference(&gas_by_id(&dir("full"), 2), &gas_by_id(&dir(d), 2));
+        println!("{d}: largest relative difference of density, u, velocity {worst:?}");
+        assert!(worst.iter().all(|&x| x < 1e-8), "{d}: {worst:?}");
+    }
+}

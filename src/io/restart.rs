@@ -20,7 +20,7 @@ use crate::math::Vec3;
 use crate::parallel::domain::Decomposition;
 use crate::particles::gas::SPH_ARRAY_NAMES;
 use crate::particles::{Common, Gas, Particles, N_TYPES};
-use crate::pipeline::StageArrays;
+use crate::pipeline::{Per, StageArrays, TravellingName};
 use hdf5::{File, Group};
 use std::path::{Path, PathBuf};
 
@@ -259,7 +259,7 @@ fn read_set(m: &Group, path: &Path) -> Result<(usize, Option<Decomposition>)> {
 /// with k mod `ranks` = `rank` (none when there are fewer files than ranks) with the stages'
 /// arrays named in `per_particle` concatenated along, type by type as the particles are
 /// (`as_written` false). Every file must hold the same step.
-pub fn read_for_ranks(path: &Path, rank: usize, ranks: usize, per_particle: &[(&str, &str)]) -> Result<Checkpoint> {
+pub fn read_for_ranks(path: &Path, rank: usize, ranks: usize, per_particle: &[TravellingName]) -> Result<Checkpoint> {
     // the given file's /Meta alone: its particles are read only by the rank they fall to
     let mut ck = read_file(path, false)?;
     let files = match ck.set_ranks {
@@ -278,16 +278,26 @@ pub fn read_for_ranks(path: &Path, rank: usize, ranks: usize, per_particle: &[(&
         same_point(&ck, &part, file)?;
         ck = merged(ck, part, per_particle, file)?;
     }
-    let n = ck.particles.len();
     for (stage, arrays) in &ck.stages {
-        if let Some((name, v)) = arrays.iter().find(|(_, v)| v.len() != n) {
-            return Err(SimError::input(
-                path,
-                format!("checkpoint set: /Stages/{stage}/{name} holds {} values for {n} particles", v.len()),
-            ));
+        for (name, v) in arrays {
+            let (n, what) = indexed_like(per_particle, stage, name, &ck.particles);
+            if v.len() != n {
+                return Err(SimError::input(
+                    path,
+                    format!("checkpoint set: /Stages/{stage}/{name} holds {} values for {n} {what}", v.len()),
+                ));
+            }
         }
     }
     Ok(ck)
+}
+
+/// How many values the travelling array `stage`/`name` holds for `p`, and of what.
+fn indexed_like(names: &[TravellingName], stage: &str, name: &str, p: &Particles) -> (usize, &'static str) {
+    match names.iter().find(|(s, n, _)| *s == stage && *n == name) {
+        Some((_, _, Per::Gas)) => (p.n_gas, "gas particles"),
+        _ => (p.len(), "particles"),
+    }
 }
 
 /// An error unless `part` (read from `file`) was written at the same step as `first`.
@@ -308,18 +318,21 @@ fn same_point(first: &Checkpoint, part: &Checkpoint, file: &Path) -> Result<()> 
 
 /// `acc` with the particles of `part` appended type by type, and the per-particle arrays of
 /// its stages with them.
-fn merged(mut acc: Checkpoint, part: Checkpoint, per_particle: &[(&str, &str)], file: &Path) -> Result<Checkpoint> {
+fn merged(mut acc: Checkpoint, part: Checkpoint, per_particle: &[TravellingName], file: &Path) -> Result<Checkpoint> {
     let (ra, rb) = (acc.particles.type_ranges(), part.particles.type_ranges());
-    let (na, nb) = (acc.particles.len(), part.particles.len());
+    let na = acc.particles.len();
     for (stage, arrays) in part.stages {
-        let kept = |n: &str| per_particle.contains(&(stage.as_str(), n));
+        let kept = |n: &str| per_particle.iter().any(|(s, k, _)| *s == stage.as_str() && *k == n);
         for (name, v) in arrays.into_iter().filter(|(n, _)| kept(n)) {
+            let (nb, what) = indexed_like(per_particle, &stage, &name, &part.particles);
             if v.len() != nb {
                 return Err(SimError::input(
                     file,
-                    format!("checkpoint /Stages/{stage}/{name}: {} values for {nb} particles", v.len()),
+                    format!("checkpoint /Stages/{stage}/{name}: {} values for {nb} {what}", v.len()),
                 ));
             }
+            // a per-gas array joins the gas (type 0) alone
+            let types = if nb == part.particles.len() { ra.len() } else { 1 };
             let slot = match acc.stages.iter().position(|(s, _)| *s == stage) {
                 Some(k) => k,
                 None => {
@@ -338,8 +351,8 @@ fn merged(mut acc: Checkpoint, part: Checkpoint, per_particle: &[(&str, &str)], 
                     ));
                 }
             };
-            let mut joined = Vec::with_capacity(na + nb);
-            for (a, b) in ra.iter().zip(&rb) {
+            let mut joined = Vec::with_capacity(old.len() + nb);
+            for (a, b) in ra.iter().zip(&rb).take(types) {
                 joined.extend_from_slice(&old[a.clone()]);
                 joined.extend_from_slice(&v[b.clone()]);
             }
@@ -442,20 +455,21 @@ mod tests {
     use super::*;
 
     /// A set written by two ranks read on one: each type's particles of file 0, then of file
-    /// 1, with the per-particle stage arrays following them and the other arrays dropped; read
-    /// on two, each rank gets its own file as written.
+    /// 1, with the travelling stage arrays following them (a per-gas one the gas alone) and
+    /// the other arrays dropped; read on two, each rank gets its own file as written.
     #[test]
     fn a_set_read_on_fewer_ranks_is_joined_type_by_type() {
         let dir = tempfile::tempdir().unwrap();
         let config = Config::default();
         let dec = Decomposition { lo: Vec3::zeros(), side: 1.0, splits: vec![0, 7, crate::parallel::domain::KEY_END] };
-        let counts = [[0, 3, 2, 0, 0, 0], [0, 1, 4, 0, 0, 0]];
+        let counts = [[2, 3, 2, 0, 0, 0], [1, 1, 4, 0, 0, 0]];
         for (rank, n) in counts.iter().enumerate() {
             let total: usize = n.iter().sum();
             let mut all = Common::with_len(total);
             all.id = (0..total as u64).map(|k| 100 * rank as u64 + k).collect();
-            let p = Particles::with_types(*n, all, Gas::default());
+            let p = Particles::with_types(*n, all, Gas { u: vec![1.0; n[0]], ..Gas::default() });
             let ids: Vec<f64> = p.all.id.iter().map(|&i| i as f64).collect();
+            let books = ids[..n[0]].to_vec();
             let ck = CheckpointRef {
                 config: &config,
                 particles: &p,
@@ -463,25 +477,30 @@ mod tests {
                 frame: OutputFrame { box_size: Vec3::repeat(1.0), shift: Vec3::zeros() },
                 clock: Clock { ti_current: 64, step: 3, next_output: 1, forces_computed: true },
                 diagnostics_len: 10,
-                stages: vec![("gravity", vec![("acc_norm".into(), ids), ("layout".into(), vec![1.0; 3])])],
+                stages: vec![(
+                    "gravity",
+                    vec![("acc_norm".into(), ids), ("books".into(), books), ("layout".into(), vec![1.0; 3])],
+                )],
                 part: Some(SetPart { rank, ranks: 2, decomposition: Some(&dec) }),
             };
             write(&path_of_rank(dir.path(), rank, 2), &ck).unwrap();
         }
-        let names = [("gravity", "acc_norm")];
+        let names = [("gravity", "acc_norm", Per::Particle), ("gravity", "books", Per::Gas)];
         let one = read_for_ranks(&path_of_rank(dir.path(), 1, 2), 0, 1, &names).unwrap();
         assert!(!one.as_written && one.decomposition.is_none());
-        assert_eq!(one.particles.n_per_type(), [0, 4, 6, 0, 0, 0]);
-        assert_eq!(one.particles.all.id, vec![0, 1, 2, 100, 3, 4, 101, 102, 103, 104]);
+        assert_eq!(one.particles.n_per_type(), [3, 4, 6, 0, 0, 0]);
+        assert_eq!(one.particles.all.id, vec![0, 1, 100, 2, 3, 4, 101, 5, 6, 102, 103, 104, 105]);
         let kept = &one.stages[0].1;
-        assert_eq!(kept.len(), 1, "only the per-particle array");
+        assert_eq!(kept.len(), 2, "only the travelling arrays");
         let ids: Vec<f64> = one.particles.all.id.iter().map(|&i| i as f64).collect();
-        assert_eq!(kept[0].1, ids);
+        let array = |name: &str| &kept.iter().find(|(n, _)| n == name).unwrap().1;
+        assert_eq!(array("acc_norm"), &ids);
+        assert_eq!(array("books"), &ids[..3].to_vec());
         for (rank, n) in counts.iter().enumerate() {
             let own = read_for_ranks(&path_of_rank(dir.path(), 0, 2), rank, 2, &names).unwrap();
             assert!(own.as_written && own.decomposition.as_ref() == Some(&dec));
             assert_eq!(own.particles.n_per_type(), *n);
-            assert_eq!(own.stages[0].1.len(), 2, "as written");
+            assert_eq!(own.stages[0].1.len(), 3, "as written");
         }
         // three ranks: the third reads no file
         let third = read_for_ranks(&path_of_rank(dir.path(), 0, 2), 2, 3, &names).unwrap();

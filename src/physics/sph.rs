@@ -27,7 +27,7 @@ use crate::physics::hydro_force::{
 };
 use crate::physics::jeans::PressureFloor;
 use crate::physics::sph_ranks::{
-    complete_predictions, density_on_ranks, density_row, extended_state, force_ghosts, gas_on_all_ranks,
+    complete_predictions, density_on_ranks, density_row, extended_state, force_ghosts, gas_on_all_ranks, GhostBooks,
 };
 use crate::pipeline::{ActiveSet, DtVotes, Per, Stage, State, StepCtx};
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
@@ -118,6 +118,8 @@ pub struct Density {
     /// True with adaptive gas softening, which reads each particle's h of its last solve
     /// (`Gas::soft_h`, kept only then).
     keeps_soft_h: bool,
+    /// The ghost exchanges of the solves on several ranks.
+    ghost_books: GhostBooks,
 }
 
 impl Density {
@@ -131,7 +133,8 @@ impl Density {
         };
         let predictor = GasPredictor::new(Eos::new(&cfg.hydro), 0.0);
         let keeps_soft_h = cfg.gravity.gas_softening == GasSoftening::Adaptive;
-        Self { hydro: cfg.hydro.clone(), predictor, params, last_neighbours: (0, 0, 0.0), keeps_soft_h }
+        let ghost_books = GhostBooks::default();
+        Self { hydro: cfg.hydro.clone(), predictor, params, last_neighbours: (0, 0, 0.0), keeps_soft_h, ghost_books }
     }
 
     /// The stage with predicted u kept at or above the cooling floor `u_floor` [internal
@@ -250,7 +253,12 @@ impl Stage for Density {
 
     fn report(&self) -> Option<String> {
         let (lo, hi, mean) = self.last_neighbours;
-        (hi > 0).then(|| format!("neighbours inside h at the last step: {mean:.1} on average, {lo}..{hi}"))
+        let ngb = (hi > 0).then(|| format!("neighbours inside h at the last step: {mean:.1} on average, {lo}..{hi}"));
+        let ghosts = self.ghost_books.line("targets solved again with wider ghosts");
+        match (ngb, ghosts) {
+            (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+            (a, b) => a.or(b),
+        }
     }
 
     fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
@@ -318,7 +326,8 @@ impl Stage for Density {
         };
         let results = if on_ranks {
             let (tree, row) = (&state.tree, |i: usize| density_row(p, predicted, i));
-            with_kernel!(self.hydro.kernel, K => density_on_ranks::<K>(comm, tree, &input, row, targets, &params))?
+            let books = &mut self.ghost_books;
+            with_kernel!(self.hydro.kernel, K => density_on_ranks::<K>(comm, tree, &input, row, (targets, &params), books))?
         } else {
             with_kernel!(self.hydro.kernel, K => density_of::<K>(&input, &state.tree, targets, &params))?
         };
@@ -490,8 +499,8 @@ pub struct HydroForce {
     /// On several MPI ranks: this rank's gas and the other ranks' ghosts of the last force
     /// loop, for the limiter's search and its messages to the ghosts' owners.
     ghosts: Option<ExtendedGas>,
-    /// Force loops on several ranks and the ghost rows they received, for the log.
-    ghost_rows: (u64, u64),
+    /// The ghost exchanges of the force loops on several ranks.
+    ghost_books: GhostBooks,
 }
 
 impl HydroForce {
@@ -516,7 +525,7 @@ impl HydroForce {
             floor_rate: vec![],
             floor_energy: vec![],
             ghosts: None,
-            ghost_rows: (0, 0),
+            ghost_books: GhostBooks::default(),
         }
     }
 
@@ -727,6 +736,10 @@ impl Stage for HydroForce {
         "hydro"
     }
 
+    fn report(&self) -> Option<String> {
+        self.ghost_books.line("wake-ups and bin caps sent to the ghosts' owners")
+    }
+
     fn run(&mut self, ctx: &StepCtx, state: &mut State) -> Result<()> {
         let comm = crate::parallel::world();
         let n_gas = state.particles.n_gas;
@@ -796,8 +809,8 @@ impl Stage for HydroForce {
             let on_ext = extended_state(&ext, &s);
             let found =
                 with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&on_ext, &ext.tree, targets, cfl));
-            self.ghost_rows.0 += 1;
-            self.ghost_rows.1 += ext.owner.len() as u64;
+            (self.ghost_books.loops, self.ghost_books.rows) =
+                (self.ghost_books.loops + 1, self.ghost_books.rows + ext.owner.len() as u64);
             self.ghosts = Some(ext);
             found
         } else {
@@ -910,6 +923,7 @@ impl Stage for HydroForce {
             self.bin_caps(ctx, state, (limit, b_active_max), ghosts.as_ref(), &mut lower);
         }
         if let Some(ext) = &ghosts {
+            self.ghost_books.redone += ghost_caps.len() as u64;
             caps.extend(ext.to_owners(comm, &ghost_caps));
         }
         // each particle's smallest cap, in index order

@@ -62,16 +62,42 @@ fn mean_gas_mass(comm: &Comm, mass: &[f64]) -> f64 {
     sums[0] / sums[1].max(1.0)
 }
 
+/// What the ghost exchanges of a stage received, for its report in the log.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct GhostBooks {
+    /// Loops run over local and ghost gas (a density solve and each of its redos count one).
+    pub loops: u64,
+    /// Ghost rows received over them.
+    pub rows: u64,
+    /// Density targets solved again because their kernel outgrew their ghosts; wake-ups and
+    /// bin caps sent to the ghosts' owners (force loop).
+    pub redone: u64,
+}
+
+impl GhostBooks {
+    /// One line for the log, None when no loop ran over ghosts.
+    pub fn line(&self, redone: &str) -> Option<String> {
+        (self.loops > 0).then(|| {
+            format!(
+                "{:.1} ghost gas rows per loop over {} loops on several ranks, {} {redone}",
+                self.rows as f64 / self.loops as f64,
+                self.loops,
+                self.redone
+            )
+        })
+    }
+}
+
 /// `density_of` for this rank's `targets` with `local` its gas (velocities `All`, at the
-/// current tick), every other rank's gas as ghosts (`row` of this rank's gas for the others).
-/// Collective.
+/// current tick), every other rank's gas as ghosts (`row` of this rank's gas for the others),
+/// the exchanges counted in `books`. Collective.
 pub fn density_on_ranks<K: Kernel>(
     comm: &Comm,
     tree: &Tree,
     local: &DensityInput,
     row: impl Fn(usize) -> GasRow,
-    targets: &[usize],
-    params: &DensityParams,
+    (targets, params): (&[usize], &DensityParams),
+    books: &mut GhostBooks,
 ) -> Result<Vec<DensityAt>> {
     let n_local = local.n_gas;
     let long = |i: usize| local.shapes.map_or(1.0, |s| s.long[i]);
@@ -88,6 +114,7 @@ pub fn density_on_ranks<K: Kernel>(
     loop {
         let these: Vec<usize> = todo.iter().map(|&k| targets[k]).collect();
         let ext = ExtendedGas::exchange(comm, tree, n_local, &domain_of(tree, &these, |i| reach[i]), fields, &row);
+        (books.loops, books.rows) = (books.loops + 1, books.rows + ext.owner.len() as u64);
         let previous: Option<Vec<Shape>> = local.previous_shapes.map(|p| todo.iter().map(|&k| p[k]).collect());
         let input = DensityInput {
             pos: &ext.pos,
@@ -115,6 +142,7 @@ pub fn density_on_ranks<K: Kernel>(
         if !comm.any(!outgrown.is_empty()) {
             return Ok(results);
         }
+        books.redone += outgrown.len() as u64;
         todo = outgrown;
     }
 }

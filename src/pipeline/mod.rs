@@ -24,6 +24,9 @@ pub enum Per {
     Gas,
 }
 
+/// A stage's travelling array: (stage name, array name, what it is indexed like).
+pub type TravellingName = (&'static str, &'static str, Per);
+
 /// Named per-particle arrays a stage saves in a checkpoint.
 pub type StageArrays = Vec<(String, Vec<f64>)>;
 
@@ -238,14 +241,13 @@ impl Pipeline {
         (all, gas)
     }
 
-    /// Every stage's travelling arrays with a value per particle as (stage name, array name),
+    /// Every stage's travelling arrays as (stage name, array name, what it is indexed like),
     /// in stage order.
-    pub fn travelling_names(&mut self) -> Vec<(&'static str, &'static str)> {
+    pub fn travelling_names(&mut self) -> Vec<TravellingName> {
         let mut out = Vec::new();
         for s in &mut self.stages {
             let stage = s.name();
-            let per_particle = s.travelling_arrays().into_iter().filter(|(_, per, _)| *per == Per::Particle);
-            out.extend(per_particle.map(|(n, _, _)| (stage, n)));
+            out.extend(s.travelling_arrays().into_iter().map(|(n, per, _)| (stage, n, per)));
         }
         out
     }
