@@ -69,6 +69,9 @@ pub struct Simulation {
     comm: &'static Comm,
     /// On several ranks, the decomposition the particles were last moved by.
     decomposition: Option<crate::parallel::domain::Decomposition>,
+    /// Force computations (active particles, every rank's) since the last look for particles
+    /// that left their segments.
+    work_since_migration: usize,
 }
 
 /// A benchmark's control of the time bins (`galforge bench steps`): every particle that gets
@@ -180,6 +183,7 @@ impl Simulation {
             ic_notes: Vec::new(),
             comm: crate::parallel::world(),
             decomposition: None,
+            work_since_migration: 0,
             config,
             state,
         })
@@ -222,6 +226,9 @@ impl Simulation {
         let mut sim = Self::assemble(config, state, ck.frame)?;
         sim.clock = ck.clock;
         sim.decomposition = decomposition;
+        if ck.as_written {
+            sim.work_since_migration = ck.work_since_migration as usize;
+        }
         if ck.as_written {
             sim.pipeline.restore(stages, &mut sim.state)?;
         } else {
@@ -613,23 +620,27 @@ impl Simulation {
             self.write_snapshot()?;
         }
         self.maybe_reorder();
-        self.maybe_rebalance()
+        self.work_since_migration += n_active;
+        self.maybe_rebalance(n)
     }
 
     /// On several ranks, after the first force computation and every `run.reorder_every`
     /// steps: decompose again with each particle weighted by its force computations per unit
-    /// time (2^-bin); every `MIGRATE_EVERY` steps in between: move the particles that have
-    /// left their rank's segment to its owner, once more than `MIGRATE_ABOVE` of them have.
-    /// Particles travel with the stages' per-particle arrays. Orbits carry particles out of
-    /// their segments, and ranks whose particles interpenetrate split the mass of every region
-    /// between their trees, which opens more nodes: without the migration a Hernquist run's
-    /// interactions grew to 1.26 times one rank's.
-    fn maybe_rebalance(&mut self) -> Result<()> {
+    /// time (2^-bin); in between, once the force computations since the last look exceed
+    /// `MIGRATE_WORK` of the `n` particles: move the particles that have left their rank's
+    /// segment to its owner, once more than `MIGRATE_ABOVE` of them have. Particles travel
+    /// with the stages' per-particle arrays. Orbits carry particles out of their segments, and
+    /// ranks whose particles interpenetrate split the mass of every region between their
+    /// trees, which opens more nodes: without the migration a Hernquist run's interactions
+    /// grew to 1.26 times one rank's.
+    fn maybe_rebalance(&mut self, n: usize) -> Result<()> {
         let (step, every) = (self.clock.step, self.config.run.reorder_every.max(1));
         let full = step % every == 0;
-        if self.comm.size() == 1 || !(full || step % MIGRATE_EVERY == 0) {
+        let look = self.work_since_migration as f64 > MIGRATE_WORK * n as f64;
+        if self.comm.size() == 1 || !(full || look) {
             return Ok(());
         }
+        self.work_since_migration = 0;
         let t0 = Instant::now();
         let n = self.state.particles.len();
         let n_gas = self.state.particles.n_gas;
@@ -669,17 +680,19 @@ impl Simulation {
             self.bins.rebuild(bins);
             self.active.set(bins.len(), Vec::new());
         }
-        self.timers.add("rebalance", t0.elapsed());
+        self.timers.add(if full || self.decomposition.is_none() { "rebalance" } else { "migrate" }, t0.elapsed());
         Ok(())
     }
 
     /// On several ranks, every rank's total per stage (a stage's time includes the wait for
-    /// the other ranks in its collectives, so the spread is the load imbalance).
+    /// the other ranks in its collectives, so the spread is the load imbalance) and in MPI
+    /// calls (waits included: their spread is what the faster ranks waited).
     fn rank_timers(&self) -> Option<String> {
         if self.comm.size() == 1 {
             return None;
         }
-        let totals = self.timers.totals();
+        let mut totals = self.timers.totals();
+        totals.push(("in MPI calls", crate::parallel::comm::seconds_in_mpi()));
         let mine: Vec<f64> = totals.iter().map(|t| t.1).collect();
         let all = self.comm.all_gather_f64(&mine);
         if all.iter().any(|v| v.len() != mine.len()) {
@@ -841,7 +854,12 @@ impl Simulation {
             clock: self.clock,
             diagnostics_len: diagnostics_len[0],
             stages: self.pipeline.save(&self.state),
-            part: (ranks > 1).then_some(restart::SetPart { rank, ranks, decomposition: self.decomposition.as_ref() }),
+            part: (ranks > 1).then_some(restart::SetPart {
+                rank,
+                ranks,
+                decomposition: self.decomposition.as_ref(),
+                work_since_migration: self.work_since_migration as u64,
+            }),
         };
         let written = flushed.and_then(|_| restart::write_unpublished(&path, &ck));
         if self.comm.any(written.is_err()) {
@@ -901,8 +919,13 @@ fn output_schedule(cfg: &Config, tl: &Timeline) -> Vec<u64> {
 /// The fullest rank's work over the mean above which a re-decomposition is noted in the log.
 const REBALANCE_ABOVE: f64 = 1.1;
 
-/// Steps between checks for particles that left their rank's segment.
-const MIGRATE_EVERY: u64 = 4;
+/// Force computations, as a fraction of all particles, between looks for particles that left
+/// their rank's segment: a look costs every particle's key, so with steps of few active
+/// particles it waits for their work to add up (the criterion of GADGET-2's
+/// TreeDomainUpdateFrequency for its domain decomposition, Springel 2005, user guide; 0.1 its
+/// usual value). Every 4 steps before (a Hernquist run's settings): 2.6 ms a step of a disk
+/// galaxy of 4e4 particles on two ranks, a tenth of the step.
+const MIGRATE_WORK: f64 = 0.1;
 
 /// Fraction of all particles outside their segments above which they move.
 const MIGRATE_ABOVE: f64 = 0.002;

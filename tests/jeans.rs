@@ -214,11 +214,16 @@ fn without_the_floor_unresolved_gas_fragments_below_the_resolution_mass() {
         let out = tmp.path().join(format!("clumps_{action}_{smoothing}"));
         let act = format!("jeans.action=\"{action}\"");
         let smooth = format!("hydro.smoothing=\"{smoothing}\"");
+        // ASPH shapes blended 3% of the way to the ideal shape per update (the disk
+        // galaxy's setting in the README): the collapse it tests is the same, and the
+        // unfloored run takes 106 s instead of 160 s on one core
+        let ideal = if smoothing == "asph" { "hydro.asph_ideal_weight=0.03" } else { "hydro.asph_ideal_weight=0" };
         let sets = [
             "time.t_end=0.05",
             "output.times=[0.0, 0.05]",
             &act,
             &smooth,
+            ideal,
             "hydro.neighbours=48",
             "cooling.model=\"primordial-cie\"",
         ];

@@ -61,6 +61,8 @@ pub struct SetPart<'a> {
     pub ranks: usize,
     /// The decomposition the particles were last moved by.
     pub decomposition: Option<&'a Decomposition>,
+    /// Force computations since the last look for particles that left their segments.
+    pub work_since_migration: u64,
 }
 
 /// What a checkpoint holds, borrowed from the running simulation.
@@ -89,6 +91,9 @@ pub struct Checkpoint {
     pub set_ranks: usize,
     /// The decomposition of the writing run, when this rank's file was read as written.
     pub decomposition: Option<Decomposition>,
+    /// The writing run's force computations since its last look for particles that left
+    /// their segments (0 from a one-rank checkpoint).
+    pub work_since_migration: u64,
     /// False when a set was read on another number of ranks than wrote it: then `stages`
     /// holds only the per-particle arrays, and the particles need a new decomposition.
     pub as_written: bool,
@@ -137,6 +142,7 @@ fn write_file(tmp: &Path, ck: &CheckpointRef) -> hdf5::Result<()> {
             h5::attr_f64s(&m, "decomposition_cube", &[d.lo.x, d.lo.y, d.lo.z, d.side])?;
             h5::attr_u64s(&m, "decomposition_splits", &d.splits)?;
         }
+        h5::attr_u64s(&m, "work_since_migration", &[part.work_since_migration])?;
     }
     let p = h5::group(&f, "Particles")?;
     let a = &ck.particles.all;
@@ -199,7 +205,7 @@ fn read_file(path: &Path, whole: bool) -> Result<Checkpoint> {
     } else {
         (Particles::default(), Vec::new())
     };
-    let (set_ranks, decomposition) = read_set(&m, path)?;
+    let (set_ranks, decomposition, work_since_migration) = read_set(&m, path)?;
     Ok(Checkpoint {
         config_toml,
         particles,
@@ -218,17 +224,25 @@ fn read_file(path: &Path, whole: bool) -> Result<Checkpoint> {
         stages,
         set_ranks,
         decomposition,
+        work_since_migration,
         as_written: true,
     })
 }
 
-/// The number of files of the set a checkpoint's /Meta belongs to (1 without `set`) and the
-/// decomposition it holds.
-fn read_set(m: &Group, path: &Path) -> Result<(usize, Option<Decomposition>)> {
+/// The number of files of the set a checkpoint's /Meta belongs to (1 without `set`), the
+/// decomposition it holds and the work since the last look for particles that left their
+/// segments (0 where not written).
+fn read_set(m: &Group, path: &Path) -> Result<(usize, Option<Decomposition>, u64)> {
     let bad = |what: &str, e: hdf5::Error| SimError::input(path, format!("checkpoint Meta/{what}: {e}"));
-    if !m.attr_names().map_err(|e| bad("attributes", e))?.iter().any(|n| n == "set") {
-        return Ok((1, None));
+    let names = m.attr_names().map_err(|e| bad("attributes", e))?;
+    if !names.iter().any(|n| n == "set") {
+        return Ok((1, None, 0));
     }
+    let work: Vec<u64> = if names.iter().any(|n| n == "work_since_migration") {
+        m.attr("work_since_migration").and_then(|a| a.read_raw()).map_err(|e| bad("work_since_migration", e))?
+    } else {
+        vec![0]
+    };
     let set: Vec<u64> = m.attr("set").and_then(|a| a.read_raw()).map_err(|e| bad("set", e))?;
     let [rank, ranks] = set[..] else {
         return Err(SimError::input(path, "checkpoint Meta/set: expected (rank, ranks)"));
@@ -251,7 +265,7 @@ fn read_set(m: &Group, path: &Path) -> Result<(usize, Option<Decomposition>)> {
             Some(Decomposition { lo: Vec3::new(cube[0], cube[1], cube[2]), side: cube[3], splits })
         }
     };
-    Ok((ranks as usize, decomposition))
+    Ok((ranks as usize, decomposition, work.first().copied().unwrap_or(0)))
 }
 
 /// The checkpoint of `rank` of `ranks` from the checkpoint or set `path` (any file of a set):
@@ -481,7 +495,12 @@ mod tests {
                     "gravity",
                     vec![("acc_norm".into(), ids), ("books".into(), books), ("layout".into(), vec![1.0; 3])],
                 )],
-                part: Some(SetPart { rank, ranks: 2, decomposition: Some(&dec) }),
+                part: Some(SetPart {
+                    rank,
+                    ranks: 2,
+                    decomposition: Some(&dec),
+                    work_since_migration: 17 + rank as u64,
+                }),
             };
             write(&path_of_rank(dir.path(), rank, 2), &ck).unwrap();
         }
@@ -499,6 +518,7 @@ mod tests {
         for (rank, n) in counts.iter().enumerate() {
             let own = read_for_ranks(&path_of_rank(dir.path(), 0, 2), rank, 2, &names).unwrap();
             assert!(own.as_written && own.decomposition.as_ref() == Some(&dec));
+            assert_eq!(own.work_since_migration, 17 + rank as u64);
             assert_eq!(own.particles.n_per_type(), *n);
             assert_eq!(own.stages[0].1.len(), 3, "as written");
         }

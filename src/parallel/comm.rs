@@ -9,6 +9,25 @@
 #[cfg(feature = "mpi")]
 use mpi::traits::*;
 
+/// Nanoseconds this process has spent inside MPI collectives (the waits for slower ranks
+/// included).
+static IN_MPI_NANOS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Seconds this process has spent inside MPI collectives so far: on several ranks the spread
+/// of this over the ranks is the time the faster ones waited.
+pub fn seconds_in_mpi() -> f64 {
+    IN_MPI_NANOS.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9
+}
+
+/// `call`, its wall time booked to `seconds_in_mpi`.
+#[cfg(feature = "mpi")]
+fn in_mpi<T>(call: impl FnOnce() -> T) -> T {
+    let t0 = std::time::Instant::now();
+    let out = call();
+    IN_MPI_NANOS.fetch_add(t0.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+    out
+}
+
 /// The ranks of a run.
 pub enum Comm {
     /// One rank, no MPI.
@@ -103,7 +122,7 @@ impl Comm {
             #[cfg(feature = "mpi")]
             Comm::Mpi(w) => {
                 let send = x.to_vec();
-                w.all_reduce_into(&send[..], x, mpi::collective::SystemOperation::sum());
+                in_mpi(|| w.all_reduce_into(&send[..], x, mpi::collective::SystemOperation::sum()));
             }
         }
     }
@@ -122,7 +141,7 @@ impl Comm {
                     Op::Min => S::min(),
                     Op::Max => S::max(),
                 };
-                w.all_reduce_into(&send[..], x, o);
+                in_mpi(|| w.all_reduce_into(&send[..], x, o));
             }
         }
     }
@@ -134,13 +153,13 @@ impl Comm {
             #[cfg(feature = "mpi")]
             Comm::Mpi(w) => {
                 let mut counts = vec![0 as mpi::Count; w.size() as usize];
-                w.all_gather_into(&(mine.len() as mpi::Count), &mut counts[..]);
+                in_mpi(|| w.all_gather_into(&(mine.len() as mpi::Count), &mut counts[..]));
                 let displs = displacements(&counts);
                 let total = counts.iter().map(|&c| c as usize).sum();
                 let mut buf = vec![0.0f64; total];
                 {
                     let mut part = mpi::datatype::PartitionMut::new(&mut buf[..], &counts[..], &displs[..]);
-                    w.all_gather_varcount_into(mine, &mut part);
+                    in_mpi(|| w.all_gather_varcount_into(mine, &mut part));
                 }
                 split(buf, &counts)
             }
@@ -175,14 +194,14 @@ impl Comm {
             Comm::Mpi(w) => {
                 let send_counts: Vec<mpi::Count> = counts.iter().map(|&c| c as mpi::Count).collect();
                 let mut recv_counts = vec![0 as mpi::Count; counts.len()];
-                w.all_to_all_into(&send_counts[..], &mut recv_counts[..]);
+                in_mpi(|| w.all_to_all_into(&send_counts[..], &mut recv_counts[..]));
                 let (sd, rd) = (displacements(&send_counts), displacements(&recv_counts));
                 let total = recv_counts.iter().map(|&c| c as usize).sum();
                 let mut buf = vec![0.0f64; total];
                 {
                     let s = mpi::datatype::Partition::new(&send[..], &send_counts[..], &sd[..]);
                     let mut r = mpi::datatype::PartitionMut::new(&mut buf[..], &recv_counts[..], &rd[..]);
-                    w.all_to_all_varcount_into(&s, &mut r);
+                    in_mpi(|| w.all_to_all_varcount_into(&s, &mut r));
                 }
                 (buf, recv_counts.iter().map(|&c| c as usize).collect())
             }

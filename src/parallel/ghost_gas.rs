@@ -2,12 +2,14 @@
 //! targets read, as ghost rows after its own gas.
 //!
 //! On several ranks each SPH loop (the density solve, the force loop, the limiter's search)
-//! runs over an *extended* gas set: this rank's gas particles (indices `0..n_local`, as in
-//! `Particles`) followed by ghosts, copies of other ranks' gas particles. Every rank publishes
-//! where its targets are (`tree::ghosts::GasDomain`: one box per cover node of its tree that
-//! holds targets, with their largest search radius); every other rank finds its gas within
-//! reach of those boxes (for the force loop also the gas whose own kernel reaches them) and
-//! sends one row per ghost with what a loop reads of a neighbour, at the current tick. The
+//! runs over an *extended* gas set: the part of this rank's gas its targets can reach (the
+//! targets included) followed by ghosts, copies of other ranks' gas particles. Every rank
+//! publishes where its targets are (`tree::ghosts::GasDomain`: one box per cover node of its
+//! tree that holds targets, with their largest search radius); every rank, itself included,
+//! finds its gas within reach of those boxes (for the force loop also the gas whose own kernel
+//! reaches them), which alone needs predicting to the current tick (`GhostPlan::needed`), and
+//! sends one row per ghost with what a loop reads of a neighbour. A step's cost so follows its
+//! targets, not the rank's gas. The
 //! loops are the serial ones over a tree of the extended set, so a target finds every
 //! neighbour it would find on one rank (the GADGET-2 scheme of exporting particles near the
 //! domain boundaries, Springel 2005, MNRAS 364, 1105, sec. 4, in its gather form: the ghosts
@@ -26,14 +28,15 @@ pub struct Fields {
     /// viscosity coefficient, time bin, active flag) besides the density solve's (position,
     /// velocity, mass, previous div v).
     pub force: bool,
-    /// ASPH shapes (with `force`: the force loop reads each neighbour's kernel).
+    /// ASPH shapes (the density solve reads its targets' kernels, the force loop every
+    /// neighbour's).
     pub asph: bool,
 }
 
 impl Fields {
     /// Values per row.
     pub fn width(self) -> usize {
-        8 + if self.force { 10 } else { 0 } + if self.force && self.asph { 8 } else { 0 }
+        8 + if self.force { 10 } else { 0 } + if self.asph { 8 } else { 0 }
     }
 }
 
@@ -69,10 +72,10 @@ impl GasRow {
         if fields.force {
             buf.extend([self.rho, self.h, self.pressure, self.gas_pressure, self.f_gradh, self.u]);
             buf.extend([self.sound_speed, self.visc_alpha, f64::from(self.time_bin), f64::from(u8::from(self.active))]);
-            if fields.asph {
-                buf.extend_from_slice(&self.shape);
-                buf.extend([self.long, self.short]);
-            }
+        }
+        if fields.asph {
+            buf.extend_from_slice(&self.shape);
+            buf.extend([self.long, self.short]);
         }
     }
 
@@ -87,22 +90,29 @@ impl GasRow {
         if fields.force {
             (r.rho, r.h, r.pressure, r.gas_pressure, r.f_gradh, r.u) = (v[8], v[9], v[10], v[11], v[12], v[13]);
             (r.sound_speed, r.visc_alpha, r.time_bin, r.active) = (v[14], v[15], v[16] as u8, v[17] != 0.0);
-            if fields.asph {
-                r.shape.copy_from_slice(&v[18..24]);
-                (r.long, r.short) = (v[24], v[25]);
-            }
+        }
+        if fields.asph {
+            let at = if fields.force { 18 } else { 8 };
+            r.shape.copy_from_slice(&v[at..at + 6]);
+            (r.long, r.short) = (v[at + 6], v[at + 7]);
         }
         r
     }
 }
 
-/// This rank's gas followed by its ghosts, column by column (the columns `fields` leaves out
-/// are empty), with a tree over them all.
+/// The part of this rank's gas a loop reads followed by its ghosts, column by column (the
+/// columns `fields` leaves out are empty), with a tree over them all.
+///
+/// Indices: extended index k < `local.len()` is this rank's gas particle `local[k]`; ghost g
+/// (extended index `local.len() + g`) has the *particle index* `n_gas + g`, the form in which
+/// the loops' findings about particles (wake-ups, bin caps) are kept until `to_owners`.
 #[derive(Debug, Default)]
 pub struct ExtendedGas {
-    /// Number of this rank's own gas particles: extended index k < n_local is local gas k.
-    pub n_local: usize,
-    /// Owner rank and index there of each ghost (extended index n_local + k).
+    /// Number of this rank's gas particles.
+    pub n_gas: usize,
+    /// This rank's gas particles in the set, increasing.
+    pub local: Vec<u32>,
+    /// Owner rank and index there of each ghost.
     pub owner: Vec<(u32, u32)>,
     pub pos: Vec<Vec3>,
     pub vel: Vec<Vec3>,
@@ -157,47 +167,103 @@ impl ExtendedGas {
             }
             self.time_bin.push(r.time_bin);
             self.active.push(r.active);
-            if fields.asph {
-                for (col, &x) in self.shape.iter_mut().zip(&r.shape) {
-                    col.push(x);
-                }
-                self.long.push(r.long);
-                self.short.push(r.short);
+        }
+        if fields.asph {
+            for (col, &x) in self.shape.iter_mut().zip(&r.shape) {
+                col.push(x);
             }
+            self.long.push(r.long);
+            self.short.push(r.short);
         }
     }
 
-    /// The extended set of this rank: its `n_local` gas particles (`row(i)`) and, from every
-    /// other rank, the gas its tree finds for this rank's `domain` (`Tree::ghosts_for`, with
-    /// `fields.force` the scatter neighbours too; the trees' gas kernel radii must be
-    /// current), each other rank's `row(j)` at the current tick. Collective: every rank calls
-    /// it with its own domain (an empty one when it has no targets), in the same order.
-    pub fn exchange(
+    /// Extended index of this rank's gas particle i, if the set holds it.
+    pub fn ext_index(&self, i: usize) -> Option<usize> {
+        u32::try_from(i).ok().and_then(|i| self.local.binary_search(&i).ok())
+    }
+
+    /// The particle index of extended index k (see the type's notes).
+    pub fn particle_index(&self, k: usize) -> usize {
+        match k.checked_sub(self.local.len()) {
+            Some(g) => self.n_gas + g,
+            None => self.local[k] as usize,
+        }
+    }
+
+    /// The extended indices of this rank's gas particles `targets` (which the set holds:
+    /// `GhostPlan::new` puts its targets in).
+    pub fn ext_indices(&self, targets: &[usize]) -> Vec<usize> {
+        targets.iter().map(|&i| self.ext_index(i).expect("a plan's targets are in its set")).collect()
+    }
+}
+
+/// Which of this rank's gas particles an SPH loop over the targets of every rank reads: those
+/// of its own targets' domain and those it sends to each other rank as ghosts.
+#[derive(Debug)]
+pub struct GhostPlan {
+    /// This rank's gas in its own loop, increasing (its targets included).
+    own: Vec<u32>,
+    /// This rank's gas sent to each rank (empty for itself).
+    out: Vec<Vec<u32>>,
+    n_gas: usize,
+}
+
+impl GhostPlan {
+    /// The gas each rank's `domain` reaches in this rank's tree (`Tree::ghosts_for`, with
+    /// `scatter` the gas whose kernel reaches it too; the tree's gas kernel radii must then be
+    /// current); `targets` (this rank's, inside its `domain`) are in its own set whatever the
+    /// search finds. Collective: every rank calls it with its own domain (an empty one when it
+    /// has no targets), in the same order.
+    pub fn new(
         comm: &Comm,
         tree: &Tree,
-        n_local: usize,
-        domain: &GasDomain,
-        fields: Fields,
-        row: impl Fn(usize) -> GasRow,
+        n_gas: usize,
+        (targets, domain): (&[usize], &GasDomain),
+        scatter: bool,
     ) -> Self {
-        let width = fields.width();
         let domains = comm.all_gather_f64(&domain.to_f64s());
         let me = comm.rank();
+        let out = (0..comm.size())
+            .map(|r| match GasDomain::from_f64s(&domains[r]).filter(|_| r != me) {
+                Some(other) => tree.ghosts_for(&other, scatter, n_gas, None),
+                None => Vec::new(),
+            })
+            .collect();
+        let mut own = tree.ghosts_for(domain, scatter, n_gas, None);
+        own.extend(targets.iter().map(|&i| i as u32));
+        own.sort_unstable();
+        own.dedup();
+        GhostPlan { own, out, n_gas }
+    }
+
+    /// Every gas particle of this rank the loop reads (its own set and what it sends),
+    /// increasing: these must be at the current tick before `exchange`.
+    pub fn needed(&self) -> Vec<u32> {
+        let mut all: Vec<u32> = self.out.iter().flatten().copied().chain(self.own.iter().copied()).collect();
+        all.sort_unstable();
+        all.dedup();
+        all
+    }
+
+    /// The extended set: this rank's own set (`row(i)`) followed by the ghosts every other
+    /// rank sends for this rank's domain (their `row(j)`). Collective.
+    pub fn exchange(self, comm: &Comm, tree: &Tree, fields: Fields, row: impl Fn(usize) -> GasRow) -> ExtendedGas {
+        let width = fields.width();
         let (mut send, mut counts) = (Vec::new(), vec![0usize; comm.size()]);
-        for (r, other) in domains.iter().enumerate() {
-            let Some(other) = GasDomain::from_f64s(other).filter(|_| r != me) else { continue };
+        for (r, list) in self.out.iter().enumerate() {
             let start = send.len();
-            for j in tree.ghosts_for(&other, fields.force, n_local, None) {
+            for &j in list {
                 send.push(f64::from(j));
                 row(j as usize).pack(fields, &mut send);
             }
             counts[r] = send.len() - start;
         }
         let (received, from) = comm.all_to_all_flat(send, &counts);
-        let mut ext = ExtendedGas { n_local, ..ExtendedGas::default() };
-        for i in 0..n_local {
-            ext.push(&row(i), fields);
+        let mut ext = ExtendedGas { n_gas: self.n_gas, ..ExtendedGas::default() };
+        for &i in &self.own {
+            ext.push(&row(i as usize), fields);
         }
+        ext.local = self.own;
         let mut at = 0;
         for (r, &count) in from.iter().enumerate() {
             for v in received[at..at + count].chunks_exact(width + 1) {
@@ -209,7 +275,9 @@ impl ExtendedGas {
         ext.tree = ext.build_tree(fields, tree.leaf_size);
         ext
     }
+}
 
+impl ExtendedGas {
     fn build_tree(&self, fields: Fields, leaf_size: usize) -> Tree {
         let n = self.len();
         let reach: Vec<f64> = if !fields.force {
@@ -223,7 +291,7 @@ impl ExtendedGas {
         Tree::build_in_cube(&self.pos, &self.mass, &vec![0.0; n], &reach, leaf_size, true, cube)
     }
 
-    /// The ASPH shapes of the extended set (with `Fields { force: true, asph: true }`).
+    /// The ASPH shapes of the extended set (with `Fields::asph`).
     pub fn shapes(&self) -> Option<crate::kernel::tensor::Shapes<'_>> {
         let [a, b, c, d, e, f] = &self.shape;
         (self.long.len() == self.len() && !self.is_empty()).then_some(crate::kernel::tensor::Shapes {
@@ -233,13 +301,13 @@ impl ExtendedGas {
         })
     }
 
-    /// Send each (extended index, bin) pair of a ghost to the ghost's owner, and return the
-    /// pairs every rank sent here as (local gas index, bin), in rank order. Pairs of local
-    /// particles are left out. Collective.
+    /// Send each (particle index, bin) pair of a ghost to the ghost's owner, and return the
+    /// pairs every rank sent here as (local gas index, bin), in rank order. Pairs of this
+    /// rank's particles are left out. Collective.
     pub fn to_owners(&self, comm: &Comm, pairs: &[(u32, u8)]) -> Vec<(u32, u8)> {
         let mut by_rank: Vec<Vec<f64>> = vec![Vec::new(); comm.size()];
         for &(k, b) in pairs {
-            let Some(&(rank, j)) = (k as usize).checked_sub(self.n_local).and_then(|g| self.owner.get(g)) else {
+            let Some(&(rank, j)) = (k as usize).checked_sub(self.n_gas).and_then(|g| self.owner.get(g)) else {
                 continue;
             };
             by_rank[rank as usize].extend([f64::from(j), f64::from(b)]);
@@ -289,14 +357,16 @@ mod tests {
             long: 1.3,
             short: 0.8,
         };
-        for (force, asph) in [(false, false), (true, false), (true, true)] {
+        for (force, asph) in [(false, false), (false, true), (true, false), (true, true)] {
             let fields = Fields { force, asph };
             let mut buf = Vec::new();
             r.pack(fields, &mut buf);
             assert_eq!(buf.len(), fields.width());
             let back = GasRow::unpack(fields, &buf);
+            let density = GasRow { pos: r.pos, vel: r.vel, mass: r.mass, div_v: r.div_v, ..GasRow::default() };
             let want = match (force, asph) {
-                (false, _) => GasRow { pos: r.pos, vel: r.vel, mass: r.mass, div_v: r.div_v, ..GasRow::default() },
+                (false, false) => density,
+                (false, true) => GasRow { shape: r.shape, long: r.long, short: r.short, ..density },
                 (true, false) => GasRow { shape: [0.0; 6], long: 0.0, short: 0.0, ..r },
                 (true, true) => r,
             };

@@ -17,7 +17,7 @@ use crate::io::fields::{FieldData, Values};
 use crate::kernel::tensor::{components, contract, from_components, Shape};
 use crate::kernel::with_kernel;
 use crate::math::Vec3;
-use crate::parallel::ghost_gas::ExtendedGas;
+use crate::parallel::ghost_gas::{ExtendedGas, Fields};
 use crate::particles::Particles;
 use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams, Velocities};
 use crate::physics::eos::Eos;
@@ -27,7 +27,7 @@ use crate::physics::hydro_force::{
 };
 use crate::physics::jeans::PressureFloor;
 use crate::physics::sph_ranks::{
-    complete_predictions, density_on_ranks, density_row, extended_state, force_ghosts, gas_on_all_ranks, GhostBooks,
+    density_on_ranks, extended_state, force_plan, force_row, gas_on_all_ranks, predict_rows, GhostBooks, RankDensity,
 };
 use crate::pipeline::{ActiveSet, DtVotes, Per, Stage, State, StepCtx};
 use crate::tree::groups::{GroupCandidates, Groups, GROUP_EXTENT};
@@ -283,10 +283,7 @@ impl Stage for Density {
         }
         let targets = active_gas(ctx, n_gas);
         let on_ranks = comm.size() > 1;
-        if on_ranks {
-            // other ranks' targets may read any of this rank's gas: all of it at this tick
-            complete_predictions(&self.predictor, ctx, state);
-        } else if !first {
+        if !first {
             // their h as a starting guess and their A or u at this tick, on demand; with many
             // active every gas particle in parallel (the force loop predicts them all then)
             let (ti, tl) = (ctx.ti_current, ctx.timeline);
@@ -303,32 +300,40 @@ impl Stage for Density {
         };
         let mut params = self.params;
         params.period = state.periodic();
-        let predicted = gas_velocities(&state.vel_pred, state.particles.n_gas)?;
-        let p = &state.particles;
-        let vel = if state.vel_pred_complete {
-            Velocities::All(predicted)
-        } else {
-            let (ti, tl) = (ctx.ti_current, ctx.timeline);
-            Velocities::Partly { predicted, known: &ctx.active.mask, particles: p, ti, tl }
-        };
+        gas_velocities(&state.vel_pred, state.particles.n_gas)?;
         let cd = self.hydro.viscosity == ViscosityKind::CullenDehnen;
-        let input = DensityInput {
-            pos: &p.all.pos,
-            vel,
-            mass: &p.all.mass,
-            n_gas,
-            h_guess: &p.gas.h,
-            div_prev: cd.then_some(&p.gas.div_v[..]),
-            shapes: p.gas.shapes(),
-            previous_shapes: previous_shapes.as_deref(),
-            ideal_shapes: self.hydro.asph_ideal_weight > 0.0,
-            mean_mass: None,
-        };
+        let ideal_shapes = self.hydro.asph_ideal_weight > 0.0;
         let results = if on_ranks {
-            let (tree, row) = (&state.tree, |i: usize| density_row(p, predicted, i));
+            let previous_shapes = previous_shapes.as_deref();
+            let opts = RankDensity {
+                predictor: &self.predictor,
+                previous_shapes,
+                cullen_dehnen: cd,
+                ideal_shapes,
+                params: &params,
+            };
             let books = &mut self.ghost_books;
-            with_kernel!(self.hydro.kernel, K => density_on_ranks::<K>(comm, tree, &input, row, (targets, &params), books))?
+            with_kernel!(self.hydro.kernel, K => density_on_ranks::<K>(comm, ctx, state, targets, &opts, books))?
         } else {
+            let (p, predicted) = (&state.particles, &state.vel_pred[..n_gas]);
+            let vel = if state.vel_pred_complete {
+                Velocities::All(predicted)
+            } else {
+                let (ti, tl) = (ctx.ti_current, ctx.timeline);
+                Velocities::Partly { predicted, known: &ctx.active.mask, particles: p, ti, tl }
+            };
+            let input = DensityInput {
+                pos: &p.all.pos,
+                vel,
+                mass: &p.all.mass,
+                n_gas,
+                h_guess: &p.gas.h,
+                div_prev: cd.then_some(&p.gas.div_v[..]),
+                shapes: p.gas.shapes(),
+                previous_shapes: previous_shapes.as_deref(),
+                ideal_shapes,
+                mean_mass: None,
+            };
             with_kernel!(self.hydro.kernel, K => density_of::<K>(&input, &state.tree, targets, &params))?
         };
         let tl = ctx.timeline;
@@ -696,28 +701,35 @@ impl HydroForce {
             })
             .collect();
         let period = state.periodic();
+        // the search runs over the extended set's indices k (this rank's particle `of(k)`, a
+        // ghost from n_gas on) on several ranks, over this rank's gas otherwise
         let (tree, pos, n_searched) = match ghosts {
             Some(ext) => (&ext.tree, &ext.pos[..], ext.len()),
             None => (&state.tree, &p.all.pos[..], n_gas),
         };
+        let of = |k: usize| ghosts.map_or(k, |e| e.particle_index(k));
+        let searching = match ghosts {
+            Some(ext) => ext.ext_indices(&targets),
+            None => targets,
+        };
         // the ball around each kernel (with ASPH a superset of the ellipsoid: more caps, never fewer)
-        let reach = |i: usize| p.gas.kernel_reach(i, p.gas.h[i]);
+        let reach = |k: usize| p.gas.kernel_reach(of(k), p.gas.h[of(k)]);
         // every (neighbour within h_i, largest bin it may have) pair of the searching particles,
         // from one walk per group of them
-        let groups = Groups::new(tree, pos, &targets, |i| GROUP_EXTENT * reach(i));
+        let groups = Groups::new(tree, pos, &searching, |k| GROUP_EXTENT * reach(k));
         let found = groups.map(GroupCandidates::default, |gc, g, _: &mut [()]| {
             tree.gather_box(groups.bounding_box(g), groups.largest(g, reach), false, n_searched, period, gc);
             let mut pairs = Vec::new();
-            for i in groups.particles(g) {
-                let (cap, h2) = (p.all.time_bin[i].saturating_add(limit), reach(i) * reach(i));
+            for k in groups.particles(g) {
+                let (cap, h2) = (p.all.time_bin[of(k)].saturating_add(limit), reach(k) * reach(k));
                 gc.within(
-                    gc.relative(pos[i]),
+                    gc.relative(pos[k]),
                     |_| h2,
                     |m, _, _| {
-                        let j = gc.index(m);
+                        let j = of(gc.index(m) as usize);
                         // a ghost's bin is its owner's to compare
-                        if j as usize >= n_gas || p.all.time_bin[j as usize] > cap {
-                            pairs.push((j, cap));
+                        if j >= n_gas || p.all.time_bin[j] > cap {
+                            pairs.push((j as u32, cap));
                         }
                     },
                 );
@@ -750,23 +762,20 @@ impl Stage for HydroForce {
         let on_ranks = comm.size() > 1;
         let targets = active_gas(ctx, n_gas);
         // with few active particles only the force loop's candidates are read: they alone are
-        // predicted to this tick and get their pair inputs (on several ranks every gas
-        // particle may be another rank's ghost)
+        // predicted to this tick and get their pair inputs; on several ranks the candidates
+        // are those of every rank's targets (this rank's gas they reach)
         let sparse = !on_ranks && ctx.active.is_few_of(n_gas);
         let period = state.periodic();
         let (ti, tl) = (ctx.ti_current, ctx.timeline);
         let p = &state.particles;
         let reach = |i: usize| p.gas.kernel_reach(i, p.gas.h[i]);
-        let candidates = sparse.then(|| force_loop_candidates(&state.tree, &p.all.pos, n_gas, reach, targets, period));
+        let plan = on_ranks.then(|| force_plan(comm, &state.tree, p, targets));
+        let candidates = match &plan {
+            Some(plan) => Some(plan.needed()),
+            None => sparse.then(|| force_loop_candidates(&state.tree, &p.all.pos, n_gas, reach, targets, period)),
+        };
         match &candidates {
-            Some(list) => {
-                let list = list.iter().map(|&j| j as usize);
-                self.predictor.predict_list(&mut state.particles, &state.tree, list.clone(), ti, tl);
-                if !state.vel_pred_complete {
-                    state.predict_velocities_of(list, ctx.active, ti, tl);
-                }
-            }
-            None if on_ranks => complete_predictions(&self.predictor, ctx, state),
+            Some(list) => predict_rows(&self.predictor, ctx, state, list),
             // the same test made `State::predict_active_velocities` predict every velocity
             None => self.predictor.predict_all(&mut state.particles, &state.tree, ti, tl),
         }
@@ -804,15 +813,17 @@ impl Stage for HydroForce {
             period: state.periodic(),
             shapes: g.shapes(),
         };
-        let (rates, wake) = if on_ranks {
-            let ext = force_ghosts(comm, &state.tree, &s, targets);
+        let (rates, wake) = if let Some(plan) = plan {
+            let ext = plan
+                .exchange(comm, &state.tree, Fields { force: true, asph: s.shapes.is_some() }, |i| force_row(&s, i));
             let on_ext = extended_state(&ext, &s);
-            let found =
-                with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&on_ext, &ext.tree, targets, cfl));
-            (self.ghost_books.loops, self.ghost_books.rows) =
-                (self.ghost_books.loops + 1, self.ghost_books.rows + ext.owner.len() as u64);
+            let at = ext.ext_indices(targets);
+            let (rates, wake) =
+                with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&on_ext, &ext.tree, &at, cfl));
+            self.ghost_books.add_loop(&ext);
+            let wake = wake.into_iter().map(|(k, dt)| (ext.particle_index(k as usize) as u32, dt)).collect();
             self.ghosts = Some(ext);
-            found
+            (rates, wake)
         } else {
             with_kernel!(self.hydro.kernel, K => hydro_rates_and_wake::<K>(&s, &state.tree, targets, cfl))
         };

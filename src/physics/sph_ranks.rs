@@ -11,10 +11,10 @@
 //!   neighbour's pair terms.
 
 use crate::error::Result;
-use crate::kernel::tensor::{kernel_reach, Shape};
+use crate::kernel::tensor::Shape;
 use crate::kernel::Kernel;
 use crate::math::Vec3;
-use crate::parallel::ghost_gas::{domain_of, ExtendedGas, Fields, GasRow};
+use crate::parallel::ghost_gas::{domain_of, ExtendedGas, Fields, GasRow, GhostPlan};
 use crate::parallel::Comm;
 use crate::particles::Particles;
 use crate::physics::density::{density_of, DensityAt, DensityInput, DensityParams, Velocities};
@@ -37,22 +37,26 @@ pub fn gas_on_all_ranks(comm: &Comm, n_gas: usize) -> u64 {
     n[0]
 }
 
-/// Bring every gas particle of this rank to the current tick: its density, h, u, A and
-/// velocity (another rank's targets may read any of them as ghosts).
-pub fn complete_predictions(predictor: &GasPredictor, ctx: &StepCtx, state: &mut State) {
+/// Bring this rank's gas particles `list` to the current tick: density, h, u, A and velocity
+/// (what a loop reads of them as neighbours or ghosts).
+pub fn predict_rows(predictor: &GasPredictor, ctx: &StepCtx, state: &mut State, list: &[u32]) {
     let (ti, tl) = (ctx.ti_current, ctx.timeline);
-    predictor.predict_all(&mut state.particles, &state.tree, ti, tl);
+    let list = list.iter().map(|&j| j as usize);
+    predictor.predict_list(&mut state.particles, &state.tree, list.clone(), ti, tl);
     if !state.vel_pred_complete {
-        state.predict_velocities_of(0..state.particles.n_gas, ctx.active, ti, tl);
-        state.vel_pred_complete = true;
+        state.predict_velocities_of(list, ctx.active, ti, tl);
     }
 }
 
-/// What the density solve reads of gas particle i as a neighbour (`vel`: the gas's
+/// What the density solve reads of gas particle i as a neighbour or target (`vel`: the gas's
 /// velocities at the current tick).
 pub fn density_row(p: &Particles, vel: &[Vec3], i: usize) -> GasRow {
     let div_v = p.gas.div_v.get(i).copied().unwrap_or(0.0);
-    GasRow { pos: p.all.pos[i], vel: vel[i], mass: p.all.mass[i], div_v, ..GasRow::default() }
+    let mut r = GasRow { pos: p.all.pos[i], vel: vel[i], mass: p.all.mass[i], div_v, ..GasRow::default() };
+    if let Some(sh) = p.gas.shapes() {
+        (r.shape, r.long, r.short) = (sh.c.map(|c| c[i]), sh.long[i], sh.short[i]);
+    }
+    r
 }
 
 /// The mean mass of every rank's gas, `mass` this rank's. Collective.
@@ -69,18 +73,29 @@ pub struct GhostBooks {
     pub loops: u64,
     /// Ghost rows received over them.
     pub rows: u64,
+    /// This rank's gas in the loops' sets (the targets and what they reach) over them.
+    pub local_rows: u64,
     /// Density targets solved again because their kernel outgrew their ghosts; wake-ups and
     /// bin caps sent to the ghosts' owners (force loop).
     pub redone: u64,
 }
 
 impl GhostBooks {
+    /// Book one loop over `ext`.
+    pub fn add_loop(&mut self, ext: &ExtendedGas) {
+        self.loops += 1;
+        self.rows += ext.owner.len() as u64;
+        self.local_rows += ext.local.len() as u64;
+    }
+
     /// One line for the log, None when no loop ran over ghosts.
     pub fn line(&self, redone: &str) -> Option<String> {
         (self.loops > 0).then(|| {
+            let per_loop = |x: u64| x as f64 / self.loops as f64;
             format!(
-                "{:.1} ghost gas rows per loop over {} loops on several ranks, {} {redone}",
-                self.rows as f64 / self.loops as f64,
+                "{:.1} ghost gas rows (and {:.1} of this rank's gas) per loop over {} loops on several ranks, {} {redone}",
+                per_loop(self.rows),
+                per_loop(self.local_rows),
                 self.loops,
                 self.redone
             )
@@ -88,52 +103,77 @@ impl GhostBooks {
     }
 }
 
-/// `density_of` for this rank's `targets` with `local` its gas (velocities `All`, at the
-/// current tick), every other rank's gas as ghosts (`row` of this rank's gas for the others),
-/// the exchanges counted in `books`. Collective.
+/// What a density solve on several ranks needs besides the particles.
+pub struct RankDensity<'a> {
+    pub predictor: &'a GasPredictor,
+    /// Each target's shape before its last change, by position in the target list.
+    pub previous_shapes: Option<&'a [Shape]>,
+    /// The Cullen-Dehnen R_i (reads the neighbours' previous div v).
+    pub cullen_dehnen: bool,
+    pub ideal_shapes: bool,
+    pub params: &'a DensityParams,
+}
+
+/// `density_of` for this rank's `targets` (their h predicted) over the part of this rank's
+/// gas they reach and the other ranks' ghosts, those rows predicted to the current tick
+/// first; the exchanges counted in `books`. Collective.
 pub fn density_on_ranks<K: Kernel>(
     comm: &Comm,
-    tree: &Tree,
-    local: &DensityInput,
-    row: impl Fn(usize) -> GasRow,
-    (targets, params): (&[usize], &DensityParams),
+    ctx: &StepCtx,
+    state: &mut State,
+    targets: &[usize],
+    opts: &RankDensity,
     books: &mut GhostBooks,
 ) -> Result<Vec<DensityAt>> {
-    let n_local = local.n_gas;
-    let long = |i: usize| local.shapes.map_or(1.0, |s| s.long[i]);
-    let mean_mass = mean_gas_mass(comm, &local.mass[..n_local]);
-    let mut h_guess = local.h_guess.to_vec();
-    let mut reach = vec![0.0; n_local];
+    let n_gas = state.particles.n_gas;
+    let tolerance = opts.params.tolerance;
+    let mean_mass = mean_gas_mass(comm, &state.particles.all.mass[..n_gas]);
+    let g = &state.particles.gas;
+    let long = |i: usize| g.shape_long.get(i).copied().unwrap_or(1.0);
+    // by particle index (read at the targets alone)
+    let mut h_guess = g.h.clone();
+    let mut reach = vec![0.0; n_gas];
     for &i in targets {
         reach[i] = GHOST_MARGIN * h_guess[i] * long(i);
     }
+    let long: Vec<f64> = targets.iter().map(|&i| long(i)).collect();
     let mut results = vec![DensityAt::default(); targets.len()];
     // positions in `targets` still to solve
     let mut todo: Vec<usize> = (0..targets.len()).collect();
-    let fields = Fields { force: false, asph: false };
+    let fields = Fields { force: false, asph: state.particles.gas.has_shapes() };
     loop {
         let these: Vec<usize> = todo.iter().map(|&k| targets[k]).collect();
-        let ext = ExtendedGas::exchange(comm, tree, n_local, &domain_of(tree, &these, |i| reach[i]), fields, &row);
-        (books.loops, books.rows) = (books.loops + 1, books.rows + ext.owner.len() as u64);
-        let previous: Option<Vec<Shape>> = local.previous_shapes.map(|p| todo.iter().map(|&k| p[k]).collect());
+        let domain = domain_of(&state.tree, &these, |i| reach[i]);
+        let plan = GhostPlan::new(comm, &state.tree, n_gas, (&these, &domain), false);
+        predict_rows(opts.predictor, ctx, state, &plan.needed());
+        let (p, vel) = (&state.particles, &state.vel_pred);
+        let ext = plan.exchange(comm, &state.tree, fields, |i| density_row(p, vel, i));
+        books.add_loop(&ext);
+        let at = ext.ext_indices(&these);
+        let mut h_ext = vec![0.0; ext.len()];
+        for (&k, &i) in at.iter().zip(&these) {
+            h_ext[k] = h_guess[i];
+        }
+        let previous: Option<Vec<Shape>> = opts.previous_shapes.map(|p| todo.iter().map(|&k| p[k]).collect());
         let input = DensityInput {
             pos: &ext.pos,
             vel: Velocities::All(&ext.vel),
             mass: &ext.mass,
             n_gas: ext.len(),
-            h_guess: &h_guess,
-            div_prev: local.div_prev.map(|_| &ext.div_v[..]),
+            h_guess: &h_ext,
+            div_prev: opts.cullen_dehnen.then_some(&ext.div_v[..]),
+            shapes: ext.shapes(),
             previous_shapes: previous.as_deref(),
+            ideal_shapes: opts.ideal_shapes,
             mean_mass: Some(mean_mass),
-            ..*local
         };
-        let solved = density_of::<K>(&input, &ext.tree, &these, params)?;
+        let solved = density_of::<K>(&input, &ext.tree, &at, opts.params)?;
         let mut outgrown = Vec::new();
         for (&k, d) in todo.iter().zip(solved) {
-            let i = targets[k];
             // the solve's last trial support lies within its tolerance of the result
-            if d.h * long(i) * (1.0 + params.tolerance) > reach[i] {
-                reach[i] = GHOST_MARGIN * d.h * long(i);
+            let i = targets[k];
+            if d.h * long[k] * (1.0 + tolerance) > reach[i] {
+                reach[i] = GHOST_MARGIN * d.h * long[k];
                 h_guess[i] = d.h;
                 outgrown.push(k);
             }
@@ -171,12 +211,12 @@ pub fn force_row(s: &GasState, i: usize) -> GasRow {
     r
 }
 
-/// This rank's gas of `s` and the other ranks' ghosts for the force loop of `targets`.
-/// Collective.
-pub fn force_ghosts(comm: &Comm, tree: &Tree, s: &GasState, targets: &[usize]) -> ExtendedGas {
-    let domain = domain_of(tree, targets, |i| kernel_reach(s.shapes.as_ref(), i, s.h[i]));
-    let fields = Fields { force: true, asph: s.shapes.is_some() };
-    ExtendedGas::exchange(comm, tree, s.h.len(), &domain, fields, |i| force_row(s, i))
+/// The plan of the force loop of this rank's `targets` on every rank: each target's ghosts are
+/// the gas within its kernel reach or whose own kernel reaches it (`p.gas`'s h current, the
+/// tree's kernel radii too). Collective.
+pub fn force_plan(comm: &Comm, tree: &Tree, p: &Particles, targets: &[usize]) -> GhostPlan {
+    let domain = domain_of(tree, targets, |i| p.gas.kernel_reach(i, p.gas.h[i]));
+    GhostPlan::new(comm, tree, p.n_gas, (targets, &domain), true)
 }
 
 /// The force loop's inputs over the extended set `ext`, with the settings of `s` (this rank's).

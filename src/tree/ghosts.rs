@@ -89,13 +89,17 @@ impl Tree {
     /// gas kernel radii, which must be current: `update_h_gas`); nearest images when
     /// `period` is given.
     pub fn ghosts_for(&self, domain: &GasDomain, scatter: bool, n_gas: usize, period: Option<Vec3>) -> Vec<u32> {
-        let mut found = Vec::new();
-        let mut c = GroupCandidates::default();
-        for b in &domain.boxes {
-            self.gather_box(&GroupBox::spanning(b.lo, b.hi), b.reach, scatter, n_gas, period, &mut c);
-            found.extend_from_slice(c.indices());
-        }
-        found.sort_unstable();
+        use rayon::prelude::*;
+        let mut found: Vec<u32> = domain
+            .boxes
+            .par_iter()
+            .map_init(GroupCandidates::default, |c, b| {
+                self.gather_box(&GroupBox::spanning(b.lo, b.hi), b.reach, scatter, n_gas, period, c);
+                c.indices().to_vec()
+            })
+            .flatten_iter()
+            .collect();
+        found.par_sort_unstable();
         found.dedup();
         found
     }

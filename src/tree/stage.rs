@@ -143,6 +143,16 @@ impl Stage for TreeStage {
         if nodes.len() % 4 != 0 || meta.len() != 2 {
             return Err(bad());
         }
+        let p = &state.particles;
+        self.active_since_build = meta[0] as u64;
+        self.h_soft = spline_support(p, &self.gravity);
+        self.h_soft_n_gas = p.n_gas;
+        if order.is_empty() && !p.is_empty() {
+            // written right after particles moved between ranks: no tree yet, and the next
+            // step builds one, as it did in the run that wrote the checkpoint
+            state.tree = Tree::default();
+            return Ok(());
+        }
         let mut t = Tree {
             order: order.iter().map(|&x| x as u32).collect(),
             leaf_size: meta[1] as usize,
@@ -162,13 +172,9 @@ impl Stage for TreeStage {
             })
             .collect();
         t.set_slots();
-        self.active_since_build = meta[0] as u64;
-        let p = &state.particles;
         if t.order.len() != p.len() {
             return Err(bad());
         }
-        self.h_soft = spline_support(p, &self.gravity);
-        self.h_soft_n_gas = p.n_gas;
         // the kernel-radius bounds as they were (in tree order), so that the searches find
         // the same candidates as in the run that wrote the checkpoint
         let h_gas = get("h_gas")?;
