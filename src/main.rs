@@ -75,8 +75,8 @@ fn dispatch(cli: Cli, comm: &galforge::parallel::Comm) -> Result<()> {
     let distributed = matches!(cli.command, Command::Run { .. } | Command::Bench { kind: BenchKind::Gravity { .. } });
     if comm.size() > 1 && !distributed {
         return Err(SimError::Usage(format!(
-            "this command runs on one rank: on {} MPI ranks galforge runs `run CONFIG` (collisionless \
-             particles, with --restart) and `bench gravity` (issue 19 is in progress); start it without mpirun",
+            "this command runs on one rank: on {} MPI ranks galforge runs `run CONFIG` (with --restart) \
+             and `bench gravity` (issue 19 is in progress); start it without mpirun",
             comm.size()
         )));
     }

@@ -943,9 +943,6 @@ fn check_distributable(config: &Config, ranks: usize) -> Result<()> {
             "gravity needs the grouped tree walk (solver \"tree\", group_size > 0) or none",
         );
     }
-    if config.run.boundary == Boundary::Periodic {
-        return refuse("run.boundary", "periodic boxes are not decomposed yet");
-    }
     if config.gravity.gas_softening == crate::config::GasSoftening::Adaptive {
         return refuse(
             "gravity.gas_softening",

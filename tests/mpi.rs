@@ -63,21 +63,22 @@ fn two_ranks_give_the_forces_of_one() {
 fn bad_input_on_two_ranks_gives_one_error_line() {
     let tmp = scratch();
     let gas = tmp.path().join("gas.hdf5");
-    galforge_ok(&["ic", "sedov", "--n-side", "8", "--out", gas.to_str().unwrap()]);
+    galforge_ok(&["ic", "evrard", "--n", "500", "--out", gas.to_str().unwrap()]);
     let gas_run = format!("ics.file={}", gas.display());
     let out = format!("output.dir={}", tmp.path().join("out").display());
-    let direct = ["run", "configs/hernquist.toml", "--set", "gravity.solver=\"direct\""];
-    for args in [
-        vec!["bench", "gravity", "--n", "1"],
-        vec!["check", "configs/sedov.toml"],
-        vec!["run", "configs/sedov.toml", "--set", &gas_run, "--set", &out],
-        direct.to_vec(),
+    let evrard = |set: &'static str| vec!["run", "configs/evrard.toml", "--set", &gas_run, "--set", &out, "--set", set];
+    for (args, key) in [
+        (vec!["bench", "gravity", "--n", "1"], "--n"),
+        (vec!["check", "configs/sedov.toml"], "runs on one rank"),
+        (evrard("gravity.gas_softening=\"adaptive\""), "gravity.gas_softening"),
+        (evrard("gravity.solver=\"direct\""), "gravity.solver"),
     ] {
         let out = mpirun(2, &args);
         let err = String::from_utf8_lossy(&out.stderr);
         let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert_eq!(lines.len(), 1, "{args:?}: {err}");
+        assert!(lines[0].contains(key), "{args:?}: the line names {key}: {}", lines[0]);
     }
 }
 
@@ -417,4 +418,42 @@ fn gas_checkpoints_restart_on_another_number_of_ranks() {
         println!("{d}: largest relative difference of density, u, velocity {worst:?}");
         assert!(worst.iter().all(|&x| x < 1e-8), "{d}: {worst:?}");
     }
+}
+
+/// A periodic box on two ranks (no gravity): the Sedov blast of `ic sedov --n-side 16` (4,096
+/// particles in the unit cube) to t = 0.02 gives every particle the density, u and velocity of
+/// the run on one rank to 1e-8 at t = 0, 0.01 and 0.02. The two ranks' halves of the cube meet
+/// across its faces as well as along their cut, so the ghosts must be found at their nearest
+/// images.
+#[test]
+fn a_periodic_blast_on_two_ranks_follows_the_blast_on_one() {
+    let tmp = scratch();
+    let ics = tmp.path().join("sedov.hdf5");
+    galforge_ok(&["ic", "sedov", "--n-side", "16", "--out", ics.to_str().unwrap()]);
+    let args = |out: &std::path::Path| -> Vec<String> {
+        let mut a: Vec<String> =
+            ["run", "configs/sedov.toml", "--threads", "1"].iter().map(|s| s.to_string()).collect();
+        for kv in [
+            format!("ics.file={}", ics.display()),
+            format!("output.dir={}", out.display()),
+            "hydro.h_tolerance=1e-10".into(),
+            "time.t_end=0.02".into(),
+            "output.times=[0.0, 0.01, 0.02]".into(),
+        ] {
+            a.extend(["--set".to_string(), kv]);
+        }
+        a
+    };
+    let (one, two) = (tmp.path().join("one"), tmp.path().join("two"));
+    galforge_ok(&args(&one).iter().map(String::as_str).collect::<Vec<_>>());
+    mpirun_ok(2, &args(&two));
+    for k in 0..3 {
+        let d = largest_gas_difference(&gas_by_id(&one, k), &gas_by_id(&two, k));
+        println!("sedov, snapshot {k}: largest relative difference of density, u, velocity {d:?}");
+        assert!(d.iter().all(|&x| x < 1e-8), "snapshot {k}: {d:?}");
+    }
+    let log = std::fs::read_to_string(two.join("galforge.log")).unwrap();
+    let line = log.lines().find(|l| l.starts_with("hydro:")).expect("the hydro report");
+    println!("{line}");
+    assert!(line.contains("ghost gas rows"), "{line}");
 }

@@ -211,13 +211,13 @@ pub struct GhostPlan {
 impl GhostPlan {
     /// The gas each rank's `domain` reaches in this rank's tree (`Tree::ghosts_for`, with
     /// `scatter` the gas whose kernel reaches it too; the tree's gas kernel radii must then be
-    /// current); `targets` (this rank's, inside its `domain`) are in its own set whatever the
-    /// search finds. Collective: every rank calls it with its own domain (an empty one when it
+    /// current; nearest images in a periodic box of sides `period`); `targets` (this rank's,
+    /// inside its `domain`) are in its own set whatever the search finds. Collective: every rank calls it with its own domain (an empty one when it
     /// has no targets), in the same order.
     pub fn new(
         comm: &Comm,
         tree: &Tree,
-        n_gas: usize,
+        (n_gas, period): (usize, Option<Vec3>),
         (targets, domain): (&[usize], &GasDomain),
         scatter: bool,
     ) -> Self {
@@ -225,11 +225,11 @@ impl GhostPlan {
         let me = comm.rank();
         let out = (0..comm.size())
             .map(|r| match GasDomain::from_f64s(&domains[r]).filter(|_| r != me) {
-                Some(other) => tree.ghosts_for(&other, scatter, n_gas, None),
+                Some(other) => tree.ghosts_for(&other, scatter, n_gas, period),
                 None => Vec::new(),
             })
             .collect();
-        let mut own = tree.ghosts_for(domain, scatter, n_gas, None);
+        let mut own = tree.ghosts_for(domain, scatter, n_gas, period);
         own.extend(targets.iter().map(|&i| i as u32));
         own.sort_unstable();
         own.dedup();

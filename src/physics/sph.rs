@@ -769,7 +769,7 @@ impl Stage for HydroForce {
         let (ti, tl) = (ctx.ti_current, ctx.timeline);
         let p = &state.particles;
         let reach = |i: usize| p.gas.kernel_reach(i, p.gas.h[i]);
-        let plan = on_ranks.then(|| force_plan(comm, &state.tree, p, targets));
+        let plan = on_ranks.then(|| force_plan(comm, &state.tree, p, targets, period));
         let candidates = match &plan {
             Some(plan) => Some(plan.needed()),
             None => sparse.then(|| force_loop_candidates(&state.tree, &p.all.pos, n_gas, reach, targets, period)),

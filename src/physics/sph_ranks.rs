@@ -144,7 +144,7 @@ pub fn density_on_ranks<K: Kernel>(
     loop {
         let these: Vec<usize> = todo.iter().map(|&k| targets[k]).collect();
         let domain = domain_of(&state.tree, &these, |i| reach[i]);
-        let plan = GhostPlan::new(comm, &state.tree, n_gas, (&these, &domain), false);
+        let plan = GhostPlan::new(comm, &state.tree, (n_gas, opts.params.period), (&these, &domain), false);
         predict_rows(opts.predictor, ctx, state, &plan.needed());
         let (p, vel) = (&state.particles, &state.vel_pred);
         let ext = plan.exchange(comm, &state.tree, fields, |i| density_row(p, vel, i));
@@ -213,10 +213,10 @@ pub fn force_row(s: &GasState, i: usize) -> GasRow {
 
 /// The plan of the force loop of this rank's `targets` on every rank: each target's ghosts are
 /// the gas within its kernel reach or whose own kernel reaches it (`p.gas`'s h current, the
-/// tree's kernel radii too). Collective.
-pub fn force_plan(comm: &Comm, tree: &Tree, p: &Particles, targets: &[usize]) -> GhostPlan {
+/// tree's kernel radii too; nearest images in a periodic box of sides `period`). Collective.
+pub fn force_plan(comm: &Comm, tree: &Tree, p: &Particles, targets: &[usize], period: Option<Vec3>) -> GhostPlan {
     let domain = domain_of(tree, targets, |i| p.gas.kernel_reach(i, p.gas.h[i]));
-    GhostPlan::new(comm, tree, p.n_gas, (targets, &domain), true)
+    GhostPlan::new(comm, tree, (p.n_gas, period), (targets, &domain), true)
 }
 
 /// The force loop's inputs over the extended set `ext`, with the settings of `s` (this rank's).
