@@ -109,6 +109,7 @@ fn a_run_on_two_ranks_follows_the_run_on_one() {
     assert_eq!((r1[0], r1[1], r1[3]), (r2[0], r2[1], r2[3]), "same last step, time and active count");
     let e = |r: &[f64]| (r[9], r[r.len() - 1]);
     let ((e1, e1_0), (e2, e2_0)) = (e(&r1), e(&r2));
+    println!("E on two ranks {:.3e} off one rank's", ((e2 - e1) / e1).abs());
     assert!(((e2 - e1) / e1).abs() < 1e-4, "E {e2} on two ranks, {e1} on one");
     let (drift1, drift2) = (((e1 - e1_0) / e1_0).abs(), ((e2 - e2_0) / e2_0).abs());
     assert!(drift2 < 2.0 * drift1 + 1e-5, "energy drift {drift2:.2e} on two ranks, {drift1:.2e} on one");
@@ -227,6 +228,7 @@ fn checkpoints_restart_on_any_number_of_ranks() {
     for d in ["two_one", "one_two"] {
         let r = last_row(&dir(d).join("diagnostics.csv"));
         assert_eq!((r[0], r[1], r[3]), (full[0], full[1], full[3]), "{d}: last step, time and active count");
+        println!("{d}: total energy {:.3e} off the uninterrupted run's", ((r[9] - full[9]) / full[9]).abs());
         assert!(((r[9] - full[9]) / full[9]).abs() < 1e-5, "{d}: E {} against {}", r[9], full[9]);
     }
     assert!(std::fs::read_to_string(dir("one_two").join("galforge.log")).unwrap().contains("decomposed anew for 2"));
