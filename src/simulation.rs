@@ -72,6 +72,9 @@ pub struct Simulation {
     /// Force computations (active particles, every rank's) since the last look for particles
     /// that left their segments.
     work_since_migration: usize,
+    /// Looks for particles that left their segments, those that moved them, and the particles
+    /// moved (every rank's), for the log.
+    migrations: [u64; 3],
 }
 
 /// A benchmark's control of the time bins (`galforge bench steps`): every particle that gets
@@ -184,6 +187,7 @@ impl Simulation {
             comm: crate::parallel::world(),
             decomposition: None,
             work_since_migration: 0,
+            migrations: [0; 3],
             config,
             state,
         })
@@ -346,6 +350,12 @@ impl Simulation {
         self.log_info(&summary);
         if let Some(line) = self.rank_timers() {
             self.log_info(&line);
+        }
+        if self.migrations[0] > 0 {
+            let [looks, moves, moved] = self.migrations;
+            self.log_info(&format!(
+                "migration: {looks} looks for particles outside their rank's segment, {moves} of them moved {moved} particles"
+            ));
         }
         for line in self.pipeline.reports() {
             self.log_info(&line);
@@ -651,7 +661,11 @@ impl Simulation {
         let moved = match (&self.decomposition, full) {
             (Some(dec), false) => {
                 let luggage = Luggage { all: &mut all, gas: &mut gas };
-                crate::parallel::particles::migrate(self.comm, p, dec, MIGRATE_ABOVE, luggage)?
+                let (moved, outside) = crate::parallel::particles::migrate(self.comm, p, dec, MIGRATE_ABOVE, luggage)?;
+                let m = &mut self.migrations;
+                (m[0], m[1], m[2]) =
+                    (m[0] + 1, m[1] + u64::from(moved.is_some()), m[2] + if moved.is_some() { outside } else { 0 });
+                moved
             }
             _ => {
                 let weights = work_weights(p);

@@ -82,22 +82,23 @@ pub fn rebalance(comm: &Comm, p: &Particles, weights: &[f64], luggage: Luggage) 
 
 /// Move the particles that have left this rank's segment of `dec` to their owners (with the
 /// stages' arrays `luggage`); None, without any exchange, when at most `tolerance` of all
-/// particles are outside their segments. Collective.
+/// particles are outside their segments. Also returns how many particles (of every rank) were
+/// outside. Collective.
 pub fn migrate(
     comm: &Comm,
     p: &Particles,
     dec: &Decomposition,
     tolerance: f64,
     luggage: Luggage,
-) -> Result<Option<Particles>> {
+) -> Result<(Option<Particles>, u64)> {
     let dest = owners(dec, &p.all.pos);
     let me = comm.rank();
     let mut counts = [dest.iter().filter(|&&r| r != me).count() as u64, dest.len() as u64];
     comm.sum_u64(&mut counts);
     if counts[0] as f64 <= tolerance * counts[1] as f64 {
-        return Ok(None);
+        return Ok((None, counts[0]));
     }
-    Ok(Some(exchange(comm, p, &dest, luggage)))
+    Ok((Some(exchange(comm, p, &dest, luggage)), counts[0]))
 }
 
 /// The decomposition of every rank's `pos` weighted by `weights`, in the cube around them.
@@ -239,7 +240,7 @@ mod tests {
         assert_eq!(a, vec![0.5, 1.5, 2.5, 3.5]);
         // one rank owns every key: nobody leaves
         let luggage = Luggage { all: &mut [&mut a], gas: &mut [] };
-        assert!(migrate(&Comm::Serial, &q, &dec, 0.0, luggage).unwrap().is_none());
+        assert!(migrate(&Comm::Serial, &q, &dec, 0.0, luggage).unwrap().0.is_none());
     }
 
     /// Gas travels in its own rows with u, every SPH array it holds (ASPH shapes included)
