@@ -146,20 +146,26 @@ fn a_run_on_two_ranks_follows_the_run_on_one() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("ok 4000 4000"));
 }
 
-/// The arguments of a 4,000-particle Hernquist run to t = 2.6525 from `ics` into `out`.
-fn hernquist_run(ics: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> Vec<String> {
-    let mut args: Vec<String> =
-        ["run", "configs/hernquist.toml", "--threads", "1"].iter().map(|s| s.to_string()).collect();
-    for kv in [
-        format!("ics.file={}", ics.display()),
-        format!("output.dir={}", out.display()),
-        "time.t_end=2.6525".into(),
-        "output.interval=1.32625".into(),
-    ] {
-        args.extend(["--set".to_string(), kv]);
+/// The arguments of a one-thread `run` of `config` from `ics` into `out` with the settings
+/// `sets` (each `--set`) and then `extra`.
+fn run_args(
+    config: &str,
+    (ics, out): (&std::path::Path, &std::path::Path),
+    sets: &[&str],
+    extra: &[&str],
+) -> Vec<String> {
+    let mut args: Vec<String> = ["run", config, "--threads", "1"].iter().map(|s| s.to_string()).collect();
+    let (ics, out) = (format!("ics.file={}", ics.display()), format!("output.dir={}", out.display()));
+    for kv in [ics.as_str(), out.as_str()].into_iter().chain(sets.iter().copied()) {
+        args.extend(["--set".to_string(), kv.to_string()]);
     }
     args.extend(extra.iter().map(|s| s.to_string()));
     args
+}
+
+/// The arguments of a 4,000-particle Hernquist run to t = 2.6525 from `ics` into `out`.
+fn hernquist_run(ics: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> Vec<String> {
+    run_args("configs/hernquist.toml", (ics, out), &["time.t_end=2.6525", "output.interval=1.32625"], extra)
 }
 
 fn mpirun_ok(np: usize, args: &[String]) {
@@ -291,20 +297,9 @@ fn bad_rows_one_rank_reads_end_every_rank_with_one_line() {
 /// criterion's accuracy; SPH on ranks is exact to round-off), its smoothing lengths solved to
 /// 1e-10, to t = 0.02 (512 steps) with snapshots at 0, 0.01 and 0.02.
 fn gas_run(ics: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> Vec<String> {
-    let mut args: Vec<String> =
-        ["run", "configs/cooling_halo.toml", "--threads", "1"].iter().map(|s| s.to_string()).collect();
-    for kv in [
-        format!("ics.file={}", ics.display()),
-        format!("output.dir={}", out.display()),
-        "gravity.solver=\"none\"".into(),
-        "hydro.h_tolerance=1e-10".into(),
-        "time.t_end=0.02".into(),
-        "output.times=[0.0, 0.01, 0.02]".into(),
-    ] {
-        args.extend(["--set".to_string(), kv]);
-    }
-    args.extend(extra.iter().map(|s| s.to_string()));
-    args
+    let sets =
+        ["gravity.solver=\"none\"", "hydro.h_tolerance=1e-10", "time.t_end=0.02", "output.times=[0.0, 0.01, 0.02]"];
+    run_args("configs/cooling_halo.toml", (ics, out), &sets, extra)
 }
 
 /// Density, u and velocity of every gas particle of snapshot `k` in `dir` (one file or a
@@ -432,20 +427,8 @@ fn a_periodic_blast_on_two_ranks_follows_the_blast_on_one() {
     let tmp = scratch();
     let ics = tmp.path().join("sedov.hdf5");
     galforge_ok(&["ic", "sedov", "--n-side", "16", "--out", ics.to_str().unwrap()]);
-    let args = |out: &std::path::Path| -> Vec<String> {
-        let mut a: Vec<String> =
-            ["run", "configs/sedov.toml", "--threads", "1"].iter().map(|s| s.to_string()).collect();
-        for kv in [
-            format!("ics.file={}", ics.display()),
-            format!("output.dir={}", out.display()),
-            "hydro.h_tolerance=1e-10".into(),
-            "time.t_end=0.02".into(),
-            "output.times=[0.0, 0.01, 0.02]".into(),
-        ] {
-            a.extend(["--set".to_string(), kv]);
-        }
-        a
-    };
+    let sets = ["hydro.h_tolerance=1e-10", "time.t_end=0.02", "output.times=[0.0, 0.01, 0.02]"];
+    let args = |out: &std::path::Path| run_args("configs/sedov.toml", (&ics, out), &sets, &[]);
     let (one, two) = (tmp.path().join("one"), tmp.path().join("two"));
     galforge_ok(&args(&one).iter().map(String::as_str).collect::<Vec<_>>());
     mpirun_ok(2, &args(&two));

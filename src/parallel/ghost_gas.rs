@@ -65,6 +65,14 @@ pub struct GasRow {
 }
 
 impl GasRow {
+    /// This row with particle i's ASPH shape of `shapes` (unchanged without shapes).
+    pub fn with_shape(mut self, shapes: Option<&crate::kernel::tensor::Shapes>, i: usize) -> Self {
+        if let Some(sh) = shapes {
+            (self.shape, self.long, self.short) = (sh.c.map(|c| c[i]), sh.long[i], sh.short[i]);
+        }
+        self
+    }
+
     fn pack(&self, fields: Fields, buf: &mut Vec<f64>) {
         buf.extend_from_slice(self.pos.as_slice());
         buf.extend_from_slice(self.vel.as_slice());
@@ -247,7 +255,7 @@ impl GhostPlan {
 
     /// The extended set: this rank's own set (`row(i)`) followed by the ghosts every other
     /// rank sends for this rank's domain (their `row(j)`). Collective.
-    pub fn exchange(self, comm: &Comm, tree: &Tree, fields: Fields, row: impl Fn(usize) -> GasRow) -> ExtendedGas {
+    pub fn exchange(self, comm: &Comm, leaf_size: usize, fields: Fields, row: impl Fn(usize) -> GasRow) -> ExtendedGas {
         let width = fields.width();
         let (mut send, mut counts) = (Vec::new(), vec![0usize; comm.size()]);
         for (r, list) in self.out.iter().enumerate() {
@@ -272,7 +280,7 @@ impl GhostPlan {
             }
             at += count;
         }
-        ext.tree = ext.build_tree(fields, tree.leaf_size);
+        ext.tree = ext.build_tree(fields, leaf_size);
         ext
     }
 }

@@ -814,8 +814,10 @@ impl Stage for HydroForce {
             shapes: g.shapes(),
         };
         let (rates, wake) = if let Some(plan) = plan {
-            let ext = plan
-                .exchange(comm, &state.tree, Fields { force: true, asph: s.shapes.is_some() }, |i| force_row(&s, i));
+            let ext =
+                plan.exchange(comm, state.tree.leaf_size, Fields { force: true, asph: s.shapes.is_some() }, |i| {
+                    force_row(&s, i)
+                });
             let on_ext = extended_state(&ext, &s);
             let at = ext.ext_indices(targets);
             let (rates, wake) =

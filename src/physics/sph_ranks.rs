@@ -52,11 +52,8 @@ pub fn predict_rows(predictor: &GasPredictor, ctx: &StepCtx, state: &mut State, 
 /// velocities at the current tick).
 pub fn density_row(p: &Particles, vel: &[Vec3], i: usize) -> GasRow {
     let div_v = p.gas.div_v.get(i).copied().unwrap_or(0.0);
-    let mut r = GasRow { pos: p.all.pos[i], vel: vel[i], mass: p.all.mass[i], div_v, ..GasRow::default() };
-    if let Some(sh) = p.gas.shapes() {
-        (r.shape, r.long, r.short) = (sh.c.map(|c| c[i]), sh.long[i], sh.short[i]);
-    }
-    r
+    GasRow { pos: p.all.pos[i], vel: vel[i], mass: p.all.mass[i], div_v, ..GasRow::default() }
+        .with_shape(p.gas.shapes().as_ref(), i)
 }
 
 /// The mean mass of every rank's gas, `mass` this rank's. Collective.
@@ -147,7 +144,7 @@ pub fn density_on_ranks<K: Kernel>(
         let plan = GhostPlan::new(comm, &state.tree, (n_gas, opts.params.period), (&these, &domain), false);
         predict_rows(opts.predictor, ctx, state, &plan.needed());
         let (p, vel) = (&state.particles, &state.vel_pred);
-        let ext = plan.exchange(comm, &state.tree, fields, |i| density_row(p, vel, i));
+        let ext = plan.exchange(comm, state.tree.leaf_size, fields, |i| density_row(p, vel, i));
         books.add_loop(&ext);
         let at = ext.ext_indices(&these);
         let mut h_ext = vec![0.0; ext.len()];
@@ -189,7 +186,7 @@ pub fn density_on_ranks<K: Kernel>(
 
 /// What the force loop reads of gas particle i of `s` as a neighbour.
 pub fn force_row(s: &GasState, i: usize) -> GasRow {
-    let mut r = GasRow {
+    let r = GasRow {
         pos: s.pos[i],
         vel: s.vel[i],
         mass: s.mass[i],
@@ -205,10 +202,7 @@ pub fn force_row(s: &GasState, i: usize) -> GasRow {
         active: s.active.get(i).copied().unwrap_or(false),
         ..GasRow::default()
     };
-    if let Some(sh) = &s.shapes {
-        (r.shape, r.long, r.short) = (sh.c.map(|c| c[i]), sh.long[i], sh.short[i]);
-    }
-    r
+    r.with_shape(s.shapes.as_ref(), i)
 }
 
 /// The plan of the force loop of this rank's `targets` on every rank: each target's ghosts are
